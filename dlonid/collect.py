@@ -1,0 +1,232 @@
+"""Stage ``collect`` (paper SIII-A, SPEC S3): simulated trajectories -> a dataset.
+
+Per trajectory: reset to the same initial configuration, hold one terminal, apply a constant u
+drawn uniformly from the box U for ``duration_s`` at the simulation rate, record terminal poses
+and joint angles, low-pass filter them (zero-phase), take central differences of the filtered y,
+downsample to ``sample_rate_hz``, drop a random trim at the start (a distinct initial state per
+trajectory) and keep a fixed length.
+
+:func:`simulate_trajectory` is a pure function (configs, index, seed) -> arrays, so any executor
+can run it; :func:`collect` runs it over processes with a resumable store.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing as mp
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import butter, sosfiltfilt
+
+from dlonid.config import CollectConfig, DlonConfig, SimConfig, Study, config_sha256
+from dlonid.dataset import (
+    INPUT_NAMES,
+    Dataset,
+    TrajectoryStore,
+    assign_splits,
+    output_names,
+)
+from dlonid.errors import ConfigError
+from dlonid.sim.model import build_model
+from dlonid.sim.simulator import DlonSim
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class CollectJob:
+    """Everything that determines the arrays of a collection (picklable, for workers)."""
+
+    dlon: DlonConfig
+    sim: SimConfig
+    collect: CollectConfig
+    seed: int
+
+    def key(self) -> str:
+        """Hash of everything that determines the arrays (not ``jobs``)."""
+        c = self.collect.model_dump(mode="json")
+        c.pop("jobs")
+        return config_sha256({"dlon": self.dlon.model_dump(mode="json"),
+                              "sim": self.sim.model_dump(mode="json"), "collect": c,
+                              "seed": self.seed, "schema": 1})
+
+
+def trajectory_seed(seed: int, index: int) -> int:
+    """The seed of trajectory ``index`` of a collection seeded ``seed`` (independent streams)."""
+    return int(np.random.SeedSequence([seed, index]).generate_state(1, np.uint64)[0])
+
+
+def decimation(sim_rate_hz: int, sample_rate_hz: int) -> int:
+    """Simulation steps per stored sample; the rates must divide."""
+    if sim_rate_hz % sample_rate_hz:
+        raise ConfigError(f"collect.sample_rate_hz ({sample_rate_hz}) must divide sim.rate_hz "
+                          f"({sim_rate_hz})")
+    return sim_rate_hz // sample_rate_hz
+
+
+def n_stored_steps(collect: CollectConfig) -> int:
+    return int(math.floor(collect.stored_duration_s * collect.sample_rate_hz + 1e-9))
+
+
+def process_recording(y: np.ndarray, x: np.ndarray, trim_s: float, collect: CollectConfig,
+                      sim_rate_hz: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Filter, differentiate, downsample and trim one recording.
+
+    Parameters
+    ----------
+    y : (n_sim, 3 n_t) terminal poses at the simulation rate, theta unwrapped.
+    x : (n_sim, n_x) state at the simulation rate.
+    trim_s : seconds dropped at the start.
+
+    Returns
+    -------
+    y, ydot, x at the sample rate, each (n_stored_steps, ...).
+    """
+    sos = butter(collect.filter.order, collect.filter.cutoff_hz, fs=sim_rate_hz, output="sos")
+    y_f = sosfiltfilt(sos, y, axis=0)
+    x_f = sosfiltfilt(sos, x, axis=0)
+    ydot = np.gradient(y_f, 1.0 / sim_rate_hz, axis=0)
+    step = decimation(sim_rate_hz, collect.sample_rate_hz)
+    start = int(round(trim_s * sim_rate_hz))
+    idx = start + step * np.arange(n_stored_steps(collect))
+    return y_f[idx], ydot[idx], x_f[idx]
+
+
+def simulate_trajectory(job: CollectJob, index: int) -> dict[str, np.ndarray]:
+    """Simulate and process trajectory ``index``: a pure function of (job, index).
+
+    A fresh physics world is built for it, so the arrays do not depend on which process ran it
+    or what it ran before.
+
+    Returns
+    -------
+    dict with ``y``, ``ydot`` (n_steps, 3 n_t), ``x`` (n_steps, 3 + n_joints), ``u`` (3,),
+    ``trim_s`` and ``traj_seed`` (scalars).
+    """
+    c, s = job.collect, job.sim
+    seed = trajectory_seed(job.seed, index)
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(np.array(c.u_low), np.array(c.u_high))
+    trim = float(rng.uniform(*c.trim_s))
+    model = build_model(job.dlon, 1.0 / s.rate_hz)
+    n_sim = int(round(c.duration_s * s.rate_hz))
+    h = c.held_terminal
+    ys = np.empty((n_sim + 1, model.n_terminals, 3))
+    qs = np.empty((n_sim + 1, model.n_joints))
+    with DlonSim(model, s) as sim:
+        sim.reset(base_pose=np.array(c.initial_pose), hold=h)
+        ys[0], qs[0] = sim.observe(), sim.joint_angles()
+        for k in range(1, n_sim + 1):
+            sim.step(u)
+            ys[k], qs[k] = sim.observe(), sim.joint_angles()
+    # x is the true state; y is what a camera would measure (optional Gaussian noise).
+    x = np.concatenate([ys[:, h, :], qs], axis=1)
+    std = np.array([c.noise.pos_std_m, c.noise.pos_std_m, c.noise.rot_std_rad])
+    y = (ys + rng.normal(size=ys.shape) * std).reshape(n_sim + 1, -1)
+    y_s, ydot_s, x_s = process_recording(y, x, trim, c, s.rate_hz)
+    return {"y": y_s, "ydot": ydot_s, "x": x_s, "u": u, "trim_s": np.float64(trim),
+            "traj_seed": np.uint64(seed)}
+
+
+def _worker_run(job: CollectJob, index: int) -> tuple[int, dict[str, np.ndarray]]:
+    return index, simulate_trajectory(job, index)
+
+
+ProgressFn = Callable[[int, int], None]
+
+
+def run_trajectories(job: CollectJob, indices: list[int], jobs: int,
+                     on_done: Callable[[int, dict[str, np.ndarray]], None]) -> None:
+    """Run ``simulate_trajectory`` for ``indices`` on ``jobs`` processes; ``on_done`` is called
+    in this process, in completion order, for each result (the caller stores it)."""
+    if jobs <= 1 or len(indices) <= 1:
+        for i in indices:
+            on_done(i, simulate_trajectory(job, i))
+        return
+    # spawn: workers start clean (no inherited physics client or BLAS threads).
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        pending: set[Future] = set()
+        todo = iter(indices)
+        try:
+            for i in todo:
+                pending.add(pool.submit(_worker_run, job, i))
+                if len(pending) >= 2 * jobs:
+                    break
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    on_done(*fut.result())
+                    nxt = next(todo, None)
+                    if nxt is not None:
+                        pending.add(pool.submit(_worker_run, job, nxt))
+        except BaseException:
+            for fut in pending:
+                fut.cancel()
+            raise
+
+
+def assemble(job: CollectJob, results: dict[int, dict[str, np.ndarray]],
+             attrs: dict) -> Dataset:
+    """Stack per-trajectory arrays (in index order) into a Dataset with splits."""
+    n = job.collect.n_trajectories
+    order = [results[i] for i in range(n)]
+    model = build_model(job.dlon, 1.0 / job.sim.rate_hz)
+    n_steps = n_stored_steps(job.collect)
+    return Dataset(
+        y=np.stack([r["y"] for r in order]),
+        ydot=np.stack([r["ydot"] for r in order]),
+        u=np.stack([np.broadcast_to(r["u"], (n_steps, 3)) for r in order]),
+        t=np.arange(n_steps) / job.collect.sample_rate_hz,
+        split=assign_splits(n, job.collect.splits, job.seed),
+        n_terminals=model.n_terminals, held_terminal=job.collect.held_terminal,
+        sample_rate_hz=float(job.collect.sample_rate_hz),
+        output_names=output_names(model.n_terminals), input_names=INPUT_NAMES,
+        x=np.stack([r["x"] for r in order]),
+        state_names=(f"x{job.collect.held_terminal}", f"y{job.collect.held_terminal}",
+                     f"theta{job.collect.held_terminal}") + model.joint_names,
+        traj_seed=np.array([r["traj_seed"] for r in order], dtype=np.uint64),
+        trim_s=np.array([r["trim_s"] for r in order]),
+        attrs={**attrs, "sim_rate_hz": job.sim.rate_hz},
+    )
+
+
+def collect(study: Study, store: TrajectoryStore, *, jobs: int = 1,
+            progress: ProgressFn | None = None, attrs: dict | None = None) -> Dataset:
+    """Collect the study's dataset, reusing the trajectories already in ``store``.
+
+    Parameters
+    ----------
+    study : the loaded study (its ``collect``, ``sim`` and DLON).
+    store : an opened store keyed by :meth:`CollectJob.key`; finished trajectories are saved
+        there as they complete, so an interrupted run resumes.
+    jobs : worker processes.
+    progress : called with (done, total) after each trajectory.
+    attrs : provenance attributes for the dataset.
+    """
+    cfg = study.config
+    job = CollectJob(dlon=study.dlon, sim=cfg.sim, collect=cfg.collect, seed=cfg.seed)
+    decimation(cfg.sim.rate_hz, cfg.collect.sample_rate_hz)
+    n = cfg.collect.n_trajectories
+    results: dict[int, dict[str, np.ndarray]] = {}
+    for i in sorted(store.done()):
+        if i < n and (r := store.load(i)) is not None:
+            results[i] = r
+    if results:
+        log.info("resuming: %d of %d trajectories already collected", len(results), n)
+    total = n
+    if progress:
+        progress(len(results), total)
+
+    def on_done(i: int, r: dict[str, np.ndarray]) -> None:
+        store.save(i, r)
+        results[i] = r
+        if progress:
+            progress(len(results), total)
+
+    run_trajectories(job, [i for i in range(n) if i not in results], jobs, on_done)
+    return assemble(job, results, attrs or {})

@@ -1,0 +1,77 @@
+"""A folder of finished trajectories, so an interrupted ``collect`` resumes where it stopped.
+
+Each trajectory is one ``.npz`` written to a temporary name and renamed, so a kill at any moment
+leaves only complete files. The folder carries the key (hash of everything that determines the
+arrays); a folder with another key belongs to another config and is discarded.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+class TrajectoryStore:
+    """Finished trajectories of one collection, keyed by the config hash."""
+
+    def __init__(self, folder: Path, key: str) -> None:
+        self.folder = Path(folder)
+        self.key = key
+
+    def open(self) -> TrajectoryStore:
+        """Create the folder, or reuse it when its key matches (else discard it)."""
+        key_file = self.folder / "key.json"
+        if self.folder.exists():
+            try:
+                old = json.loads(key_file.read_text())["key"]
+            except (OSError, ValueError, KeyError):
+                old = None
+            if old != self.key:
+                log.warning("discarding %s: it belongs to another config", self.folder)
+                shutil.rmtree(self.folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        if not key_file.exists():
+            tmp = key_file.with_suffix(".tmp")
+            tmp.write_text(json.dumps({"key": self.key}))
+            os.replace(tmp, key_file)
+        return self
+
+    def _path(self, index: int) -> Path:
+        return self.folder / f"traj_{index:06d}.npz"
+
+    def done(self) -> set[int]:
+        """Indices of the trajectories already stored."""
+        out = set()
+        for p in self.folder.glob("traj_*.npz"):
+            try:
+                out.add(int(p.stem.split("_")[1]))
+            except ValueError:
+                continue
+        return out
+
+    def save(self, index: int, arrays: dict[str, np.ndarray]) -> None:
+        tmp = self.folder / f".traj_{index:06d}.tmp.npz"
+        np.savez(tmp, **arrays)
+        os.replace(tmp, self._path(index))
+
+    def load(self, index: int) -> dict[str, np.ndarray] | None:
+        """The stored arrays, or None if the file is unreadable (it is then removed)."""
+        p = self._path(index)
+        try:
+            with np.load(p) as z:
+                return {k: z[k] for k in z.files}
+        except (OSError, ValueError, zipfile.BadZipFile):
+            log.warning("recomputing trajectory %d: %s is unreadable", index, p)
+            p.unlink(missing_ok=True)
+            return None
+
+    def remove(self) -> None:
+        shutil.rmtree(self.folder, ignore_errors=True)

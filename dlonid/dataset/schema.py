@@ -1,0 +1,259 @@
+"""The dataset: HDF5 schema ``dlonid.dataset`` version 1 (SPEC S3), its only writer and reader.
+
+The reader needs nothing but the file: a file written by another tool from a real harness is
+read if it has the required parts. Required: ``/y``, ``/ydot``, ``/u``, ``/t`` and the root
+attributes ``schema``, ``schema_version``, ``n_terminals``, ``held_terminal``, ``sample_rate_hz``,
+``output_names``, ``input_names``. Optional: ``/x`` with ``state_names`` (a real harness has no
+joint angles), ``/split`` (absent: a seeded 70/15/15 split by trajectory is made on reading),
+``/traj_seed``, ``/trim_s`` and the provenance attributes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from dlonid.errors import DataError, MissingArtifactError
+
+SCHEMA = "dlonid.dataset"
+SCHEMA_VERSION = "1.0"
+SPLIT_NAMES = ("train", "validation", "test")
+_REQUIRED_ATTRS = ("schema", "schema_version", "n_terminals", "held_terminal", "sample_rate_hz",
+                   "output_names", "input_names")
+
+
+def output_names(n_terminals: int) -> tuple[str, ...]:
+    """``x0, y0, theta0, x1, ...``: the names of y's columns."""
+    return tuple(f"{c}{i}" for i in range(n_terminals) for c in ("x", "y", "theta"))
+
+
+INPUT_NAMES = ("vx", "vy", "wz")
+
+
+def assign_splits(n: int, fractions: tuple[float, float, float], seed: int) -> np.ndarray:
+    """Split ``n`` trajectories into train/validation/test (0/1/2) by a seeded permutation.
+
+    Validation and test get ``round(f * n)`` trajectories each (at least one), train the rest.
+    """
+    n_val = max(1, round(fractions[1] * n))
+    n_test = max(1, round(fractions[2] * n))
+    if n - n_val - n_test < 1:
+        raise DataError(f"{n} trajectories are too few to split into train/validation/test; "
+                        "collect at least 3")
+    split = np.zeros(n, dtype=np.int8)
+    perm = np.random.default_rng(np.random.SeedSequence([seed, 0x5917])).permutation(n)
+    split[perm[:n_val]] = 1
+    split[perm[n_val:n_val + n_test]] = 2
+    return split
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """Uniform-length trajectories of a DLON (arrays are (n_traj, n_steps, ...)).
+
+    Attributes
+    ----------
+    y : (n_traj, n_steps, 3 n_t) terminal poses [x, y, theta] per terminal, m and rad, theta
+        unwrapped within each trajectory.
+    ydot : same shape, velocities of y, m/s and rad/s.
+    u : (n_traj, n_steps, 3) commanded held-terminal velocity [vx, vy, wz], world frame.
+    t : (n_steps,) time from the first stored sample, s.
+    split : (n_traj,) 0 train, 1 validation, 2 test.
+    x : (n_traj, n_steps, 3 + n_joints) held-terminal pose and joint angles, or None.
+    attrs : the remaining root attributes (provenance), JSON-compatible.
+    """
+
+    y: np.ndarray
+    ydot: np.ndarray
+    u: np.ndarray
+    t: np.ndarray
+    split: np.ndarray
+    n_terminals: int
+    held_terminal: int
+    sample_rate_hz: float
+    output_names: tuple[str, ...]
+    input_names: tuple[str, ...] = INPUT_NAMES
+    x: np.ndarray | None = None
+    state_names: tuple[str, ...] | None = None
+    traj_seed: np.ndarray | None = None
+    trim_s: np.ndarray | None = None
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_trajectories(self) -> int:
+        return int(self.y.shape[0])
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.y.shape[1])
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.sample_rate_hz
+
+    def indices(self, split: str | int) -> np.ndarray:
+        """Trajectory indices of a split (``'train'``, ``'validation'``, ``'test'`` or 0/1/2)."""
+        code = SPLIT_NAMES.index(split) if isinstance(split, str) else int(split)
+        return np.flatnonzero(self.split == code)
+
+    def subset(self, split: str | int) -> Dataset:
+        """The trajectories of one split, as a Dataset of their own."""
+        idx = self.indices(split)
+
+        def take(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[idx]
+
+        return replace(self, y=self.y[idx], ydot=self.ydot[idx], u=self.u[idx],
+                       split=self.split[idx], x=take(self.x), traj_seed=take(self.traj_seed),
+                       trim_s=take(self.trim_s))
+
+    def validate(self, where: str = "dataset") -> None:
+        """Check shapes, names and values; raise DataError saying what is wrong."""
+        nt = self.n_terminals
+        n, k = self.y.shape[:2] if self.y.ndim == 3 else (None, None)
+        problems = []
+        if self.y.ndim != 3 or self.y.shape[2] != 3 * nt:
+            problems.append(f"/y has shape {self.y.shape}, expected (n_traj, n_steps, {3 * nt})")
+        for name, arr, width in (("ydot", self.ydot, 3 * nt), ("u", self.u, 3)):
+            if arr.shape != (n, k, width):
+                problems.append(f"/{name} has shape {arr.shape}, expected ({n}, {k}, {width})")
+        if self.t.shape != (k,):
+            problems.append(f"/t has shape {self.t.shape}, expected ({k},)")
+        if self.split.shape != (n,) or not np.isin(self.split, (0, 1, 2)).all():
+            problems.append("/split must be (n_traj,) with values 0, 1, 2")
+        if len(self.output_names) != 3 * nt:
+            problems.append(f"output_names has {len(self.output_names)} names, "
+                            f"expected {3 * nt}")
+        if len(self.input_names) != 3:
+            problems.append("input_names must name 3 inputs")
+        if not 0 <= self.held_terminal < nt:
+            problems.append(f"held_terminal {self.held_terminal} is not a terminal (0..{nt - 1})")
+        if self.x is not None:
+            if self.x.ndim != 3 or self.x.shape[:2] != (n, k):
+                problems.append(f"/x has shape {self.x.shape}, expected ({n}, {k}, n_state)")
+            elif self.state_names is None or len(self.state_names) != self.x.shape[2]:
+                problems.append("state_names must name every column of /x")
+        if not problems:
+            for name in ("y", "ydot", "u", "x"):
+                arr = getattr(self, name)
+                if arr is not None and not np.all(np.isfinite(arr)):
+                    problems.append(f"/{name} holds non-finite values")
+        if problems:
+            raise DataError(f"{where}: not a valid {SCHEMA} v1 dataset: " + "; ".join(problems))
+
+
+def _attr(v: Any) -> Any:
+    if isinstance(v, (dict, list, tuple)) and not (
+        isinstance(v, (list, tuple)) and v and all(isinstance(x, str) for x in v)
+    ):
+        return json.dumps(v, sort_keys=True)
+    return v
+
+
+def write_dataset(path: Path, ds: Dataset) -> None:
+    """Write ``ds`` to ``path`` atomically (a temporary file in the same folder, renamed).
+
+    Datasets are stored without timestamps so equal content gives equal array bytes."""
+    ds.validate(str(path))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with h5py.File(tmp, "w", track_order=True) as f:
+            opts = {"track_times": False}
+            f.create_dataset("y", data=ds.y.astype(np.float64), **opts)
+            f.create_dataset("ydot", data=ds.ydot.astype(np.float64), **opts)
+            f.create_dataset("u", data=ds.u.astype(np.float64), **opts)
+            f.create_dataset("t", data=ds.t.astype(np.float64), **opts)
+            f.create_dataset("split", data=ds.split.astype(np.int8), **opts)
+            if ds.x is not None:
+                f.create_dataset("x", data=ds.x.astype(np.float64), **opts)
+            if ds.traj_seed is not None:
+                f.create_dataset("traj_seed", data=ds.traj_seed.astype(np.uint64), **opts)
+            if ds.trim_s is not None:
+                f.create_dataset("trim_s", data=ds.trim_s.astype(np.float64), **opts)
+            a = f.attrs
+            a["schema"] = SCHEMA
+            a["schema_version"] = SCHEMA_VERSION
+            a["n_terminals"] = ds.n_terminals
+            a["held_terminal"] = ds.held_terminal
+            a["sample_rate_hz"] = float(ds.sample_rate_hz)
+            a["output_names"] = list(ds.output_names)
+            a["input_names"] = list(ds.input_names)
+            if ds.state_names is not None:
+                a["state_names"] = list(ds.state_names)
+            for key, value in ds.attrs.items():
+                a[key] = _attr(value)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _names(a: Any) -> tuple[str, ...]:
+    return tuple(x.decode() if isinstance(x, bytes) else str(x) for x in np.atleast_1d(a))
+
+
+def read_dataset(path: Path, *, made_by: str = "dlonid collect") -> Dataset:
+    """Read and validate a schema-v1 dataset.
+
+    Raises
+    ------
+    MissingArtifactError : the file does not exist (the message names ``made_by``).
+    DataError : the file is truncated, corrupt, of another schema or version, or inconsistent.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise MissingArtifactError(f"{path}: dataset not found; make it with `{made_by}`")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise DataError(f"{path}: not a readable HDF5 file (truncated or corrupt?): {exc}; "
+                        f"re-create it with `{made_by}`") from exc
+    with f:
+        attrs = dict(f.attrs)
+        schema = attrs.get("schema")
+        schema = schema.decode() if isinstance(schema, bytes) else schema
+        if schema != SCHEMA:
+            raise DataError(f"{path}: not a {SCHEMA} file (schema attribute: {schema!r})")
+        version = str(attrs.get("schema_version"))
+        if version.split(".")[0] != SCHEMA_VERSION.split(".")[0]:
+            raise DataError(f"{path}: schema version {version}, but this dlonid reads version "
+                            f"{SCHEMA_VERSION.split('.')[0]}.x; convert the file or use a "
+                            "matching dlonid")
+        missing = [k for k in _REQUIRED_ATTRS if k not in attrs]
+        missing += [f"/{k}" for k in ("y", "ydot", "u", "t") if k not in f]
+        if missing:
+            raise DataError(f"{path}: incomplete {SCHEMA} v1 file, missing {', '.join(missing)}")
+        try:
+            arrays = {k: f[k][()] for k in ("y", "ydot", "u", "t", "split", "x", "traj_seed",
+                                            "trim_s") if k in f}
+        except (OSError, KeyError) as exc:
+            raise DataError(f"{path}: could not read its arrays (truncated or corrupt?): {exc}; "
+                            f"re-create it with `{made_by}`") from exc
+    n_t = int(attrs.pop("n_terminals"))
+    extra = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()
+             if k not in _REQUIRED_ATTRS and k != "state_names"}
+    extra = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in extra.items()}
+    extra = {k: (list(_names(v)) if isinstance(v, np.ndarray) else v) for k, v in extra.items()}
+    split = arrays.get("split")
+    if split is None:
+        split = assign_splits(arrays["y"].shape[0], (0.7, 0.15, 0.15), seed=0)
+        extra["split_note"] = "no /split in the file: seeded 70/15/15 split made on reading"
+    ds = Dataset(
+        y=arrays["y"], ydot=arrays["ydot"], u=arrays["u"], t=arrays["t"],
+        split=np.asarray(split, dtype=np.int8), n_terminals=n_t,
+        held_terminal=int(attrs["held_terminal"]), sample_rate_hz=float(attrs["sample_rate_hz"]),
+        output_names=_names(attrs["output_names"]), input_names=_names(attrs["input_names"]),
+        x=arrays.get("x"),
+        state_names=_names(attrs["state_names"]) if "state_names" in attrs else None,
+        traj_seed=arrays.get("traj_seed"), trim_s=arrays.get("trim_s"), attrs=extra,
+    )
+    ds.validate(str(path))
+    return ds

@@ -1,0 +1,53 @@
+"""Provenance of an artifact: versions, git commit, config hash, seed, time."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import platform
+import subprocess
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import dlonid
+from dlonid.config import config_sha256
+
+_PACKAGES = ("numpy", "scipy", "h5py", "pybullet", "pydantic", "torch", "optuna", "pysindy",
+             "casadi")
+
+
+def git_commit(cwd: Path | None = None) -> str:
+    """The repository's HEAD commit (with ``-dirty`` when the tree has changes), or ``""``."""
+    root = Path(cwd or Path(dlonid.__file__).resolve().parent.parent)
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                             text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=root, capture_output=True, text=True, timeout=5).stdout
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return sha + ("-dirty" if dirty.strip() else "")
+
+
+def package_versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return out
+
+
+def provenance(config: dict[str, Any], seed: int, **extra: Any) -> dict[str, Any]:
+    """Root attributes recording where an artifact came from (SPEC S1)."""
+    return {
+        "dlonid_version": dlonid.__version__,
+        "git_commit": git_commit(),
+        "created_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "config": config,
+        "config_sha256": config_sha256(config),
+        "seed": seed,
+        "package_versions": package_versions(),
+        **extra,
+    }

@@ -1,0 +1,1 @@
+"""Figures and (later) the HTML report: everything that draws."""

@@ -1,0 +1,210 @@
+"""The DLON as a tree of rigid bodies: pure geometry, no physics engine.
+
+A :class:`DlonModel` is what the simulator turns into one PyBullet multibody, and what planar
+forward kinematics (used to draw a DLON and to check the simulator) works on. Frames: every link's
+frame sits at its joint (proximal end) with x along the link; a terminal's frame sits at the cube's
+centre with x pointing out of the branch.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dlonid.config import DlonConfig
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """One body of the multibody (a cable segment or a terminal cube).
+
+    ``offset`` and ``yaw`` place the joint frame in the parent's frame (m, rad); ``parent`` is a
+    link index or -1 for the junction (the base)."""
+
+    name: str
+    parent: int
+    kind: str  # "segment" | "terminal"
+    branch: int
+    offset: tuple[float, float]
+    yaw: float
+    length: float  # segment length (m) or cube side (m)
+    radius: float
+    mass: float
+    inertia: tuple[float, float, float]  # principal, about the CoM, kg m^2
+    com: tuple[float, float]  # centre of mass in the link frame, m
+    revolute: bool
+    rest_angle: float = 0.0
+    stiffness: float = 0.0  # N m / rad
+    damping: float = 0.0  # N m s / rad
+    limit: float = math.pi  # max |q - rest|, rad
+    friction: float = 0.0  # N m
+
+
+@dataclass(frozen=True)
+class DlonModel:
+    """A DLON ready to build: bodies in parent-before-child order, and the index maps.
+
+    Attributes
+    ----------
+    links : tuple of LinkSpec, in multibody link order (a parent before its children).
+    joint_links : tuple of int, link index of each revolute joint, in the order of ``q``.
+    terminal_links : tuple of int, link index of each terminal, in terminal order.
+    """
+
+    name: str
+    links: tuple[LinkSpec, ...]
+    joint_links: tuple[int, ...]
+    terminal_links: tuple[int, ...]
+    joint_names: tuple[str, ...]
+    terminal_names: tuple[str, ...]
+    base_mass: float
+    base_radius: float
+    base_inertia: tuple[float, float, float]
+    terminal_size: float
+    linear_drag: float
+    angular_drag: float
+    total_length: float
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_links)
+
+    @property
+    def n_terminals(self) -> int:
+        return len(self.terminal_links)
+
+    @property
+    def rest_q(self) -> np.ndarray:
+        """Rest joint angles, shape (n_joints,), rad."""
+        return np.array([self.links[i].rest_angle for i in self.joint_links])
+
+    @property
+    def max_stiffness(self) -> float:
+        return max(self.links[i].stiffness for i in self.joint_links)
+
+
+def _cylinder_inertia(m: float, r: float, length: float) -> tuple[float, float, float]:
+    # axis along x
+    ix = 0.5 * m * r * r
+    iyz = m * (3 * r * r + length * length) / 12.0
+    return (ix, iyz, iyz)
+
+
+def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
+    """Turn a DLON description into bodies and joints.
+
+    Parameters
+    ----------
+    cfg : the validated DLON description.
+    dt : simulation time step, s; it sets the inertia floor of the stabiliser.
+    """
+    k_max = max(b.bending_stiffness / (b.length / b.links) for b in cfg.branches)
+    c_max = max(b.damping for b in cfg.branches)
+    i_floor = max(cfg.stabiliser.spring_factor * k_max * dt * dt,
+                  cfg.stabiliser.damping_factor * c_max * dt)
+
+    def floored(i3: tuple[float, float, float]) -> tuple[float, float, float]:
+        return tuple(max(v, i_floor) for v in i3)  # type: ignore[return-value]
+
+    links: list[LinkSpec] = []
+    joint_links: list[int] = []
+    terminal_links: list[int] = []
+    joint_names: list[str] = []
+    segment_index: dict[str, list[int]] = {}
+    s = cfg.terminal.size
+    for bi, b in enumerate(cfg.branches):
+        seg_len = b.length / b.links
+        k = b.bending_stiffness / seg_len
+        if b.parent is None:
+            parent, offset = -1, (0.0, 0.0)
+        else:
+            psegs = segment_index[b.parent]
+            # Snap the attachment to the nearest joint inside the parent (a link's far end).
+            j = min(max(round(b.at * len(psegs)), 1), len(psegs)) - 1
+            parent = psegs[j]
+            offset = (links[parent].length, 0.0)
+        segs: list[int] = []
+        m = b.linear_density * seg_len
+        for li in range(b.links):
+            idx = len(links)
+            links.append(LinkSpec(
+                name=f"{b.name}_{li}", parent=parent, kind="segment", branch=bi,
+                offset=offset, yaw=math.radians(b.heading_deg) if li == 0 else 0.0,
+                length=seg_len, radius=b.radius, mass=m,
+                inertia=floored(_cylinder_inertia(m, b.radius, seg_len)),
+                com=(seg_len / 2, 0.0), revolute=True,
+                rest_angle=0.0 if li == 0 else b.rest_curvature * seg_len,
+                stiffness=k, damping=b.damping, limit=math.radians(b.joint_limit_deg),
+                friction=b.joint_friction,
+            ))
+            joint_links.append(idx)
+            joint_names.append(f"q_{b.name}_{li}")
+            segs.append(idx)
+            parent, offset = idx, (seg_len, 0.0)
+        segment_index[b.name] = segs
+        mt = cfg.terminal.mass
+        idx = len(links)
+        links.append(LinkSpec(
+            name=f"terminal_{bi}", parent=segs[-1], kind="terminal", branch=bi,
+            offset=(seg_len + s / 2, 0.0), yaw=0.0, length=s, radius=s / 2, mass=mt,
+            inertia=floored((mt * s * s / 6,) * 3), com=(0.0, 0.0), revolute=False,
+        ))
+        terminal_links.append(idx)
+    jm = cfg.junction.mass
+    jr = cfg.junction.radius
+    return DlonModel(
+        name=cfg.name, links=tuple(links), joint_links=tuple(joint_links),
+        terminal_links=tuple(terminal_links), joint_names=tuple(joint_names),
+        terminal_names=tuple(b.name for b in cfg.branches),
+        base_mass=jm, base_radius=jr, base_inertia=floored((0.4 * jm * jr * jr,) * 3),
+        terminal_size=s, linear_drag=cfg.drag.linear, angular_drag=cfg.drag.angular,
+        total_length=sum(b.length for b in cfg.branches) + cfg.n_terminals * s,
+    )
+
+
+def forward_kinematics(model: DlonModel, base_pose: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Planar poses of every link frame.
+
+    Parameters
+    ----------
+    base_pose : (..., 3) junction pose [x, y, theta] in the world (m, m, rad).
+    q : (..., n_joints) joint angles, rad.
+
+    Returns
+    -------
+    (..., n_links, 3) link-frame poses [x, y, theta]; theta is not wrapped.
+    """
+    base_pose = np.asarray(base_pose, dtype=float)
+    q = np.asarray(q, dtype=float)
+    lead = np.broadcast_shapes(base_pose.shape[:-1], q.shape[:-1])
+    out = np.empty(lead + (len(model.links), 3))
+    qi = {link: j for j, link in enumerate(model.joint_links)}
+    for i, ln in enumerate(model.links):
+        p = base_pose if ln.parent < 0 else out[..., ln.parent, :]
+        c, s_ = np.cos(p[..., 2]), np.sin(p[..., 2])
+        out[..., i, 0] = p[..., 0] + c * ln.offset[0] - s_ * ln.offset[1]
+        out[..., i, 1] = p[..., 1] + s_ * ln.offset[0] + c * ln.offset[1]
+        th = p[..., 2] + ln.yaw
+        if ln.revolute:
+            th = th + q[..., qi[i]]
+        out[..., i, 2] = th
+    return out
+
+
+def terminal_poses(model: DlonModel, base_pose: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Terminal poses, (..., n_terminals, 3), from the junction pose and joint angles."""
+    return forward_kinematics(model, base_pose, q)[..., list(model.terminal_links), :]
+
+
+def base_pose_holding(
+    model: DlonModel, terminal: int, terminal_pose: np.ndarray, q: np.ndarray
+) -> np.ndarray:
+    """The junction pose that puts ``terminal`` at ``terminal_pose`` for joint angles ``q``."""
+    t = terminal_poses(model, np.zeros(3), q)[terminal]
+    th = terminal_pose[2] - t[2]
+    c, s = math.cos(th), math.sin(th)
+    x = terminal_pose[0] - (c * t[0] - s * t[1])
+    y = terminal_pose[1] - (s * t[0] + c * t[1])
+    return np.array([x, y, th])

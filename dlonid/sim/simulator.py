@@ -1,0 +1,357 @@
+"""The PyBullet DLON simulator: one planar multibody with explicit joint springs.
+
+Construction (SPEC S2): the junction is the base, cable segments are rigid cylinders joined by
+revolute-z joints, so with gravity off the motion is exactly planar and a tree maps onto
+``linkParentIndices``. Each step the springs ``tau = -k (q - q_rest) - c qdot`` are sent with
+``TORQUE_CONTROL`` (the default velocity motors are replaced by zero-target motors whose small
+max force is the joint's Coulomb friction). A held terminal is a ``JOINT_FIXED`` constraint to
+the world whose pivot follows ``rho_ref <- rho_ref + u dt`` under a bounded force; a mated
+terminal is the same constraint, fixed at its goal.
+
+The simulator owns its ``BulletClient``: create one per process (or per task), never share or
+pickle it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import numpy as np
+
+from dlonid.config import SimConfig
+from dlonid.errors import DivergenceError, InputError, SimulationError
+from dlonid.sim.model import DlonModel, base_pose_holding
+from dlonid.sim.scene import Scene
+
+_OBSTACLE_HEIGHT = 0.2  # m; tall enough that the planar DLON at z = 0 always meets it
+
+
+def _quat_z(theta: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))
+
+
+def _yaw(q: tuple[float, float, float, float]) -> float:
+    x, y, z, w = q
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+@contextmanager
+def _native_output_silenced() -> Iterator[None]:
+    """Silence what PyBullet's C code prints on import and connect ("argv[0]=", build time),
+    which would otherwise corrupt the CLI's stdout."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
+
+
+@dataclass
+class _Hold:
+    terminal: int
+    constraint: int
+    ref: np.ndarray  # reference pose of the held terminal, (3,)
+
+
+class DlonSim:
+    """A simulated DLON in a scene, stepped at ``sim.rate_hz``.
+
+    Parameters
+    ----------
+    model : the DLON's bodies and joints (:func:`dlonid.sim.model.build_model`).
+    sim : physics settings.
+    scene : workspace, obstacles and receptacles; ``None`` is the free plane.
+
+    Nothing is built until :meth:`reset`.
+    """
+
+    def __init__(self, model: DlonModel, sim: SimConfig, scene: Scene | None = None) -> None:
+        self.model = model
+        self.sim = sim
+        self.scene = scene or Scene()
+        self.dt = 1.0 / sim.rate_hz
+        self._p = None
+        self._body = -1
+        self._hold: _Hold | None = None
+        self._mated: dict[int, int] = {}
+        self._theta_prev: np.ndarray | None = None
+        self.steps = 0
+
+    # ------------------------------------------------------------------ lifecycle
+    def __enter__(self) -> DlonSim:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Disconnect the physics client."""
+        if self._p is not None:
+            self._p.disconnect()
+            self._p = None
+
+    def _client(self):  # noqa: ANN202 - pybullet's client has no public type
+        if self._p is None:
+            with _native_output_silenced():
+                import pybullet
+                from pybullet_utils.bullet_client import BulletClient
+
+                self._p = BulletClient(connection_mode=pybullet.DIRECT)
+        return self._p
+
+    def reset(
+        self,
+        base_pose: np.ndarray | None = None,
+        q: np.ndarray | None = None,
+        *,
+        hold: int | None = None,
+        hold_pose: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Rebuild the world from scratch and place the DLON at rest.
+
+        Parameters
+        ----------
+        base_pose : (3,) junction pose [x, y, theta]; default the origin.
+        q : (n_joints,) joint angles, rad; default the rest angles.
+        hold : terminal to grasp after placing, or None.
+        hold_pose : (3,) with ``hold``: place the DLON so this terminal is at this pose
+            (then ``base_pose`` is ignored).
+
+        Returns
+        -------
+        (n_terminals, 3) the terminal poses.
+        """
+        p = self._client()
+        p.resetSimulation()
+        p.setGravity(0, 0, 0)
+        p.setTimeStep(self.dt)
+        p.setPhysicsEngineParameter(deterministicOverlappingPairs=1)
+        m = self.model
+        q = m.rest_q if q is None else np.asarray(q, dtype=float)
+        if q.shape != (m.n_joints,):
+            raise InputError(f"q must have shape ({m.n_joints},), got {q.shape}")
+        if hold_pose is not None:
+            if hold is None:
+                raise InputError("hold_pose needs hold (the terminal to put there)")
+            base_pose = base_pose_holding(m, hold, np.asarray(hold_pose, dtype=float), q)
+        base_pose = np.zeros(3) if base_pose is None else np.asarray(base_pose, dtype=float)
+        self._body = self._build(p, base_pose)
+        for j, qj in enumerate(q):
+            p.resetJointState(self._body, m.joint_links[j], float(qj), 0.0)
+        for c in self.scene.cylinders:
+            shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=c.r, height=_OBSTACLE_HEIGHT)
+            p.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape,
+                              basePosition=[c.x, c.y, 0.0])
+        self._hold = None
+        self._mated = {}
+        self._theta_prev = None
+        self.steps = 0
+        if hold is not None:
+            self.grasp(hold)
+        return self.observe()
+
+    def _build(self, p, base_pose: np.ndarray) -> int:  # noqa: ANN001
+        m = self.model
+        rot_x = p.getQuaternionFromEuler([0.0, math.pi / 2, 0.0])  # cylinder axis z -> x
+        shapes, masses, pos, orn, com, parents, types = [], [], [], [], [], [], []
+        for ln in m.links:
+            if ln.kind == "segment":
+                shape = p.createCollisionShape(
+                    p.GEOM_CYLINDER, radius=ln.radius, height=ln.length,
+                    collisionFramePosition=[ln.length / 2, 0.0, 0.0],
+                    collisionFrameOrientation=rot_x)
+                types.append(p.JOINT_REVOLUTE)
+            else:
+                h = ln.length / 2
+                shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[h, h, h])
+                types.append(p.JOINT_FIXED)
+            shapes.append(shape)
+            masses.append(ln.mass)
+            pos.append([ln.offset[0], ln.offset[1], 0.0])
+            orn.append(_quat_z(ln.yaw))
+            com.append([ln.com[0], ln.com[1], 0.0])
+            parents.append(ln.parent + 1)  # pybullet: 0 is the base, k is link k-1
+        base_shape = p.createCollisionShape(p.GEOM_SPHERE, radius=m.base_radius)
+        n = len(m.links)
+        body = p.createMultiBody(
+            baseMass=m.base_mass, baseCollisionShapeIndex=base_shape,
+            basePosition=[base_pose[0], base_pose[1], 0.0],
+            baseOrientation=_quat_z(float(base_pose[2])),
+            linkMasses=masses, linkCollisionShapeIndices=shapes,
+            linkVisualShapeIndices=[-1] * n, linkPositions=pos, linkOrientations=orn,
+            linkInertialFramePositions=com, linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
+            linkParentIndices=parents, linkJointTypes=types, linkJointAxis=[[0, 0, 1]] * n,
+        )
+        # Settings one at a time and read back: changeDynamics silently drops some combinations.
+        p.changeDynamics(body, -1, localInertiaDiagonal=list(m.base_inertia))
+        p.changeDynamics(body, -1, linearDamping=m.linear_drag, angularDamping=m.angular_drag)
+        for i, ln in enumerate(m.links):
+            p.changeDynamics(body, i, localInertiaDiagonal=list(ln.inertia))
+            if ln.revolute:
+                p.changeDynamics(body, i, jointLowerLimit=ln.rest_angle - ln.limit,
+                                 jointUpperLimit=ln.rest_angle + ln.limit)
+                p.changeDynamics(body, i, maxJointVelocity=self.sim.max_joint_speed * 1.5)
+        for i, ln in enumerate(m.links):
+            got = p.getDynamicsInfo(body, i)[2]
+            if not np.allclose(got, ln.inertia, rtol=1e-6):
+                raise SimulationError(f"PyBullet did not take the inertia of link {ln.name}")
+        joints = list(m.joint_links)
+        friction = [m.links[i].friction for i in joints]
+        p.setJointMotorControlArray(body, joints, p.VELOCITY_CONTROL,
+                                    targetVelocities=[0.0] * len(joints), forces=friction)
+        self._joints = joints
+        self._k = np.array([m.links[i].stiffness for i in joints])
+        self._c = np.array([m.links[i].damping for i in joints])
+        self._q_rest = m.rest_q
+        return body
+
+    # ------------------------------------------------------------------ grasping and mating
+    @property
+    def held(self) -> int | None:
+        """The terminal held by the gripper, or None."""
+        return None if self._hold is None else self._hold.terminal
+
+    @property
+    def mated(self) -> tuple[int, ...]:
+        return tuple(sorted(self._mated))
+
+    def _fix(self, terminal: int, pose: np.ndarray) -> int:
+        p = self._p
+        return p.createConstraint(
+            self._body, self.model.terminal_links[terminal], -1, -1, p.JOINT_FIXED,
+            [0, 0, 0], [0, 0, 0], [float(pose[0]), float(pose[1]), 0.0],
+            childFrameOrientation=_quat_z(float(pose[2])))
+
+    def _check_terminal(self, terminal: int) -> None:
+        if not 0 <= terminal < self.model.n_terminals:
+            raise InputError(f"no terminal {terminal}: the DLON has {self.model.n_terminals}")
+
+    def grasp(self, terminal: int) -> None:
+        """Hold ``terminal`` where it is now; it then follows the commanded velocity."""
+        self._check_terminal(terminal)
+        if self._hold is not None:
+            raise SimulationError(f"terminal {self._hold.terminal} is already held")
+        if terminal in self._mated:
+            raise SimulationError(f"terminal {terminal} is mated and cannot be grasped")
+        pose = self.terminal_poses()[terminal]
+        cid = self._fix(terminal, pose)
+        self._p.changeConstraint(cid, maxForce=self.sim.hold_max_force)
+        self._hold = _Hold(terminal, cid, pose.copy())
+
+    def release(self) -> None:
+        """Let go of the held terminal (no-op when nothing is held)."""
+        if self._hold is not None:
+            self._p.removeConstraint(self._hold.constraint)
+            self._hold = None
+
+    def mate(self, terminal: int, pose: np.ndarray | None = None) -> None:
+        """Fix ``terminal`` at ``pose`` (its goal; default where it is): the insertion force."""
+        self._check_terminal(terminal)
+        if self._hold is not None and self._hold.terminal == terminal:
+            self.release()
+        if terminal in self._mated:
+            return
+        pose = self.terminal_poses()[terminal] if pose is None else np.asarray(pose, float)
+        cid = self._fix(terminal, pose)
+        self._p.changeConstraint(cid, maxForce=self.sim.hold_max_force)
+        self._mated[terminal] = cid
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, u: np.ndarray | None = None, n: int = 1) -> None:
+        """Advance ``n`` steps of ``dt`` with held-terminal velocity ``u`` = [vx, vy, wz].
+
+        ``u`` is in the world frame (m/s, m/s, rad/s) and ignored when nothing is held."""
+        p = self._p
+        if p is None:
+            raise SimulationError("call reset() before step()")
+        body, joints = self._body, self._joints
+        hold = self._hold
+        if hold is not None:
+            du = (np.zeros(3) if u is None else np.asarray(u, dtype=float)) * self.dt
+            lead = self.sim.hold_lead
+        for _ in range(n):
+            states = p.getJointStates(body, joints)
+            q = np.fromiter((s[0] for s in states), float, len(joints))
+            qd = np.fromiter((s[1] for s in states), float, len(joints))
+            if not np.all(np.abs(qd) < self.sim.max_joint_speed):
+                self._diverged(qd)
+            tau = -self._k * (q - self._q_rest) - self._c * qd
+            p.setJointMotorControlArray(body, joints, p.TORQUE_CONTROL, forces=tau)
+            if hold is not None:
+                hold.ref += du
+                pivot = hold.ref + lead * du
+                p.changeConstraint(hold.constraint, [pivot[0], pivot[1], 0.0],
+                                   _quat_z(pivot[2]), maxForce=self.sim.hold_max_force)
+            p.stepSimulation()
+            self.steps += 1
+
+    def _diverged(self, qd: np.ndarray) -> None:
+        j = int(np.nanargmax(np.where(np.isfinite(qd), np.abs(qd), np.inf)))
+        raise DivergenceError(
+            f"simulation diverged at t = {self.steps * self.dt:.3f} s: joint "
+            f"{self.model.joint_names[j]} speed {qd[j]:.3g} rad/s (limit "
+            f"{self.sim.max_joint_speed:g}); lower the DLON's stiffness or raise its "
+            "stabiliser factors")
+
+    @property
+    def time(self) -> float:
+        return self.steps * self.dt
+
+    # ------------------------------------------------------------------ observation
+    def joint_angles(self) -> np.ndarray:
+        """(n_joints,) joint angles, rad."""
+        states = self._p.getJointStates(self._body, self._joints)
+        return np.array([s[0] for s in states])
+
+    def base_pose(self) -> np.ndarray:
+        pos, orn = self._p.getBasePositionAndOrientation(self._body)
+        return np.array([pos[0], pos[1], _yaw(orn)])
+
+    def terminal_poses(self) -> np.ndarray:
+        """(n_terminals, 3) terminal poses [x, y, theta] as PyBullet has them (theta wrapped)."""
+        states = self._p.getLinkStates(self._body, list(self.model.terminal_links))
+        out = np.array([[s[4][0], s[4][1], _yaw(s[5])] for s in states])
+        if not np.all(np.isfinite(out)):
+            raise DivergenceError(f"simulation diverged at t = {self.time:.3f} s: "
+                                  "non-finite terminal poses")
+        return out
+
+    def observe(self, rng: np.random.Generator | None = None, pos_std: float = 0.0,
+                rot_std: float = 0.0) -> np.ndarray:
+        """Measured terminal poses, (n_terminals, 3), theta unwrapped across calls.
+
+        Optional Gaussian measurement noise (std in m and rad) is drawn from ``rng``.
+        Raises DivergenceError if the DLON has flown apart."""
+        y = self.terminal_poses()
+        base = self._p.getBasePositionAndOrientation(self._body)[0]
+        reach = np.hypot(y[:, 0] - base[0], y[:, 1] - base[1])
+        if np.any(reach > self.model.total_length) or abs(base[2]) > 0.05:
+            raise DivergenceError(
+                f"simulation diverged at t = {self.time:.3f} s: links flew apart "
+                f"(terminal {int(np.argmax(reach))} is {reach.max():.3f} m from the junction, "
+                f"the DLON is {self.model.total_length:.3f} m long)")
+        if rng is not None and (pos_std > 0 or rot_std > 0):
+            y = y + rng.normal(0.0, 1.0, y.shape) * np.array([pos_std, pos_std, rot_std])
+        if self._theta_prev is not None:
+            d = y[:, 2] - self._theta_prev
+            y[:, 2] = self._theta_prev + (d + np.pi) % (2 * np.pi) - np.pi
+        self._theta_prev = y[:, 2].copy()
+        return y
+
+    @property
+    def held_reference(self) -> np.ndarray | None:
+        """(3,) the pose the held terminal is commanded to, or None."""
+        return None if self._hold is None else self._hold.ref.copy()
