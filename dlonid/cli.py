@@ -125,7 +125,8 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     on --jobs. Finished trajectories are kept in WORKDIR/.collect-partial/, so an interrupted
     run continues when the same command is run again; the dataset appears only when complete.
     """
-    from dlonid.collect import CollectJob, collect as run_collect
+    from dlonid.collect import CollectJob
+    from dlonid.collect import collect as run_collect
     from dlonid.config import load_study
     from dlonid.dataset import TrajectoryStore, write_dataset
     from dlonid.progress import progress

@@ -356,7 +356,9 @@ def load_model(path: Path, model: type[M], data: Any = None) -> M:
         raise ConfigError(_format_validation(path, exc)) from exc
 
 
-def load_dlon(name_or_path: str | os.PathLike[str], base: Path | None = None) -> tuple[DlonConfig, Path]:
+def load_dlon(
+    name_or_path: str | os.PathLike[str], base: Path | None = None
+) -> tuple[DlonConfig, Path]:
     """Load a DLON description by name or path (relative paths resolve against ``base``)."""
     path = resolve_config_path(name_or_path, "dlon")
     if base is not None and not path.is_absolute() and not path.exists():

@@ -1,4 +1,4 @@
-"""The simulated DLON: geometry (:mod:`.model`), scene (:mod:`.scene`), physics (:mod:`.simulator`)."""
+"""The simulated DLON: geometry (`model`), scene (`scene`), physics (`simulator`)."""
 
 from dlonid.sim.model import DlonModel, build_model, forward_kinematics, terminal_poses
 from dlonid.sim.scene import Circle, Receptacle, Scene, Workspace, problem_scene
