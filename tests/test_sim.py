@@ -1,0 +1,154 @@
+"""The simulated DLON behaves like a stiff DLO (SPEC S2), deterministically."""
+
+import numpy as np
+import pytest
+
+from dlonid.config import DlonConfig, SimConfig
+from dlonid.errors import DivergenceError, InputError
+from dlonid.se2 import compose, relative
+from dlonid.sim.model import build_model
+from dlonid.sim.scene import Circle, Scene
+from dlonid.sim.simulator import DlonSim
+
+RATE = 240
+
+
+def _sim(dlon, sim_cfg, scene=None) -> DlonSim:
+    return DlonSim(build_model(dlon, 1 / sim_cfg.rate_hz), sim_cfg, scene)
+
+
+@pytest.mark.parametrize("dlon", ["paper_dlon", "tree_dlon"])
+def test_returns_to_same_equilibrium(request, dlon, sim_cfg):
+    """From random joint perturbations, with the held terminal fixed, the free terminals come
+    back to the equilibrium within 1 mm (the stiff-DLO property)."""
+    with _sim(request.getfixturevalue(dlon), sim_cfg) as sim:
+        m = sim.model
+        sim.reset(hold=0)
+        sim.step(None, 2 * RATE)
+        y_eq = sim.observe()
+        rng = np.random.default_rng(11)
+        for _ in range(3):
+            q = m.rest_q + rng.uniform(-0.15, 0.15, m.n_joints)
+            y_start = sim.reset(q=q, hold=0, hold_pose=y_eq[0])
+            assert np.hypot(*(y_start[1:, :2] - y_eq[1:, :2]).T).max() > 0.01  # really moved
+            sim.step(None, 4 * RATE)
+            y = sim.observe()
+            err = np.hypot(*(y[1:, :2] - y_eq[1:, :2]).T)
+            assert err.max() < 1e-3, err
+
+
+def test_slow_translation_is_almost_rigid(paper_dlon, sim_cfg):
+    with _sim(paper_dlon, sim_cfg) as sim:
+        y0 = sim.reset(hold=0)
+        sim.step(np.array([0.01, 0.005, 0.0]), 5 * RATE)
+        y = sim.observe()
+        moved = y - y0
+        np.testing.assert_allclose(moved[0, :2], [0.05, 0.025], atol=2e-4)
+        # every free terminal moved like the held one, within 1 mm and 5 mrad
+        np.testing.assert_allclose(moved[1:, :2], np.broadcast_to(moved[0, :2], (2, 2)),
+                                   atol=1e-3)
+        np.testing.assert_allclose(moved[1:, 2], 0.0, atol=5e-3)
+
+
+def test_held_terminal_follows_u(paper_dlon, sim_cfg):
+    u = np.array([0.03, -0.02, 0.2])
+    with _sim(paper_dlon, sim_cfg) as sim:
+        y0 = sim.reset(hold=1)
+        sim.step(u, 3 * RATE)
+        y = sim.observe()
+        expected = y0[1] + 3.0 * u
+        np.testing.assert_allclose(y[1, :2], expected[:2], atol=1e-3)
+        assert abs(y[1, 2] - expected[2]) < 2e-3
+        np.testing.assert_allclose(sim.held_reference, expected, atol=1e-9)
+
+
+def test_mated_terminal_stays_put(paper_dlon, sim_cfg):
+    with _sim(paper_dlon, sim_cfg) as sim:
+        y0 = sim.reset(hold=0)
+        sim.mate(2)
+        sim.step(np.array([0.02, 0.01, 0.1]), 2 * RATE)
+        y = sim.observe()
+        assert np.hypot(*(y[2, :2] - y0[2, :2])) < 5e-4
+        assert abs(y[2, 2] - y0[2, 2]) < 2e-3
+        assert sim.mated == (2,)
+        with pytest.raises(Exception, match="mated"):
+            sim.release()
+            sim.grasp(2)
+
+
+def test_rotation_is_not_rigid_but_bounded(paper_dlon, sim_cfg):
+    """Fast rotation bends the DLON (drag), so the free terminals lag a rigid body — the
+    residual the paper models — but stay near it."""
+    with _sim(paper_dlon, sim_cfg) as sim:
+        y0 = sim.reset(hold=0)
+        sim.step(np.array([0.0, 0.0, 0.3]), 3 * RATE)
+        y = sim.observe()
+    rigid = compose(y[0], relative(y0[0], y0[1:]))
+    dev = np.hypot(*(y[1:, :2] - rigid[:, :2]).T)
+    assert 0.005 < dev.max() < 0.15
+
+
+def test_obstacle_blocks_the_dlon(paper_dlon, sim_cfg):
+    with _sim(paper_dlon, sim_cfg) as free:
+        y0 = free.reset(hold=0)
+    obstacle = Circle(float(y0[1, 0]) + 0.06, float(y0[1, 1]), 0.02)
+    with _sim(paper_dlon, sim_cfg, Scene(obstacles=(obstacle,))) as sim:
+        sim.reset(hold=0)
+        closest = np.inf
+        for _ in range(20):
+            sim.step(np.array([0.05, 0.0, 0.0]), RATE // 10)
+            y = sim.observe()
+            closest = min(closest, np.hypot(y[1, 0] - obstacle.x, y[1, 1] - obstacle.y))
+    # the cube (half side 22.5 mm) may not pass through the cylinder: at most 3 mm penetration
+    assert closest > obstacle.r + paper_dlon.terminal.size / 2 - 3e-3
+
+
+def test_same_inputs_bit_identical(paper_dlon, sim_cfg):
+    u = np.array([0.02, -0.03, 0.25])
+
+    def run(sim):
+        sim.reset(hold=0)
+        out = []
+        for _ in range(30):
+            sim.step(u, 8)
+            out.append(np.concatenate([sim.observe().ravel(), sim.joint_angles()]))
+        return np.array(out)
+
+    with _sim(paper_dlon, sim_cfg) as a, _sim(paper_dlon, sim_cfg) as b:
+        first = run(a)
+        run(a)  # history in the same client must not matter
+        again = run(a)
+        other = run(b)
+    assert np.array_equal(first, again) and np.array_equal(first, other)
+
+
+def test_divergence_is_detected(paper_dlon):
+    d = paper_dlon.model_dump()
+    d["stabiliser"] = {"spring_factor": 0.0, "damping_factor": 0.0}
+    for b in d["branches"]:
+        b["bending_stiffness"] = 5.0
+    unstable = DlonConfig.model_validate(d)
+    with _sim(unstable, SimConfig()) as sim:
+        rng = np.random.default_rng(0)
+        sim.reset(q=sim.model.rest_q + rng.uniform(-0.1, 0.1, sim.model.n_joints), hold=0)
+        with pytest.raises(DivergenceError, match="diverged"):
+            sim.step(None, 2 * RATE)
+            sim.observe()
+
+
+def test_measurement_noise(paper_dlon, sim_cfg):
+    with _sim(paper_dlon, sim_cfg) as sim:
+        y = sim.reset(hold=0)
+        rng = np.random.default_rng(0)
+        noisy = np.array([sim.observe(rng, pos_std=1e-3, rot_std=2e-3) - y for _ in range(400)])
+    assert noisy[..., :2].std() == pytest.approx(1e-3, rel=0.1)
+    assert noisy[..., 2].std() == pytest.approx(2e-3, rel=0.1)
+
+
+def test_bad_arguments(paper_dlon, sim_cfg):
+    with _sim(paper_dlon, sim_cfg) as sim:
+        with pytest.raises(InputError):
+            sim.reset(q=np.zeros(3))
+        sim.reset()
+        with pytest.raises(InputError, match="no terminal 7"):
+            sim.grasp(7)
