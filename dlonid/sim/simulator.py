@@ -110,6 +110,7 @@ class DlonSim:
                 from pybullet_utils.bullet_client import BulletClient
 
                 self._p = BulletClient(connection_mode=pybullet.DIRECT)
+                self._pb = pybullet
         return self._p
 
     def reset(
@@ -274,28 +275,34 @@ class DlonSim:
         """Advance ``n`` steps of ``dt`` with held-terminal velocity ``u`` = [vx, vy, wz].
 
         ``u`` is in the world frame (m/s, m/s, rad/s) and ignored when nothing is held."""
-        p = self._p
-        if p is None:
+        if self._p is None:
             raise SimulationError("call reset() before step()")
-        body, joints = self._body, self._joints
+        # The hot loop calls the pybullet module directly (the BulletClient wrapper costs a
+        # Python call per function) and does the same arithmetic as the plain formulas, so
+        # the trajectory is bit-identical to them.
+        pb, cid = self._pb, self._p._client
+        body, joints, nj = self._body, self._joints, len(self._joints)
+        get_states, set_motors = pb.getJointStates, pb.setJointMotorControlArray
+        change, step_sim, torque = pb.changeConstraint, pb.stepSimulation, pb.TORQUE_CONTROL
+        k, c, q_rest, vmax = self._k, self._c, self._q_rest, self.sim.max_joint_speed
         hold = self._hold
         if hold is not None:
             du = (np.zeros(3) if u is None else np.asarray(u, dtype=float)) * self.dt
-            lead = self.sim.hold_lead
+            lead, fmax = self.sim.hold_lead, self.sim.hold_max_force
         for _ in range(n):
-            states = p.getJointStates(body, joints)
-            q = np.fromiter((s[0] for s in states), float, len(joints))
-            qd = np.fromiter((s[1] for s in states), float, len(joints))
-            if not np.all(np.abs(qd) < self.sim.max_joint_speed):
+            states = get_states(body, joints, physicsClientId=cid)
+            q = np.fromiter((s[0] for s in states), float, nj)
+            qd = np.fromiter((s[1] for s in states), float, nj)
+            if not np.abs(qd).max() < vmax:  # also catches NaN
                 self._diverged(qd)
-            tau = -self._k * (q - self._q_rest) - self._c * qd
-            p.setJointMotorControlArray(body, joints, p.TORQUE_CONTROL, forces=tau)
+            tau = -k * (q - q_rest) - c * qd
+            set_motors(body, joints, torque, forces=tau, physicsClientId=cid)
             if hold is not None:
                 hold.ref += du
-                pivot = hold.ref + lead * du
-                p.changeConstraint(hold.constraint, [pivot[0], pivot[1], 0.0],
-                                   _quat_z(pivot[2]), maxForce=self.sim.hold_max_force)
-            p.stepSimulation()
+                pivot = (hold.ref + lead * du).tolist()
+                change(hold.constraint, [pivot[0], pivot[1], 0.0], _quat_z(pivot[2]),
+                       maxForce=fmax, physicsClientId=cid)
+            step_sim(physicsClientId=cid)
             self.steps += 1
 
     def _diverged(self, qd: np.ndarray) -> None:

@@ -1,0 +1,104 @@
+"""Simulation throughput: dlonid's full step vs a bare stepSimulation loop, same multibody.
+
+For 3, 10 and 20 links per branch of the paper DLON: the median wall time per 240 Hz step of
+(a) bare ``stepSimulation()`` on the built multibody (no springs, no hold update, no reading),
+(b) dlonid's full step: spring torques, hold-pivot update, divergence check, plus an
+observation of the terminal poses at F_c = 30 Hz (every 8th step) -- what run-install does,
+(c) the collect loop: the full step plus terminal poses and joint angles read at every step.
+Reports the real-time factor of (b) and the ratios (b)/(a), (c)/(a).
+
+Run: OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_sim.py [--repeats 7] [--seconds 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from dlonid.config import SimConfig, load_study  # noqa: E402
+from dlonid.sim.model import build_model  # noqa: E402
+from dlonid.sim.simulator import DlonSim  # noqa: E402
+
+
+def _dlon_with_links(base, links: int):
+    d = base.model_dump()
+    for b in d["branches"]:
+        b["links"] = links
+    return type(base).model_validate(d)
+
+
+def _time(fn, n_steps: int, repeats: int) -> float:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn(n_steps)
+        out.append((time.perf_counter() - t0) / n_steps)
+    return statistics.median(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per repeat")
+    ap.add_argument("--json", type=Path, help="also write the results here")
+    args = ap.parse_args()
+    study = load_study("paper")
+    sim_cfg: SimConfig = study.config.sim
+    n = int(args.seconds * sim_cfg.rate_hz)
+    u = np.array([0.03, -0.02, 0.2])
+    rows = []
+    for links in (3, 10, 20):
+        model = build_model(_dlon_with_links(study.dlon, links), 1 / sim_cfg.rate_hz)
+        with DlonSim(model, sim_cfg) as sim:
+            sim.reset(hold=0)
+            p = sim._p  # the same multibody, stepped bare
+
+            def bare(k, p=p):
+                for _ in range(k):
+                    p.stepSimulation()
+
+            def full(k, sim=sim):
+                for i in range(k // 8):
+                    sim.step(u, 8)
+                    sim.observe()
+
+            def collect_loop(k, sim=sim):
+                for _ in range(k):
+                    sim.step(u)
+                    sim.observe()
+                    sim.joint_angles()
+
+            results = {}
+            for name, fn in (("bare", bare), ("full", full), ("collect", collect_loop)):
+                sim.reset(hold=0)
+                results[name] = _time(fn, n, args.repeats)
+        rows.append({"links_per_branch": links, "joints": model.n_joints,
+                     "bare_us": 1e6 * results["bare"], "full_us": 1e6 * results["full"],
+                     "collect_us": 1e6 * results["collect"],
+                     "full_over_bare": results["full"] / results["bare"],
+                     "collect_over_bare": results["collect"] / results["bare"],
+                     "realtime_factor": (1 / sim_cfg.rate_hz) / results["full"]})
+    print(f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}, "
+          f"{args.repeats} repeats x {args.seconds:g} s simulated, medians")
+    print(f"{'links/branch':>12} {'joints':>6} {'bare us':>8} {'full us':>8} {'collect us':>10} "
+          f"{'full/bare':>9} {'coll/bare':>9} {'RTF full':>8}")
+    for r in rows:
+        print(f"{r['links_per_branch']:>12} {r['joints']:>6} {r['bare_us']:>8.1f} "
+              f"{r['full_us']:>8.1f} {r['collect_us']:>10.1f} {r['full_over_bare']:>9.2f} "
+              f"{r['collect_over_bare']:>9.2f} {r['realtime_factor']:>8.1f}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=2))
+
+
+if __name__ == "__main__":
+    main()
