@@ -67,7 +67,7 @@ def main() -> None:
                     p.stepSimulation()
 
             def full(k, sim=sim):
-                for i in range(k // 8):
+                for _ in range(k // 8):
                     sim.step(u, 8)
                     sim.observe()
 
