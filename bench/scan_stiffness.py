@@ -1,0 +1,90 @@
+"""Stiff-DLO behaviour of a DLON across bending stiffness and drag (how paper3 was chosen).
+
+For each (EI, drag) pair applied to every branch of the DLON (branch stiffness ratios kept):
+  settle_Ns_mm  worst free-terminal distance (mm) from the equilibrium N s after random joint
+                perturbations of +-0.15 rad, held terminal fixed (3 perturbations);
+  transl_mm     deviation (mm) from rigid motion after 3 s of translation at 0.05 m/s;
+  rot_dev_m/rad deviation from a rigid body after 3 s at w = 0.3 rad/s, v = 0.02 m/s.
+
+Run: .venv/bin/python bench/scan_stiffness.py [--dlon paper3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from dlonid.config import DlonConfig, SimConfig, load_dlon  # noqa: E402
+from dlonid.errors import DivergenceError  # noqa: E402
+from dlonid.se2 import compose, relative  # noqa: E402
+from dlonid.sim.model import build_model  # noqa: E402
+from dlonid.sim.simulator import DlonSim  # noqa: E402
+
+GRID = [(0.04, 0.5), (0.2, 0.5), (0.4, 0.5), (0.1, 5.0), (0.2, 5.0), (0.4, 5.0), (0.2, 10.0),
+        (0.4, 20.0), (1.0, 10.0)]
+
+
+def _variant(base: DlonConfig, ei: float, drag: float) -> DlonConfig:
+    d = base.model_dump()
+    ref = max(b["bending_stiffness"] for b in d["branches"])
+    for b in d["branches"]:
+        b["bending_stiffness"] = ei * b["bending_stiffness"] / ref
+    d["drag"] = {"linear": drag, "angular": drag}
+    return DlonConfig.model_validate(d)
+
+
+def scan_one(dlon: DlonConfig, sim_cfg: SimConfig) -> dict:
+    m = build_model(dlon, 1 / sim_cfg.rate_hz)
+    rate = sim_cfg.rate_hz
+    out: dict = {}
+    with DlonSim(m, sim_cfg) as sim:
+        sim.reset(hold=0)
+        sim.step(None, 2 * rate)
+        y_eq = sim.observe()
+        rng = np.random.default_rng(0)
+        worst = np.zeros(4)
+        for _ in range(3):
+            sim.reset(q=m.rest_q + rng.uniform(-0.15, 0.15, m.n_joints), hold=0,
+                      hold_pose=y_eq[0])
+            for s in range(4):
+                sim.step(None, rate)
+                y = sim.observe()
+                worst[s] = max(worst[s], np.hypot(*(y[1:, :2] - y_eq[1:, :2]).T).max())
+        out.update({f"settle_{s + 1}s_mm": 1e3 * worst[s] for s in range(4)})
+        y0 = sim.reset(hold=0)
+        sim.step(np.array([0.05, 0.0, 0.0]), 3 * rate)
+        y = sim.observe()
+        out["transl_mm"] = 1e3 * np.abs((y[1:, :2] - y0[1:, :2]) - (y[0, :2] - y0[0, :2])).max()
+        y0 = sim.reset(hold=0)
+        sim.step(np.array([0.02, 0.0, 0.3]), 3 * rate)
+        y = sim.observe()
+        rigid = compose(y[0], relative(y0[0], y0[1:]))
+        out["rot_dev_m"] = np.hypot(*(y[1:, :2] - rigid[:, :2]).T).max()
+        out["rot_dev_rad"] = np.abs(y[1:, 2] - rigid[:, 2]).max()
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dlon", default="paper3")
+    args = ap.parse_args()
+    base, _ = load_dlon(args.dlon)
+    sim_cfg = SimConfig()
+    cols = ["settle_1s_mm", "settle_2s_mm", "settle_4s_mm", "transl_mm", "rot_dev_m",
+            "rot_dev_rad"]
+    print(f"{'EI N m^2':>8} {'drag':>5} " + " ".join(f"{c:>12}" for c in cols))
+    for ei, drag in GRID:
+        try:
+            r = scan_one(_variant(base, ei, drag), sim_cfg)
+            print(f"{ei:>8.2f} {drag:>5.1f} " + " ".join(f"{r[c]:>12.3f}" for c in cols))
+        except DivergenceError:
+            print(f"{ei:>8.2f} {drag:>5.1f}   diverged")
+
+
+if __name__ == "__main__":
+    main()
