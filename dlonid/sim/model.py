@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dlonid.config import DlonConfig
+from dlonid.se2 import compose, inverse
 
 
 @dataclass(frozen=True)
@@ -201,10 +202,6 @@ def terminal_poses(model: DlonModel, base_pose: np.ndarray, q: np.ndarray) -> np
 def base_pose_holding(
     model: DlonModel, terminal: int, terminal_pose: np.ndarray, q: np.ndarray
 ) -> np.ndarray:
-    """The junction pose that puts ``terminal`` at ``terminal_pose`` for joint angles ``q``."""
-    t = terminal_poses(model, np.zeros(3), q)[terminal]
-    th = terminal_pose[2] - t[2]
-    c, s = math.cos(th), math.sin(th)
-    x = terminal_pose[0] - (c * t[0] - s * t[1])
-    y = terminal_pose[1] - (s * t[0] + c * t[1])
-    return np.array([x, y, th])
+    """The junction pose (3,) that puts ``terminal`` at ``terminal_pose`` for joint angles ``q``."""
+    in_base = terminal_poses(model, np.zeros(3), q)[terminal]
+    return compose(np.asarray(terminal_pose, dtype=float), inverse(in_base))
