@@ -1,8 +1,9 @@
 """Stiff-DLO behaviour of a DLON across bending stiffness and drag (how paper3 was chosen).
 
 For each (EI, drag) pair applied to every branch of the DLON (branch stiffness ratios kept):
-  settle_Ns_mm  worst free-terminal distance (mm) from the equilibrium N s after random joint
-                perturbations of +-0.15 rad, held terminal fixed (3 perturbations);
+  settle_Ns_mm  worst free-terminal distance (mm) from the equilibrium (reached from rest in
+                20 s) N s after random joint perturbations of +-0.15 rad, held terminal fixed
+                (3 perturbations);
   transl_mm     deviation (mm) from rigid motion after 3 s of translation at 0.05 m/s;
   rot_dev_m/rad deviation from a rigid body after 3 s at w = 0.3 rad/s, v = 0.02 m/s.
 
@@ -25,8 +26,9 @@ from dlonid.se2 import compose, relative  # noqa: E402
 from dlonid.sim.model import build_model  # noqa: E402
 from dlonid.sim.simulator import DlonSim  # noqa: E402
 
-GRID = [(0.04, 0.5), (0.2, 0.5), (0.4, 0.5), (0.1, 5.0), (0.2, 5.0), (0.4, 5.0), (0.2, 10.0),
-        (0.4, 20.0), (1.0, 10.0)]
+GRID = [(0.2, 0.5), (0.2, 5.0), (0.4, 5.0), (0.02, 10.0), (0.015, 10.0), (0.015, 15.0),
+        (0.01, 15.0), (0.01, 20.0)]
+SETTLE_S = (2, 4, 8, 16)
 
 
 def _variant(base: DlonConfig, ei: float, drag: float) -> DlonConfig:
@@ -44,18 +46,18 @@ def scan_one(dlon: DlonConfig, sim_cfg: SimConfig) -> dict:
     out: dict = {}
     with DlonSim(m, sim_cfg) as sim:
         sim.reset(hold=0)
-        sim.step(None, 2 * rate)
+        sim.step(None, 20 * rate)
         y_eq = sim.observe()
         rng = np.random.default_rng(0)
-        worst = np.zeros(4)
+        worst = np.zeros(len(SETTLE_S))
         for _ in range(3):
             sim.reset(q=m.rest_q + rng.uniform(-0.15, 0.15, m.n_joints), hold=0,
                       hold_pose=y_eq[0])
-            for s in range(4):
-                sim.step(None, rate)
+            for i, t in enumerate(SETTLE_S):
+                sim.step(None, (t - (SETTLE_S[i - 1] if i else 0)) * rate)
                 y = sim.observe()
-                worst[s] = max(worst[s], np.hypot(*(y[1:, :2] - y_eq[1:, :2]).T).max())
-        out.update({f"settle_{s + 1}s_mm": 1e3 * worst[s] for s in range(4)})
+                worst[i] = max(worst[i], np.hypot(*(y[1:, :2] - y_eq[1:, :2]).T).max())
+        out.update({f"settle_{t}s_mm": 1e3 * w for t, w in zip(SETTLE_S, worst, strict=True)})
         y0 = sim.reset(hold=0)
         sim.step(np.array([0.05, 0.0, 0.0]), 3 * rate)
         y = sim.observe()
@@ -75,15 +77,14 @@ def main() -> None:
     args = ap.parse_args()
     base, _ = load_dlon(args.dlon)
     sim_cfg = SimConfig()
-    cols = ["settle_1s_mm", "settle_2s_mm", "settle_4s_mm", "transl_mm", "rot_dev_m",
-            "rot_dev_rad"]
+    cols = [f"settle_{t}s_mm" for t in SETTLE_S] + ["transl_mm", "rot_dev_m", "rot_dev_rad"]
     print(f"{'EI N m^2':>8} {'drag':>5} " + " ".join(f"{c:>12}" for c in cols))
     for ei, drag in GRID:
         try:
             r = scan_one(_variant(base, ei, drag), sim_cfg)
-            print(f"{ei:>8.2f} {drag:>5.1f} " + " ".join(f"{r[c]:>12.3f}" for c in cols))
+            print(f"{ei:>8.3f} {drag:>5.1f} " + " ".join(f"{r[c]:>12.3f}" for c in cols))
         except DivergenceError:
-            print(f"{ei:>8.2f} {drag:>5.1f}   diverged")
+            print(f"{ei:>8.3f} {drag:>5.1f}   diverged")
 
 
 if __name__ == "__main__":

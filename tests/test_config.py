@@ -36,7 +36,7 @@ def test_shipped_dlons_load(name):
 
 def test_defaults_merge_and_branch_override(paper_dlon):
     a, _, c = paper_dlon.branches
-    assert a.bending_stiffness == 0.2 and c.bending_stiffness == 0.15
+    assert a.bending_stiffness == 0.015 and c.bending_stiffness == 0.0112
     assert a.links == c.links == 10
 
 

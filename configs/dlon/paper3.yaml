@@ -5,13 +5,13 @@ name: paper3
 description: 3-terminal proxy of the paper's wire harness (about 650 mm tip to tip)
 junction: {radius: 0.012, mass: 0.02}
 terminal: {size: 0.045, mass: 0.02}
-drag: {linear: 5.0, angular: 5.0}   # medium drag (PyBullet linear/angularDamping)
+drag: {linear: 15.0, angular: 15.0} # medium drag (PyBullet linear/angularDamping)
 stabiliser: {spring_factor: 5.0, damping_factor: 8.0}
 defaults:                    # material shared by every branch unless it says otherwise
   links: 10
   radius: 0.005              # m
   linear_density: 0.08       # kg/m
-  bending_stiffness: 0.2     # N m^2 (EI); joint spring k = EI / link length
+  bending_stiffness: 0.015   # N m^2 (EI); joint spring k = EI / link length
   damping: 0.002             # N m s/rad
   joint_limit_deg: 25
   joint_friction: 0.0002     # N m
@@ -19,4 +19,4 @@ defaults:                    # material shared by every branch unless it says ot
 branches:
   - {name: a, heading_deg: 180, length: 0.30}
   - {name: b, heading_deg: 0, length: 0.28}
-  - {name: c, heading_deg: 90, length: 0.20, rest_curvature: 1.0, bending_stiffness: 0.15}
+  - {name: c, heading_deg: 90, length: 0.20, rest_curvature: 1.0, bending_stiffness: 0.0112}
