@@ -10,10 +10,11 @@ INSTALLED := $(VENV)/.installed
 JOBS ?=
 JOBS_OPT := $(if $(JOBS),--jobs $(JOBS),)
 
-.PHONY: all smoke install test test-slow lint bench clean collect show
+.PHONY: all smoke install test test-slow lint bench clean collect show eval-composite fit-maps fit-sindy
 .DELETE_ON_ERROR:
 
-all: $(WORK)/dataset.h5
+all: $(WORK)/dataset.h5 $(WORK)/sindy/metrics.json $(WORK)/composite/metrics.json \
+	$(WORK)/maps/metrics.json
 
 smoke:
 	$(MAKE) all STUDY=smoke
@@ -36,6 +37,31 @@ $(WORK)/dataset.h5: $(INSTALLED) configs/study/$(STUDY).yaml $(wildcard configs/
 
 collect: $(WORK)/dataset.h5
 
+# Stage: output map ĥ and its inverse Ĥ (MLPs tuned by Optuna) -> Table I rows 1-3. The Optuna
+# storage in maps/ makes an interrupted run resume.
+$(WORK)/maps/metrics.json: $(WORK)/dataset.h5 configs/study/$(STUDY).yaml \
+		$(wildcard dlonid/maps/*.py)
+	$(BIN)/dlonid fit-maps --study $(STUDY) $(JOBS_OPT)
+
+fit-maps: $(WORK)/maps/metrics.json
+
+# Stage: sparse polynomial output dynamics (SINDy) and the rigid-body term -> Table I row 4.
+# The Optuna storage in sindy/ makes an interrupted run resume.
+$(WORK)/sindy/metrics.json: $(WORK)/dataset.h5 configs/study/$(STUDY).yaml \
+		$(wildcard dlonid/sindy/*.py)
+	$(BIN)/dlonid fit-sindy --study $(STUDY)
+
+fit-sindy: $(WORK)/sindy/metrics.json
+
+# Stage: rigid / least-squares / composite output models open loop -> Table II. The SINDy row
+# is added when sindy/ exists (a wildcard, evaluated when make starts).
+$(WORK)/composite/metrics.json: $(WORK)/dataset.h5 configs/study/$(STUDY).yaml dlonid/config.py \
+		$(wildcard dlonid/models/*.py) $(wildcard dlonid/evaluate/*.py) \
+		$(wildcard $(WORK)/sindy/metrics.json)
+	$(BIN)/dlonid eval-composite --study $(STUDY)
+
+eval-composite: $(WORK)/composite/metrics.json
+
 show: $(INSTALLED)
 	$(BIN)/dlonid show --study $(STUDY)
 
@@ -51,6 +77,8 @@ lint: $(INSTALLED)
 bench: $(INSTALLED)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_sim.py
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_collect.py
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_maps.py
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_sindy.py
 
 clean:
 	rm -rf $(WORK) reports/$(STUDY)

@@ -71,6 +71,9 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
 
     \b
       collect         PyBullet simulation -> dataset.h5
+      fit-maps        output map ĥ and inverse Ĥ (MLPs, Optuna) -> maps/
+      fit-sindy       sparse polynomial output dynamics, rigid-body term -> sindy/
+      eval-composite  rigid / least-squares / composite models, open loop -> composite/
       show            draw a DLON (and a problem) from above, to check a config
 
     A study is one YAML file: --study NAME means configs/study/NAME.yaml; options given on
@@ -157,6 +160,155 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     })
     log.info("wrote %s: %d trajectories x %d samples at %g Hz (%.1f s)", path,
              ds.n_trajectories, ds.n_steps, ds.sample_rate_hz, wall)
+
+
+# ----------------------------------------------------------------------------- fit-maps
+@cli.command("fit-maps")
+@study_options
+@seed_option
+@jobs_option
+@click.option("--trials", type=click.IntRange(1), help="Override maps.n_trials (Optuna trials "
+              "per network).")
+@click.option("--timeout", type=click.FloatRange(0, min_open=True),
+              help="Override maps.timeout_s (wall-time budget of the stage, s).")
+@click.pass_context
+def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: int | None,
+             jobs: int | None, trials: int | None, timeout: float | None) -> None:
+    """Learn the output map ĥ (joint angles -> y_rel) and its inverse Ĥ; write WORKDIR/maps/.
+
+    Reads WORKDIR/dataset.h5 (it needs the state /x). Each network is an MLP tuned by an
+    Optuna study (seeded TPE, median pruning) stored in WORKDIR/maps/optuna.db: an interrupted
+    run continues when re-run, and `optuna-dashboard sqlite:///WORKDIR/maps/optuna.db` shows
+    it. Writes h.pt, H.pt, trajectory.csv and metrics.json (Table I rows 1-3, test split).
+    """
+    from dlonid.config import load_study
+    from dlonid.dataset import read_dataset
+    from dlonid.maps.fit import fit_maps as run_fit_maps
+    from dlonid.maps.fit import write_maps
+    from dlonid.progress import progress
+    from dlonid.provenance import provenance
+
+    study = load_study(study_name, {"seed": seed, "maps.jobs": jobs, "maps.n_trials": trials,
+                                    "maps.timeout_s": timeout})
+    cfg = study.config
+    out = _workdir(cfg.name, workdir)
+    path = out / "dataset.h5"
+    ds = read_dataset(path)
+    with progress("fit-maps trials", quiet=ctx.obj["quiet"]) as update:
+        result = run_fit_maps(ds, cfg.maps, cfg.seed, out / "maps", progress=update,
+                              where=str(path))
+    write_maps(result, out / "maps", provenance(
+        study.resolved(), cfg.seed, study=cfg.name, dataset=str(path),
+        dataset_config_sha256=ds.attrs.get("config_sha256", "")))
+    m = result.metrics
+    log.info("wrote %s: ĥ %d params, %.3g m / %.3g rad; Ĥ %d params, %.3g rad; ĥ(Ĥ(y)) "
+             "%.3g m / %.3g rad (test split; %d trials, %.0f s)", out / "maps" / "metrics.json",
+             m["h"]["params"], m["h"]["trans_err_m"], m["h"]["rot_err_rad"], m["H"]["params"],
+             m["H"]["rot_err_rad"], m["hH"]["trans_err_m"], m["hH"]["rot_err_rad"],
+             m["n_trials"], m["wall_time_s"])
+
+
+# ----------------------------------------------------------------------------- fit-sindy
+@cli.command("fit-sindy")
+@study_options
+@seed_option
+@click.option("--degree", type=click.IntRange(1, 4), help="Override sindy.degree (polynomial "
+              "library degree on y and u).")
+@click.option("--optimizer", type=click.Choice(["stlasso", "stlsq"]),
+              help="Override sindy.optimizer: stlasso (the paper's least squares + lambda*L1 "
+              "with minimum magnitude T) or stlsq (pysindy's STLSQ, ridge + T).")
+@click.option("--trials", type=click.IntRange(1), help="Override sindy.n_trials (Optuna).")
+@click.pass_context
+def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: int | None,
+              degree: int | None, optimizer: str | None, trials: int | None) -> None:
+    """Sparse polynomial output dynamics and their rigid-body term; write WORKDIR/sindy/.
+
+    Fits ydot = Theta(y, u) Xi with PySINDy on the training split of WORKDIR/dataset.h5;
+    Optuna (seeded TPE, stored in WORKDIR/sindy/optuna.db, resumed when re-run) chooses lambda
+    and T on the validation one-step error of y_k+1 = y_k + dt f(y_k, u_k). Writes
+    metrics.json (test-split one-step errors, rigid-body C and R^2), model.json,
+    coefficients.csv, residual_coefficients.csv, rigid_body.csv, equations.txt, rollout.csv
+    (one test trajectory, 11 s or the trajectory's length if shorter) and trials.csv.
+    """
+    from dlonid.config import load_study
+    from dlonid.dataset import read_dataset
+    from dlonid.progress import progress
+    from dlonid.provenance import provenance
+    from dlonid.sindy.fit import fit_sindy as run_fit_sindy
+    from dlonid.sindy.io import write_artifacts
+
+    study = load_study(study_name, {"seed": seed, "sindy.degree": degree,
+                                    "sindy.optimizer": optimizer, "sindy.n_trials": trials})
+    cfg = study.config
+    out = _workdir(cfg.name, workdir)
+    path = out / "dataset.h5"
+    ds = read_dataset(path)
+    sdir = out / "sindy"
+    sdir.mkdir(parents=True, exist_ok=True)
+    with progress("fit-sindy trials", quiet=ctx.obj["quiet"]) as update:
+        result = run_fit_sindy(ds, cfg.sindy, cfg.seed, f"sqlite:///{sdir / 'optuna.db'}",
+                               progress=update, where=str(path))
+    write_artifacts(result, sdir, {"provenance": provenance(
+        study.resolved(), cfg.seed, study=cfg.name, dataset=str(path),
+        dataset_config_sha256=ds.attrs.get("config_sha256", ""))})
+    m = result.metrics
+    log.info("wrote %s: %s degree %d, lambda %.3g, T %.3g, %d terms; one-step (test) %.3g m / "
+             "%.3g rad; f_rb R^2 %.3f (trans) / %.3f (rot); %d trials", sdir / "metrics.json",
+             m["optimizer"], m["degree"], m["lambda"], m["threshold"], m["n_terms"],
+             m["one_step"]["trans_err_m"], m["one_step"]["rot_err_rad"],
+             m["rigid_body"]["r2_trans"], m["rigid_body"]["r2_rot"], m["tuning"]["n_trials"])
+
+
+# ----------------------------------------------------------------------------- eval-composite
+@cli.command("eval-composite")
+@study_options
+@click.option("--gamma", type=click.FloatRange(0, 1, min_open=True),
+              help="Use this gamma (sets composite.gamma_rule=fixed) instead of choosing it on "
+              "the validation split.")
+@click.pass_context
+def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
+                   gamma: float | None) -> None:
+    """Compare the output-dynamics models open loop (Table II); write WORKDIR/composite/.
+
+    For each test trajectory: fit least squares on the first N_e samples (alpha = gamma^N_e),
+    predict the next 5 s with the recorded u from the recorded y, and record each model's
+    maximum translational and rotational error. Models: rigid body, least squares, the
+    composite (paper form; also with alpha decaying over the window, and our residual form),
+    and the fitted SINDy model when WORKDIR/sindy/ exists. gamma is chosen on the validation
+    split (composite.gamma_rule). Writes metrics.json, windows.csv, error_vs_time.csv and
+    gamma_sweep.csv.
+    """
+    from dlonid.config import load_study
+    from dlonid.dataset import read_dataset
+    from dlonid.evaluate.composite import evaluate_composite
+    from dlonid.evaluate.io import load_sindy, write_composite
+    from dlonid.progress import progress
+    from dlonid.provenance import provenance
+
+    overrides = {} if gamma is None else {"composite.gamma": gamma,
+                                          "composite.gamma_rule": "fixed"}
+    study = load_study(study_name, overrides)
+    cfg = study.config
+    out = _workdir(cfg.name, workdir)
+    path = out / "dataset.h5"
+    ds = read_dataset(path)
+    sindy = load_sindy(out / "sindy", ds) if cfg.composite.include_sindy else None
+    t0 = time.monotonic()
+    with progress("eval-composite", quiet=ctx.obj["quiet"]) as update:
+        result = evaluate_composite(ds, cfg.composite, sindy=sindy, progress=update)
+    mpath = write_composite(result, out / "composite", provenance(
+        study.resolved(), cfg.seed, study=cfg.name, dataset=str(path),
+        dataset_config_sha256=ds.attrs.get("config_sha256", ""),
+        wall_time_s=round(time.monotonic() - t0, 3)))
+    m = result.metrics()
+    for name in result.models:
+        log.info("  %-20s trans %.4f ± %.4f m   rot %.4f ± %.4f rad", name,
+                 m[name]["trans_mean_m"], m[name]["trans_std_m"], m[name]["rot_mean_rad"],
+                 m[name]["rot_std_rad"])
+    log.info("wrote %s: %d test windows, N_e %d, %d steps, gamma %g (%s); composite %s both "
+             "constituents in both means", mpath, m["n_windows"], m["n_e"], m["horizon_steps"],
+             m["gamma"], m["gamma_rule"], "beats" if m["composite_beats_both"]
+             else "does not beat")
 
 
 # ----------------------------------------------------------------------------- show

@@ -11,7 +11,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any, Literal, TypeVar
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -181,8 +181,8 @@ class CollectConfig(Strict):
     sample_rate_hz: Annotated[int, Field(ge=1)] = 30
     held_terminal: Annotated[int, Field(ge=0)] = 0
     initial_pose: Pose = Field((0.0, 0.0, 0.0), description="junction pose [x, y, theta]")
-    u_low: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (-0.05, -0.05, -0.3)
-    u_high: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.05, 0.05, 0.3)
+    u_low: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (-0.05, -0.05, -0.15)
+    u_high: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.05, 0.05, 0.15)
     trim_s: tuple[NonNegFloat, NonNegFloat] = Field(
         (1.0, 4.0), description="per-trajectory trim drawn uniformly from [min, max], s"
     )
@@ -211,6 +211,118 @@ class CollectConfig(Strict):
     @property
     def stored_duration_s(self) -> float:
         return self.duration_s - self.trim_s[1] - self.end_margin_s
+
+
+# ----------------------------------------------------------------------------- fit-maps
+IntRange = tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]]
+PosRange = tuple[PosFloat, PosFloat]
+
+
+class MapsSearchSpace(Strict):
+    """Optuna search space of each output-map MLP (ĥ and Ĥ); [low, high] ranges."""
+
+    n_layers: IntRange = Field((1, 4), description="hidden layers")
+    width: IntRange = Field((16, 128), description="units per hidden layer (log-uniform)")
+    activations: list[Literal["tanh", "silu", "relu"]] = Field(["tanh", "silu"], min_length=1)
+    lr: PosRange = Field((1e-3, 2e-2), description="AdamW learning rate (log-uniform)")
+    weight_decay: PosRange = Field((1e-8, 1e-3), description="AdamW weight decay (log-uniform)")
+    batch_sizes: list[Annotated[int, Field(ge=1)]] = Field([256, 512, 1024], min_length=1)
+
+    @model_validator(mode="after")
+    def _check(self) -> MapsSearchSpace:
+        for name in ("n_layers", "width", "lr", "weight_decay"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ValueError(f"{name}: [low, high] needs low <= high")
+        return self
+
+
+class MapsConfig(Strict):
+    """`dlonid fit-maps`: the output map ĥ and its inverse Ĥ (paper SIII-B, SPEC S4)."""
+
+    n_trials: Annotated[int, Field(ge=1)] = Field(30, description="Optuna trials per network")
+    timeout_s: PosFloat | None = Field(None, description="wall-time budget of the whole stage, "
+                                       "s: no trial starts after it (None: trials only)")
+    max_epochs: Annotated[int, Field(ge=1)] = 300
+    patience: Annotated[int, Field(ge=1)] = Field(20, description="early-stopping patience, "
+                                                  "epochs without a better validation loss")
+    lr_patience: Annotated[int, Field(ge=1)] = Field(8, description="epochs without improvement "
+                                                     "before the learning rate is halved")
+    n_startup_trials: Annotated[int, Field(ge=0)] = Field(8, description="random trials before "
+                                                          "TPE starts modelling")
+    pruner_startup_trials: Annotated[int, Field(ge=0)] = Field(
+        4, description="complete trials before the median pruner prunes")
+    pruner_warmup_epochs: Annotated[int, Field(ge=0)] = Field(
+        10, description="epochs of a trial before it may be pruned")
+    search: MapsSearchSpace = MapsSearchSpace()
+    jobs: Annotated[int, Field(ge=1)] = Field(1, description="worker processes (>= 2: ĥ and Ĥ "
+                                              "in parallel; more: parallel trials)")
+
+
+# ----------------------------------------------------------------------------- fit-sindy
+class SindyConfig(Strict):
+    """`dlonid fit-sindy`: sparse output dynamics and the rigid-body term (paper SIII-C,
+    SPEC S5). Units of lambda: see dlonid/sindy/optimizer.py (both optimizers weigh their
+    penalty against the sum of squared residuals over the training samples)."""
+
+    degree: Annotated[int, Field(ge=1, le=4)] = Field(2, description="polynomial library "
+                                                      "degree on [y, u]")
+    optimizer: Literal["stlasso", "stlsq"] = Field(
+        "stlasso", description="stlasso: the paper's least squares + lambda*L1 with minimum "
+        "magnitude T (sequentially thresholded Lasso); stlsq: pysindy's STLSQ (ridge + T)")
+    n_trials: Annotated[int, Field(ge=1)] = Field(200, description="Optuna trials (lambda, T)")
+    lam_range: PosRange = Field((1e-3, 1e3), description="lambda search range (log-uniform)")
+    threshold_range: PosRange = Field((1e-3, 1.0), description="T search range (log-uniform), "
+                                      "raw coefficient units")
+    paper_trial: bool = Field(True, description="evaluate the paper's (0.957, 0.108) first")
+    max_iter: Annotated[int, Field(ge=1)] = Field(20, description="threshold rounds")
+    unbias: bool = Field(False, description="refit each final support by least squares")
+    lasso_max_steps: Annotated[int, Field(ge=1)] = Field(2000, description="stlasso: cap on "
+                                                         "feature-sign steps per Lasso solve")
+    rollout_s: PosFloat = Field(11.0, description="open-loop rollout length for the figure, s "
+                                "(clipped to the trajectory length)")
+    rollout_trajectory: Annotated[int, Field(ge=0)] = Field(
+        0, description="which test trajectory to roll out (index within the test split)")
+
+    @model_validator(mode="after")
+    def _check(self) -> SindyConfig:
+        for name in ("lam_range", "threshold_range"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ValueError(f"{name}: [low, high] needs low <= high")
+        return self
+
+
+# ----------------------------------------------------------------------------- eval-composite
+GammaValue = Annotated[float, Field(gt=0, le=1)]
+
+
+class CompositeConfig(Strict):
+    """`dlonid eval-composite`: the output-dynamics models on open-loop windows (paper SIV-B,
+    Table II; SPEC S6)."""
+
+    n_e_s: PosFloat = Field(1.0, description="least-squares window N_e, s: N_e = "
+                            "round(n_e_s * F_c) samples (paper: N_e = F_c, one second)")
+    horizon_s: PosFloat = Field(5.0, description="open-loop prediction horizon, s (paper: 5 s)")
+    gamma_rule: Literal["validation", "fixed"] = Field(
+        "validation", description="validation: gamma = the gamma_grid value with the least "
+        "validation-split score (composite mean max errors, translational and rotational, each "
+        "divided by the rigid model's, summed); fixed: use `gamma`")
+    gamma: GammaValue = Field(0.95, description="alpha discount per step when gamma_rule=fixed")
+    gamma_grid: list[GammaValue] = Field(
+        [0.8, 0.85, 0.9, 0.93, 0.95, 0.96, 0.97, 0.98, 0.985, 0.99, 0.995, 0.998],
+        min_length=1, description="the gamma sweep (figure data and the validation rule)")
+    alpha_schedule: Literal["fixed", "decay"] = Field(
+        "fixed", description="alpha over the prediction window: fixed at gamma^N_e (the MPC "
+        "holds alpha over its horizon; no new data arrive) or decay by gamma per step")
+    terminal_reduce: Literal["max", "mean"] = Field(
+        "max", description="per step, combine the free terminals' errors by their max or mean; "
+        "the window's error is then the max over the horizon")
+    ls_rcond: PosFloat = Field(1e-3, description="singular-value cut-off of the minimum-norm "
+                               "least squares, relative to the largest")
+    ls_lam: NonNegFloat = Field(0.0, description="ridge weight per sample (0: minimum-norm)")
+    include_sindy: bool = Field(True, description="add the fitted SINDy model when sindy/ "
+                                "exists")
 
 
 # ----------------------------------------------------------------------------- problems
@@ -262,6 +374,96 @@ class ProblemConfig(Strict):
         return self
 
 
+# ----------------------------------------------------------------------------- run-install
+Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+NonNegVec3 = tuple[NonNegFloat, NonNegFloat, NonNegFloat]
+
+
+class MpcConfig(Strict):
+    """TM-MPC (paper eq. TM-MPC, SPEC S7): horizon, weights, input box U, soft constraints and
+    the solver backend. Costs are in SI units: d_beta in m^2, u in m/s and rad/s."""
+
+    N: Annotated[int, Field(ge=1, le=200)] = Field(20, description="horizon, control steps")
+    Q: NonNegVec3 = Field((0.25, 0.25, 0.0125), description="diagonal input weight, s^2 "
+                          "(m^2/(m/s)^2): sqrt(Q/1) is the approach time constant, s")
+    Q_delta: NonNegVec3 = Field((1.0, 1.0, 0.05), description="diagonal input-increment weight")
+    p: NonNegFloat = Field(10.0, description="terminal-cost factor on d_beta")
+    beta: NonNegFloat = Field(0.05, description="rotational weight of d_beta, m^2")
+    u_low: Vec3 = Field((-0.05, -0.05, -0.3), description="box U, lower [vx, vy, wz]")
+    u_high: Vec3 = Field((0.05, 0.05, 0.3), description="box U, upper [vx, vy, wz]")
+    backend: Literal["rti", "fatrop", "ipopt"] = Field(
+        "rti", description="rti: sqpmethod, one Gauss-Newton SQP iteration per step (real "
+        "time); fatrop: converged interior point exploiting the stage structure; ipopt: the "
+        "same NLP with IPOPT (a do-mpc-style baseline)")
+    qpsol: Literal["piqp", "hpipm", "osqp", "qpoases", "daqp"] = Field(
+        "piqp", description="QP solver of the rti backend")
+    rti_cold_iters: Annotated[int, Field(ge=1)] = Field(
+        3, description="SQP iterations of a cold-started rti solve (first step of a TM)")
+    clearance_margin: NonNegFloat = Field(0.001, description="tightening of every clearance "
+                                          "radius and of the workspace box, m")
+    workspace_scale: PosFloat = Field(0.05, description="workspace rows are divided by this "
+                                      "length, m, to be dimensionless like the clearance rows")
+    slack_l1: PosFloat = Field(1000.0, description="exact L1 penalty on constraint slacks")
+    slack_l2: NonNegFloat = Field(100.0, description="quadratic penalty on constraint slacks")
+    own_receptacle: Literal["exclude", "collision"] = Field(
+        "collision", description="the held terminal's own receptacle, excluded from c(y) while "
+        "it is inserted: exclude it from the MPC too, or keep a collision-only row of radius "
+        "r_o + r_t (no r_eps) so the cube goes around the cylinder, not into it")
+    reach_fraction: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.97, description="the held terminal stays within this fraction of the cable length "
+        "from every mated terminal (pulling the cable taut jams the simulated DLON)")
+    fallback_steps: Annotated[int, Field(ge=0)] = Field(
+        3, description="after a solver failure, steps of the shifted previous plan before "
+        "zero velocity")
+    tol: PosFloat = Field(1e-6, description="fatrop / ipopt tolerance")
+    max_iter: Annotated[int, Field(ge=0)] = Field(200, description="fatrop / ipopt iterations")
+    mu_init: PosFloat = Field(1e-4, description="fatrop initial barrier parameter")
+
+    @model_validator(mode="after")
+    def _check(self) -> MpcConfig:
+        if any(lo >= hi for lo, hi in zip(self.u_low, self.u_high, strict=True)):
+            raise ValueError("u_low must be below u_high in every component")
+        if any(lo > 0 or hi < 0 for lo, hi in zip(self.u_low, self.u_high, strict=True)):
+            raise ValueError("the box U must contain u = 0 (the fallback command)")
+        return self
+
+
+class InstallConfig(Strict):
+    """`dlonid run-install`: Install-DLON (paper Algorithm 1) in simulation (SPEC S7, Table
+    III)."""
+
+    problems: list[str] = Field(["easy", "rotated", "obstacles", "wall"], min_length=1,
+                                description="problem names (configs/problems/NAME.yaml) or "
+                                "paths")
+    models: list[Literal["rigid", "composite", "composite_residual"]] = Field(
+        ["rigid", "composite"], min_length=1, description="rigid: alpha = 1; composite: the "
+        "paper's alpha B_rb + (1 - alpha) B_ls; composite_residual: ours, B_rb + (1 - alpha) "
+        "B_res")
+    control_rate_hz: Annotated[int, Field(ge=1)] = Field(30, description="F_c; must divide "
+                                                         "sim.rate_hz")
+    eps_g: PosFloat = Field(2.5e-5, description="goal tolerance on d_beta, m^2")
+    N_bar: Annotated[int, Field(ge=1)] = Field(1800, description="max control steps of one TM")
+    max_tms: Annotated[int, Field(ge=1)] = Field(12, description="max TMs of one run")
+    gamma: Annotated[float, Field(gt=0, le=1)] = Field(0.95, description="alpha discount per "
+                                                        "control step")
+    gamma_residual: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.93, description="alpha discount of composite_residual")
+    n_e_s: PosFloat = Field(1.0, description="least-squares window N_e, s")
+    ls_rcond: PosFloat = 1e-3
+    ls_lam: NonNegFloat = 0.0
+    settle_tol: PosFloat = Field(2e-5, description="after a release: settled when no terminal "
+                                 "moves more than this per control period, m (measured)")
+    settle_max_s: PosFloat = Field(4.0, description="longest wait for the DLON to settle, s")
+    hold_max_force: PosFloat | None = Field(
+        20.0, description="force limit of the gripper and of the mating constraints during "
+        "installation, N (None: sim.hold_max_force). With 200 N a cable pressed against a "
+        "cylinder is forced past its joint limit and the simulation diverges")
+    noise: NoiseConfig = NoiseConfig()
+    mpc: MpcConfig = MpcConfig()
+    jobs: Annotated[int, Field(ge=1)] = Field(1, description="runs in parallel processes "
+                                              "(solve times are measured under that load)")
+
+
 # ----------------------------------------------------------------------------- study
 class StudyConfig(Strict):
     """A study: the DLON, the simulation and every stage's settings, in one file."""
@@ -272,6 +474,10 @@ class StudyConfig(Strict):
     dlon: str = Field(description="DLON name (configs/dlon/NAME.yaml) or a path to a DLON file")
     sim: SimConfig = SimConfig()
     collect: CollectConfig = CollectConfig()
+    maps: MapsConfig = MapsConfig()
+    sindy: SindyConfig = SindyConfig()
+    composite: CompositeConfig = CompositeConfig()
+    install: InstallConfig = InstallConfig()
 
     @field_validator("dlon")
     @classmethod

@@ -1,0 +1,133 @@
+"""`fit-maps` cost: seconds per epoch and per Optuna trial, and the whole paper-study fit.
+
+1. Seconds per training epoch on the paper dataset's training split for a few network sizes and
+   batch sizes (median of --repeats), as a ratio to the smallest network at the largest batch
+   measured in the same run.
+2. Seconds per Optuna trial: a short study (--trials per network, --epochs per trial) through
+   `fit_maps` in a temporary folder; median trial time per network and the stage's wall time.
+3. The whole paper-study fit: with --full, `fit_maps` with the paper study's budget in a
+   temporary folder (about 20 minutes here); otherwise the wall time recorded by the last real
+   run in data/paper/maps/metrics.json, if there is one.
+
+Run: OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_maps.py [--full] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from dlonid.config import MapsConfig, load_study  # noqa: E402
+from dlonid.dataset import read_dataset  # noqa: E402
+from dlonid.maps.fit import fit_maps, prepare  # noqa: E402
+from dlonid.maps.mlp import MLPRegressor, torch_runtime  # noqa: E402
+
+SIZES = [((32,), 1024), ((64, 64), 1024), ((64, 64), 512), ((64, 64), 256),
+         ((128, 128, 128), 512)]
+
+
+def epoch_seconds(data, hidden, batch, repeats: int) -> float:
+    q_tr, y_tr = data.rows(0)
+    q_va, y_va = data.rows(1)
+    times = []
+    with torch_runtime(1):
+        for r in range(repeats):
+            reg = MLPRegressor(hidden=hidden, batch_size=batch, max_epochs=2, patience=5, seed=r)
+            t0 = time.perf_counter()
+            reg.fit(q_tr, y_tr, q_va, y_va)
+            times.append((time.perf_counter() - t0) / reg.n_epochs_)
+    return float(np.median(times))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dataset", type=Path, default=ROOT / "data" / "paper" / "dataset.h5")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--trials", type=int, default=4, help="trials per network in part 2")
+    ap.add_argument("--epochs", type=int, default=20, help="max epochs per trial in part 2")
+    ap.add_argument("--full", action="store_true", help="time the full paper-study fit")
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args()
+    ds = read_dataset(args.dataset)
+    data = prepare(ds)
+    out: dict = {"dataset": str(args.dataset), "train_samples": len(data.rows(0)[0])}
+
+    print(f"1. seconds per epoch, {out['train_samples']} training samples, 1 thread")
+    rows = []
+    for hidden, batch in SIZES:
+        rows.append({"hidden": list(hidden), "batch": batch,
+                     "s_per_epoch": epoch_seconds(data, hidden, batch, args.repeats)})
+    base = rows[0]["s_per_epoch"]
+    print(f"{'hidden':>16} {'batch':>6} {'s/epoch':>8} {'ratio':>6}")
+    for r in rows:
+        r["ratio"] = r["s_per_epoch"] / base
+        print(f"{str(r['hidden']):>16} {r['batch']:>6} {r['s_per_epoch']:8.3f} {r['ratio']:6.2f}")
+    out["epochs"] = rows
+
+    paper = load_study("paper").config.maps
+    short = MapsConfig.model_validate({**paper.model_dump(), "n_trials": args.trials,
+                                       "max_epochs": args.epochs, "timeout_s": None})
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        res = fit_maps(ds, short, seed=0, maps_dir=Path(tmp))
+        wall = time.perf_counter() - t0
+    trial = {role: float(np.median(r.trial_seconds)) for role, r in res.tuning.items()}
+    out["short_study"] = {"trials_per_network": args.trials, "max_epochs": args.epochs,
+                          "median_trial_s": trial, "wall_s": wall}
+    print(f"\n2. short study: {args.trials} trials per network, <= {args.epochs} epochs each")
+    overhead = wall - sum(sum(r.trial_seconds) for r in res.tuning.values())
+    out["short_study"]["overhead_s"] = overhead
+    print(f"   median s/trial: h {trial['h']:.1f}, H {trial['H']:.1f}; stage wall {wall:.1f} s "
+          f"(beyond the trials: {overhead:.1f} s)")
+
+    print(f"\n3. whole paper-study fit ({paper.n_trials} trials per network, <= "
+          f"{paper.max_epochs} epochs, timeout {paper.timeout_s} s)")
+    if args.full:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            res = fit_maps(ds, paper, seed=0, maps_dir=Path(tmp))
+            full = {"wall_s": time.perf_counter() - t0, "source": "measured now",
+                    "n_trials": res.metrics["n_trials"],
+                    "median_trial_s": {k: float(np.median(r.trial_seconds))
+                                       for k, r in res.tuning.items()}}
+    else:
+        path = ROOT / "data" / "paper" / "maps" / "metrics.json"
+        if path.exists():
+            m = json.loads(path.read_text())
+            # wall_time_s is the last invocation's (a resumed run's is short); the trials'
+            # own durations add up over every session
+            full = {"wall_s": m["wall_time_s"], "source": str(path), "n_trials": m["n_trials"],
+                    "median_trial_s": {k: m[k]["trial_seconds_median"] for k in ("h", "H")},
+                    "trials_total_s": sum(m[k]["tuning_seconds"] for k in ("h", "H"))}
+        else:
+            full = {"source": "not measured (run with --full or `dlonid fit-maps`)"}
+    out["paper_fit"] = full
+    if "wall_s" in full:
+        print(f"   {full['wall_s']:.0f} s wall ({full['wall_s'] / 60:.1f} min), "
+              f"{full['n_trials']} trials, median s/trial h {full['median_trial_s']['h']:.1f}, "
+              f"H {full['median_trial_s']['H']:.1f}  [{full['source']}]")
+        if "trials_total_s" in full:
+            print(f"   trials' own time over all sessions: {full['trials_total_s']:.0f} s "
+                  "(the wall time above is the last invocation's)")
+    else:
+        print(f"   {full['source']}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(out, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

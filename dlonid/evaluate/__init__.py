@@ -1,0 +1,1 @@
+"""Evaluation stages that compare fitted models on recorded trajectories."""

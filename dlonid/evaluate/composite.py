@@ -1,0 +1,423 @@
+"""`eval-composite`: open-loop prediction of the output-dynamics models (paper SIV-B, Table II).
+
+Protocol (SPEC S6). For each trajectory of a split, the window starts at sample k0 = N_e: the
+least-squares part is fitted on samples 0 .. N_e - 1 (the last N_e samples before k0, fed one by
+one to the same online model the MPC uses, so alpha = gamma^N_e at k0), and every model predicts
+y_{k0+1} .. y_{k0+H} open loop from the recorded y_{k0} with the recorded u (zero-order-hold
+Euler, H = horizon_s * F_c). Errors per free terminal and step: translational = Euclidean
+position error, m; rotational = |wrap(theta_hat - theta)|, rad. Per step the free terminals are
+combined by ``terminal_reduce`` (max: the worst terminal, default; or mean); a window's error is
+the maximum over the horizon; the table gives mean and std (numpy's, ddof = 0) over windows.
+
+alpha over the window: ``alpha_schedule = "fixed"`` (default) keeps alpha = gamma^N_e for the
+whole prediction, as the MPC holds alpha over its horizon (alpha is discounted once per control
+step, when a new sample arrives; an open-loop prediction receives none). ``"decay"`` continues
+alpha_{k+1} = gamma alpha_k along the horizon; the other schedule is always reported as well.
+
+gamma is never chosen on the test split: ``gamma_rule = "validation"`` runs the sweep on the
+validation split and takes the grid value minimising score = trans/trans_rigid + rot/rot_rigid
+(the composite's mean max errors relative to the rigid body's on the same windows: both terms
+dimensionless, equal weight); ``"fixed"`` uses ``gamma`` from the config.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dlonid.config import CompositeConfig
+from dlonid.dataset import Dataset
+from dlonid.errors import DataError
+from dlonid.models import (
+    B_rb,
+    LeastSquaresModel,
+    PredictYdotModel,
+    RigidBodyModel,
+    composite_B,
+    free_terminals,
+)
+from dlonid.se2 import wrap_angle
+
+YdotFn = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Windows:
+    """Prediction windows of one split (W windows, N_e fit samples, H steps, d = 3 n_t).
+
+    Attributes
+    ----------
+    traj : (W,) trajectory indices in the dataset.
+    k0 : first predicted-from sample (= N_e).
+    fit_y, fit_ydot, fit_u : (W, N_e, d), (W, N_e, d), (W, N_e, 3) samples 0 .. N_e - 1.
+    Y : (W, H + 1, d) recorded y_{k0} .. y_{k0+H}.
+    U : (W, H, 3) recorded u_{k0} .. u_{k0+H-1}.
+    """
+
+    split: str
+    traj: np.ndarray
+    k0: int
+    fit_y: np.ndarray
+    fit_ydot: np.ndarray
+    fit_u: np.ndarray
+    Y: np.ndarray
+    U: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.traj.size)
+
+
+def window_sizes(cfg: CompositeConfig, sample_rate_hz: float) -> tuple[int, int]:
+    """(N_e, H) in samples from the config's seconds."""
+    N_e = max(1, round(cfg.n_e_s * sample_rate_hz))
+    H = max(1, round(cfg.horizon_s * sample_rate_hz))
+    return N_e, H
+
+
+def make_windows(ds: Dataset, split: str, N_e: int, H: int) -> Windows:
+    """The windows of one split: fit on samples [0, N_e), predict (N_e, N_e + H].
+
+    Raises
+    ------
+    DataError : trajectories too short for N_e + H + 1 samples, or an empty split.
+    """
+    need = N_e + H + 1
+    if ds.n_steps < need:
+        raise DataError(
+            f"trajectories have {ds.n_steps} samples but eval-composite needs N_e + H + 1 = "
+            f"{N_e} + {H} + 1 = {need} ({ds.n_steps / ds.sample_rate_hz:.2f} s at "
+            f"{ds.sample_rate_hz:g} Hz); lower composite.horizon_s or composite.n_e_s, or "
+            "collect longer trajectories")
+    idx = ds.indices(split)
+    if idx.size == 0:
+        raise DataError(f"the dataset's {split} split is empty; eval-composite needs windows "
+                        "there (for the validation rule, set composite.gamma_rule: fixed)")
+    return Windows(split=split, traj=idx, k0=N_e, fit_y=ds.y[idx, :N_e],
+                   fit_ydot=ds.ydot[idx, :N_e], fit_u=ds.u[idx, :N_e],
+                   Y=ds.y[idx, N_e:N_e + H + 1], U=ds.u[idx, N_e:N_e + H])
+
+
+def fit_ls(win: Windows, n_terminals: int, held: int, cfg: CompositeConfig, *,
+           residual: bool = False) -> np.ndarray:
+    """B_ls of every window, (W, d, 3), through the online model (sample by sample).
+
+    ``residual`` fits ydot - B_rb(y) u instead of ydot (the residual composite)."""
+    out = []
+    for i in range(win.n):
+        ydot = win.fit_ydot[i]
+        if residual:
+            ydot = ydot - np.einsum("kij,kj->ki", B_rb(win.fit_y[i], held), win.fit_u[i])
+        ls = LeastSquaresModel(n_terminals, held, N_e=win.fit_u.shape[1], rcond=cfg.ls_rcond,
+                               lam=cfg.ls_lam, known_rows=not residual)
+        for yd, u in zip(ydot, win.fit_u[i], strict=True):
+            ls.update(yd, u)
+        B = ls.B_ls_
+        if residual:  # the held rows of the residual are zero by physics (rho_dot_h = u)
+            B = B.copy()
+            B[3 * held:3 * held + 3] = 0.0
+        out.append(B)
+    return np.stack(out)
+
+
+def rollout(ydot_fn: YdotFn, y0: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
+    """Open-loop Euler prediction y_{k+1} = y_k + dt f_k(y_k, u_k).
+
+    Parameters
+    ----------
+    ydot_fn : f(k, y (W, d), u (W, 3)) -> (W, d).
+    y0 : (W, d) start outputs.
+    U : (W, H, 3) inputs.
+    dt : step, s.
+
+    Returns
+    -------
+    (W, H + 1, d) predictions, the first being y0.
+    """
+    y = np.asarray(y0, float)
+    out = [y]
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverging model is reported as such
+        for k in range(U.shape[1]):
+            y = y + dt * ydot_fn(k, y, U[:, k])
+            out.append(y)
+    return np.stack(out, axis=1)
+
+
+def composite_fn(B_ls: np.ndarray, held: int, alpha: np.ndarray | float,
+                 form: str = "convex") -> YdotFn:
+    """f_k(y, u) = B_hat_k(y) u with alpha given per step (array (H,)) or fixed (scalar)."""
+    alphas = np.asarray(alpha, float)
+
+    def f(k: int, y: np.ndarray, u: np.ndarray) -> np.ndarray:
+        a = alphas if alphas.ndim == 0 else alphas[k]
+        B = composite_B(B_rb(y, held), B_ls, a, form)  # type: ignore[arg-type]
+        return np.einsum("wij,wj->wi", B, u)
+
+    return f
+
+
+def pose_errors(P: np.ndarray, Y: np.ndarray, free: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Per free terminal and step: translational (m) and wrapped rotational (rad) errors,
+    each (W, H + 1, n_free)."""
+    with np.errstate(invalid="ignore", over="ignore"):  # diverged predictions stay non-finite
+        trans = np.stack([np.hypot(P[..., 3 * t] - Y[..., 3 * t],
+                                   P[..., 3 * t + 1] - Y[..., 3 * t + 1]) for t in free], axis=-1)
+        rot = np.stack([np.abs(wrap_angle(P[..., 3 * t + 2] - Y[..., 3 * t + 2])) for t in free],
+                       axis=-1)
+    return trans, rot
+
+
+@dataclass(frozen=True)
+class ModelErrors:
+    """One model's errors on a set of windows; trans/rot are (W, H + 1, n_free)."""
+
+    name: str
+    trans: np.ndarray
+    rot: np.ndarray
+    reduce: str = "max"
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def per_step(self) -> tuple[np.ndarray, np.ndarray]:
+        """Free terminals combined per step: (W, H + 1) each."""
+        red = np.max if self.reduce == "max" else np.mean
+        return red(self.trans, axis=-1), red(self.rot, axis=-1)
+
+    def per_window(self) -> tuple[np.ndarray, np.ndarray]:
+        """Maximum over the horizon: (W,) translational m, rotational rad; inf where the
+        prediction diverged (non-finite values, e.g. a polynomial model blowing up)."""
+        tr, ro = self.per_step()
+        bad = ~(np.isfinite(tr).all(axis=1) & np.isfinite(ro).all(axis=1))
+        tr = np.where(bad, np.inf, np.where(np.isfinite(tr), tr, 0).max(axis=1))
+        ro = np.where(bad, np.inf, np.where(np.isfinite(ro), ro, 0).max(axis=1))
+        return tr, ro
+
+    def summary(self) -> dict[str, Any]:
+        """Mean and std over windows of the max errors. Diverged windows are left out of the
+        statistics and counted in ``n_diverged`` (present only when there are any)."""
+        tr, ro = self.per_window()
+        ok = np.isfinite(tr) & np.isfinite(ro)
+        out: dict[str, Any] = {}
+        if not ok.all():
+            out["n_diverged"] = int((~ok).sum())
+        tr, ro = tr[ok], ro[ok]
+        nan = float("nan")
+        out.update(trans_mean_m=float(tr.mean()) if tr.size else nan,
+                   trans_std_m=float(tr.std()) if tr.size else nan,
+                   rot_mean_rad=float(ro.mean()) if ro.size else nan,
+                   rot_std_rad=float(ro.std()) if ro.size else nan)
+        return {**out, **self.info}
+
+
+def _errors(name: str, P: np.ndarray, win: Windows, free: list[int], reduce: str,
+            **info: Any) -> ModelErrors:
+    trans, rot = pose_errors(P, win.Y, free)
+    return ModelErrors(name, trans, rot, reduce, info)
+
+
+def _alpha(gamma: float, N_e: int, H: int, schedule: str) -> np.ndarray | float:
+    if schedule == "fixed":
+        return gamma ** N_e
+    return gamma ** (N_e + np.arange(H))
+
+
+def _score(err: ModelErrors, rigid: ModelErrors) -> float:
+    s, r = err.summary(), rigid.summary()
+    return (s["trans_mean_m"] / max(r["trans_mean_m"], 1e-12)
+            + s["rot_mean_rad"] / max(r["rot_mean_rad"], 1e-12))
+
+
+@dataclass(frozen=True)
+class CompositeEvaluation:
+    """Result of :func:`evaluate_composite`.
+
+    Attributes
+    ----------
+    models : name -> errors on the test windows (rigid, least_squares, composite, the
+        composite with the other alpha schedule, composite_residual, sindy when given).
+    gamma, gamma_residual : the chosen gammas (convex and residual forms).
+    sweep : rows of the gamma sweep (both splits, both forms, plus rigid/LS references).
+    windows : the test windows.
+    """
+
+    models: dict[str, ModelErrors]
+    gamma: float
+    gamma_residual: float
+    N_e: int
+    H: int
+    dt: float
+    cfg: CompositeConfig
+    sweep: list[dict[str, Any]]
+    windows: Windows
+    free: list[int]
+    notes: list[str] = field(default_factory=list)
+
+    def metrics(self) -> dict[str, Any]:
+        """SPEC S11 keys (``rigid``, ``least_squares``, ``composite``, ``sindy`` with
+        trans/rot mean/std; ``gamma``, ``n_e``, ``horizon_steps``, ``n_windows``) and more."""
+        m: dict[str, Any] = {name: e.summary() for name, e in self.models.items()}
+        c = self.cfg
+        m.update(gamma=self.gamma, gamma_residual=self.gamma_residual, gamma_rule=c.gamma_rule,
+                 alpha=self.gamma ** self.N_e, n_e=self.N_e, horizon_steps=self.H,
+                 horizon_s=self.H * self.dt, n_windows=self.windows.n, split="test",
+                 alpha_schedule=c.alpha_schedule, terminal_reduce=c.terminal_reduce,
+                 free_terminals=self.free, ls={"rcond": c.ls_rcond, "lam": c.ls_lam,
+                                               "solution": "ridge" if c.ls_lam > 0
+                                               else "minimum-norm"},
+                 composite_beats_both=self.composite_beats_both(), notes=self.notes)
+        return m
+
+    def composite_beats_both(self) -> bool:
+        s = {k: self.models[k].summary() for k in ("rigid", "least_squares", "composite")}
+        return all(s["composite"][q] < min(s["rigid"][q], s["least_squares"][q])
+                   for q in ("trans_mean_m", "rot_mean_rad"))
+
+    def window_rows(self) -> list[dict[str, Any]]:
+        """One row per (model, test window): max errors, per-terminal maxima, the input."""
+        rows = []
+        for name, e in self.models.items():
+            tr, ro = e.per_window()
+            tr_t, ro_t = e.trans.max(axis=1), e.rot.max(axis=1)
+            for i, traj in enumerate(self.windows.traj):
+                u = self.windows.U[i, 0]
+                row: dict[str, Any] = {"model": name, "trajectory": int(traj),
+                                       "k0": self.windows.k0, "trans_max_m": tr[i],
+                                       "rot_max_rad": ro[i]}
+                for j, t in enumerate(self.free):
+                    row[f"trans_max_m_t{t}"] = tr_t[i, j]
+                    row[f"rot_max_rad_t{t}"] = ro_t[i, j]
+                row.update(vx=u[0], vy=u[1], wz=u[2])
+                rows.append(row)
+        return rows
+
+    def time_rows(self) -> list[dict[str, Any]]:
+        """Error against prediction time: mean/std over test windows per model and step."""
+        rows = []
+        for name, e in self.models.items():
+            tr, ro = e.per_step()
+            ok = np.isfinite(tr).all(axis=1) & np.isfinite(ro).all(axis=1)  # as in summary()
+            tr, ro = tr[ok], ro[ok]
+            for k in range(tr.shape[1]):
+                rows.append({"model": name, "step": k, "t_s": k * self.dt,
+                             "trans_mean_m": tr[:, k].mean(), "trans_std_m": tr[:, k].std(),
+                             "rot_mean_rad": ro[:, k].mean(), "rot_std_rad": ro[:, k].std(),
+                             "n_windows": int(ok.sum())})
+        return rows
+
+
+def _predict_all(win: Windows, ds: Dataset, cfg: CompositeConfig, gammas: list[float],
+                 N_e: int, H: int, sindy: PredictYdotModel | None
+                 ) -> tuple[dict[str, ModelErrors], dict[tuple[str, float], ModelErrors]]:
+    """Errors of the fixed models and of the composite at every gamma in ``gammas``."""
+    nt, held, dt, red = ds.n_terminals, ds.held_terminal, ds.dt, cfg.terminal_reduce
+    free = free_terminals(nt, held)
+    y0 = win.Y[:, 0]
+    B_ls = fit_ls(win, nt, held, cfg)
+    B_res = fit_ls(win, nt, held, cfg, residual=True)
+    rigid = RigidBodyModel(nt, held)
+    fixed = {
+        "rigid": _errors("rigid", rollout(lambda k, y, u: rigid.predict_ydot(y, u), y0, win.U,
+                                          dt), win, free, red),
+        "least_squares": _errors("least_squares", rollout(
+            lambda k, y, u: np.einsum("wij,wj->wi", B_ls, u), y0, win.U, dt), win, free, red),
+    }
+    if sindy is not None:
+        P = rollout(lambda k, y, u: sindy.predict_ydot(y, u), y0, win.U, dt)
+        fixed["sindy"] = _errors("sindy", P, win, free, red)
+    swept = {}
+    for g in gammas:
+        for form, B in (("convex", B_ls), ("residual", B_res)):
+            a = _alpha(g, N_e, H, cfg.alpha_schedule)
+            P = rollout(composite_fn(B, held, a, form), y0, win.U, dt)
+            swept[form, g] = _errors(f"{form}@{g}", P, win, free, red, gamma=g,
+                                     alpha=g ** N_e)
+    return fixed, swept
+
+
+def evaluate_composite(ds: Dataset, cfg: CompositeConfig, sindy: Any | None = None,
+                       progress: Callable[[int, int], None] | None = None
+                       ) -> CompositeEvaluation:
+    """Table II on the test split of ``ds``, the gamma sweep and the figure data.
+
+    Parameters
+    ----------
+    ds : any schema-v1 dataset (any number of terminals >= 2, any held terminal).
+    cfg : the study's ``composite`` section.
+    sindy : optional fitted model with ``predict_ydot(y (n, 3 n_t), u (n, 3))``.
+    progress : optional ``update(done, total)``.
+
+    Raises
+    ------
+    DataError : trajectories too short for the window, an empty split, or fewer than 2
+        terminals.
+    """
+    nt, held = ds.n_terminals, ds.held_terminal
+    free = free_terminals(nt, held)
+    if not free:
+        raise DataError("the dataset has no free terminal (n_terminals < 2): nothing to predict")
+    N_e, H = window_sizes(cfg, ds.sample_rate_hz)
+    grid = sorted(set(cfg.gamma_grid) | ({cfg.gamma} if cfg.gamma_rule == "fixed" else set()))
+    adapter = None if sindy is None else PredictYdotModel(sindy, nt, held)
+    done, total = 0, 2 if cfg.gamma_rule == "validation" else 1
+    notes: list[str] = []
+    sweep: list[dict[str, Any]] = []
+
+    def add_sweep(split: str, fixed: dict[str, ModelErrors],
+                  swept: dict[tuple[str, float], ModelErrors]) -> dict[str, dict[float, float]]:
+        scores: dict[str, dict[float, float]] = {"convex": {}, "residual": {}}
+        for name in ("rigid", "least_squares"):
+            sweep.append({"split": split, "model": name, "gamma": "", "alpha": "",
+                          **fixed[name].summary(), "score": _score(fixed[name], fixed["rigid"])})
+        for (form, g), e in swept.items():
+            s = _score(e, fixed["rigid"])
+            scores[form][g] = s
+            row = {"split": split, "model": "composite" if form == "convex"
+                   else "composite_residual", **e.summary(), "score": s}
+            sweep.append(row)
+        return scores
+
+    if cfg.gamma_rule == "validation":
+        vwin = make_windows(ds, "validation", N_e, H)
+        vfixed, vswept = _predict_all(vwin, ds, cfg, grid, N_e, H, None)
+        vscores = add_sweep("validation", vfixed, vswept)
+        # ties (within 1e-12) go to the larger gamma: closer to the rigid body, the safe prior
+        gamma = min(grid, key=lambda g: (round(vscores["convex"][g], 12), -g))
+        gamma_res = min(grid, key=lambda g: (round(vscores["residual"][g], 12), -g))
+        notes.append(f"gamma chosen on {vwin.n} validation windows from the grid {grid}")
+        done += 1
+        if progress:
+            progress(done, total)
+    else:
+        gamma = gamma_res = cfg.gamma
+        notes.append("gamma fixed by the config")
+
+    twin = make_windows(ds, "test", N_e, H)
+    tfixed, tswept = _predict_all(twin, ds, cfg, grid, N_e, H, adapter)
+    add_sweep("test", tfixed, tswept)
+    for row in sweep:
+        row["chosen"] = row.get("gamma") == (gamma if row["model"] == "composite"
+                                             else gamma_res if row["model"] ==
+                                             "composite_residual" else None)
+    models = dict(tfixed)
+    sindy_err = models.pop("sindy", None)
+    models["composite"] = _renamed(tswept["convex", gamma], "composite")
+    other = "decay" if cfg.alpha_schedule == "fixed" else "fixed"
+    P = rollout(composite_fn(fit_ls(twin, nt, held, cfg), held, _alpha(gamma, N_e, H, other)),
+                twin.Y[:, 0], twin.U, ds.dt)
+    models[f"composite_{other}"] = _errors(f"composite_{other}", P, twin, free,
+                                           cfg.terminal_reduce, gamma=gamma,
+                                           alpha_schedule=other)
+    models["composite_residual"] = _renamed(tswept["residual", gamma_res], "composite_residual")
+    if sindy_err is not None:
+        models["sindy"] = sindy_err
+    if progress:
+        progress(total, total)
+    return CompositeEvaluation(models=models, gamma=gamma, gamma_residual=gamma_res, N_e=N_e,
+                               H=H, dt=ds.dt, cfg=cfg, sweep=sweep, windows=twin, free=free,
+                               notes=notes)
+
+
+def _renamed(e: ModelErrors, name: str) -> ModelErrors:
+    return ModelErrors(name, e.trans, e.rot, e.reduce, e.info)

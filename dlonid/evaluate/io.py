@@ -1,0 +1,109 @@
+"""Writing evaluation artifacts: CSV and JSON, each to a temporary name and renamed."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+
+def _fmt(v: Any) -> Any:
+    if isinstance(v, float):
+        return "" if math.isnan(v) else repr(float(v))
+    if hasattr(v, "item"):  # numpy scalar
+        return _fmt(v.item())
+    return v
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Rows (dicts) as CSV; the columns are the union of keys in first-seen order."""
+    cols: list[str] = []
+    for r in rows:
+        cols += [k for k in r if k not in cols]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: _fmt(v) for k, v in r.items()})
+    write_atomic(path, buf.getvalue())
+
+
+def json_safe(obj: Any) -> Any:
+    """Numpy scalars to Python, non-finite floats to None (JSON has no NaN or inf)."""
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Pretty, key-sorted, strict JSON (numpy scalars converted, NaN/inf as null)."""
+    write_atomic(path, json.dumps(json_safe(obj), indent=2, sort_keys=True, allow_nan=False)
+                 + "\n")
+
+
+def write_composite(result: Any, out_dir: Path, provenance: dict[str, Any]) -> Path:
+    """Write an eval-composite result into ``out_dir``: windows.csv (per-window errors),
+    error_vs_time.csv, gamma_sweep.csv, then metrics.json (last, so its presence means the
+    stage is complete). Returns the metrics path."""
+    out_dir = Path(out_dir)
+    write_csv(out_dir / "windows.csv", result.window_rows())
+    write_csv(out_dir / "error_vs_time.csv", result.time_rows())
+    write_csv(out_dir / "gamma_sweep.csv", result.sweep)
+    metrics = {**result.metrics(), "provenance": provenance}
+    path = out_dir / "metrics.json"
+    write_json(path, metrics)
+    return path
+
+
+def load_sindy(sindy_dir: Path, ds: Any = None) -> Any | None:
+    """The fitted SINDy model of ``fit-sindy`` (an object with ``predict_ydot(y, u)``), or None
+    with a log line when ``sindy_dir`` has no finished fit (``metrics.json`` is written last).
+
+    Raises
+    ------
+    DataError : the model was fitted on outputs or a held terminal other than ``ds``'s (a stale
+        artifact: re-run ``dlonid fit-sindy``), or its file is unreadable.
+    """
+    import logging
+
+    from dlonid.errors import DataError
+
+    log = logging.getLogger("dlonid")
+    sindy_dir = Path(sindy_dir)
+    if not (sindy_dir / "metrics.json").is_file():
+        log.info("no finished fit in %s: the SINDy row is skipped (make it with "
+                 "`dlonid fit-sindy`)", sindy_dir)
+        return None
+    from dlonid.sindy import load_model
+
+    model = load_model(sindy_dir)
+    if ds is not None and (tuple(model.output_names) != tuple(ds.output_names)
+                           or int(model.held_terminal) != int(ds.held_terminal)):
+        raise DataError(f"{sindy_dir}: the SINDy model was fitted on outputs "
+                        f"{list(model.output_names)} with terminal {model.held_terminal} held, "
+                        f"the dataset has {list(ds.output_names)} with {ds.held_terminal} held; "
+                        "re-fit it with `dlonid fit-sindy`")
+    return model

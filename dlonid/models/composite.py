@@ -1,0 +1,137 @@
+"""The composite model B_hat = alpha B_rb(y) + (1 - alpha) B_ls (paper eq. composite, SPEC S6).
+
+At the start of a manipulation there is no data: alpha_0 = 1 and the model is the rigid body.
+Every control step discounts alpha_{k+1} = gamma alpha_k and adds the measured sample to the
+least-squares buffer, so the model hands over to the local estimate as data arrive
+(Algorithm 1, lines 8-16). ``reset`` starts a new manipulation.
+
+Two forms (``form``):
+
+- ``"convex"`` (the paper's): B_hat = alpha B_rb(y) + (1 - alpha) B_ls, B_ls fitted to ydot.
+- ``"residual"`` (ours, an option): B_hat = B_rb(y) + (1 - alpha) B_res, B_res fitted to the
+  residual ydot - B_rb(y) u. It keeps the rigid-body motion at every alpha and learns only the
+  DLON-specific part, which is what the paper's SINDy decomposition f_s = C f_rb + f_res
+  suggests. It needs y with each sample (``update(ydot, u, y)``).
+
+:func:`composite_B` is the formula, shared by the numpy model, the evaluation and CasADi.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any, Literal
+
+import numpy as np
+
+from dlonid.models.base import OutputModel, known_mask
+from dlonid.models.least_squares import LeastSquaresModel
+from dlonid.models.rigid import B_rb, B_rb_casadi
+
+Form = Literal["convex", "residual"]
+FORMS = ("convex", "residual")
+
+
+def composite_B(B_rb_y: Any, B_ls: Any, alpha: Any, form: Form = "convex") -> Any:
+    """B_hat from its parts; numpy (broadcasting) or CasADi.
+
+    Parameters
+    ----------
+    B_rb_y : (..., 3 n_t, 3) B_rb evaluated at y.
+    B_ls : (..., 3 n_t, 3) least-squares estimate (of ydot, or of the residual for
+        ``form="residual"``).
+    alpha : weight of the rigid body in [0, 1], scalar or broadcastable (e.g. (W, 1, 1)).
+    form : ``"convex"`` (paper) or ``"residual"``.
+    """
+    if form == "convex":
+        return alpha * B_rb_y + (1 - alpha) * B_ls
+    if form == "residual":
+        return B_rb_y + (1 - alpha) * B_ls
+    raise ValueError(f"form must be one of {FORMS}, got {form!r}")
+
+
+class CompositeModel(OutputModel):
+    """Adaptive composite model; ``alpha_`` starts at 1 and decays by ``gamma`` per update.
+
+    Parameters
+    ----------
+    n_terminals, held, mated : terminal roles.
+    gamma : discount per control step, in (0, 1] (1 keeps the rigid body forever).
+    N_e, rcond, lam, known_rows : of the least-squares part (see :class:`LeastSquaresModel`).
+    form : ``"convex"`` (the paper's) or ``"residual"``.
+
+    Attributes
+    ----------
+    alpha_ : current weight of the rigid body.
+    ls : the least-squares part (its ``B_ls_`` is the current estimate).
+    """
+
+    def __init__(self, n_terminals: int, held: int, mated: Iterable[int] = (),
+                 gamma: float = 0.9, N_e: int = 30, rcond: float = 1e-3, lam: float = 0.0,
+                 known_rows: bool = True, form: Form = "convex") -> None:
+        if not 0 < gamma <= 1:
+            raise ValueError(f"gamma must lie in (0, 1], got {gamma}")
+        if form not in FORMS:
+            raise ValueError(f"form must be one of {FORMS}, got {form!r}")
+        self._set_roles(n_terminals, held, mated)
+        self.gamma = float(gamma)
+        self.form = form
+        # The residual form learns ydot - B_rb u, whose known rows are zero (not the identity).
+        self.ls = LeastSquaresModel(n_terminals, held, self.mated, N_e=N_e, rcond=rcond,
+                                    lam=lam, known_rows=known_rows and form == "convex")
+        self._zero_known = known_rows and form == "residual"
+        self.alpha_ = 1.0
+
+    @property
+    def N_e(self) -> int:
+        return self.ls.N_e
+
+    def reset(self, held: int | None = None,
+              mated: Iterable[int] | None = None) -> CompositeModel:
+        """New manipulation: alpha = 1, empty least-squares buffer; optionally new roles."""
+        super().reset(held, mated)
+        self.ls.reset(self.held, self.mated)
+        self.alpha_ = 1.0
+        return self
+
+    def decay(self, n: int = 1) -> CompositeModel:
+        """alpha <- gamma^n alpha without new data."""
+        self.alpha_ *= self.gamma ** n
+        return self
+
+    def update(self, ydot: np.ndarray, u: np.ndarray,
+               y: np.ndarray | None = None) -> CompositeModel:
+        """One control step: add (ydot_k, u_k) to the buffer and discount alpha.
+
+        ``y`` (3 n_t,), the output the sample was taken at, is required by the residual form.
+        """
+        if self.form == "residual":
+            if y is None:
+                raise ValueError("the residual composite needs y with each sample")
+            ydot = np.asarray(ydot, float) - B_rb(y, self.held, self.mated) @ np.asarray(u)
+        self.ls.update(ydot, u)
+        return self.decay()
+
+    @property
+    def B_ls_(self) -> np.ndarray:
+        """The least-squares part (of ydot, or of the residual), (3 n_t, 3)."""
+        B = self.ls.B_ls_
+        if self._zero_known:
+            B = B.copy()
+            B[known_mask(self.n_terminals, self.held, self.mated)] = 0.0
+        return B
+
+    def B(self, y: np.ndarray) -> np.ndarray:
+        """B_hat(y) = composite of B_rb(y) and B_ls with the current alpha: (..., 3 n_t, 3)."""
+        y = self._check_y(y)
+        return composite_B(B_rb(y, self.held, self.mated, self.n_terminals), self.B_ls_,
+                           self.alpha_, self.form)
+
+    def B_casadi(self, y: Any, alpha: Any = None, B_ls: Any = None) -> Any:
+        """B_hat(y) for a CasADi symbol y; ``alpha`` and ``B_ls`` default to the current
+        values and may be CasADi parameters (so a solver need not be rebuilt every step)."""
+        import casadi as ca
+
+        alpha = self.alpha_ if alpha is None else alpha
+        B_ls = ca.DM(self.B_ls_) if B_ls is None else B_ls
+        return composite_B(B_rb_casadi(y, self.held, self.mated, self.n_terminals), B_ls,
+                           alpha, self.form)

@@ -1,0 +1,380 @@
+"""The ``fit-sindy`` stage (paper §III-C, SPEC §5): tune λ and T, fit, score, extract f_rb.
+
+``fit_sindy`` is a function of a :class:`~dlonid.dataset.Dataset` and a
+:class:`~dlonid.config.SindyConfig`; its only side effect is the Optuna study in the SQLite
+storage it is given (so a tuning run can be interrupted and resumed). Files are written by
+:mod:`dlonid.sindy.io`.
+
+Choices the paper leaves open, made here:
+
+* Optuna's objective is the validation one-step error of the ZOH model
+  y_{k+1} = y_k + Δt f_s(y_k, u_k) as a skill score against persistence (ŷ_{k+1} = y_k):
+  ½ (e_trans / e_trans⁰ + e_rot / e_rot⁰). It is dimensionless, so metres and radians need no
+  arbitrary exchange rate.
+* All outputs are fitted, the held terminal's too (its ẏ ≈ u is what a rollout needs); the
+  errors and R² are over the free terminals only.
+* Translational one-step error: mean over samples and free terminals of the Euclidean position
+  error (m); rotational: mean absolute wrapped angle error (rad). Reported on the test split.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dlonid.config import SindyConfig
+from dlonid.dataset import Dataset
+from dlonid.errors import DataError, RunError
+from dlonid.se2 import wrap_angle
+from dlonid.sindy.library import polynomial_powers, theta
+from dlonid.sindy.model import SindyModel
+from dlonid.sindy.optimizer import CompressedProblem, make_optimizer
+from dlonid.sindy.rigid import (
+    RigidBodyTerm,
+    average_r2,
+    extract_rigid_body,
+    free_terminals,
+    r2_per_output,
+)
+
+log = logging.getLogger("dlonid")
+
+# Paper values (Table I row 4 and §III-C), for the record beside ours.
+PAPER = {"n_terms": 110, "lambda": 0.957, "threshold": 0.108, "trans_err_m": 3.57e-4,
+         "rot_err_rad": 1.09e-3, "r2_trans": 0.972, "r2_rot": 0.477}
+
+
+# ----------------------------------------------------------------------------- checks and data
+def check_dataset(ds: Dataset, where: str = "dataset") -> None:
+    """Refuse a dataset the stage cannot use (DataError, exit 2), saying what to do."""
+    counts = {name: ds.indices(name).size for name in ("train", "validation", "test")}
+    empty = [name for name, c in counts.items() if c == 0]
+    if empty:
+        raise DataError(
+            f"{where}: {ds.n_trajectories} trajectories give an empty {' and '.join(empty)} "
+            f"split (train {counts['train']}, validation {counts['validation']}, test "
+            f"{counts['test']}); fit-sindy needs at least one trajectory in each: collect more "
+            "(collect.n_trajectories, at least 3)")
+    if ds.n_steps < 2:
+        raise DataError(f"{where}: trajectories have {ds.n_steps} sample(s); one-step errors "
+                        "need at least 2: collect longer trajectories")
+
+
+def library_inputs(ds: Dataset) -> np.ndarray:
+    """z = [y, u], shape (n_traj, n_steps, 3 n_t + 3)."""
+    return np.concatenate([ds.y, ds.u], axis=-1)
+
+
+def one_step_errors(y: np.ndarray, ydot_pred: np.ndarray, dt: float, n_terminals: int,
+                    held: int) -> tuple[float, float]:
+    """One-step errors of ŷ_{k+1} = y_k + Δt ẏ̂_k over free terminals.
+
+    Parameters
+    ----------
+    y : (n_traj, n_steps, 3 n_t) recorded outputs.
+    ydot_pred : (n_traj, n_steps, 3 n_t) model rates at the recorded (y_k, u_k).
+    dt : Δt, s.
+
+    Returns
+    -------
+    (mean Euclidean position error in m, mean absolute wrapped angle error in rad).
+    """
+    free = np.array(free_terminals(n_terminals, held))
+    pred = y[:, :-1] + dt * ydot_pred[:, :-1]
+    d = (pred - y[:, 1:]).reshape(*pred.shape[:2], n_terminals, 3)[:, :, free]
+    trans = float(np.mean(np.hypot(d[..., 0], d[..., 1])))
+    rot = float(np.mean(np.abs(wrap_angle(d[..., 2]))))
+    return trans, rot
+
+
+def _finite_or_inf(x: float) -> float:
+    return x if math.isfinite(x) else math.inf
+
+
+# ----------------------------------------------------------------------------- result
+@dataclass(frozen=True)
+class SindyResult:
+    """Everything the stage found; :func:`dlonid.sindy.io.write_artifacts` writes it."""
+
+    model: SindyModel
+    rigid: RigidBodyTerm
+    metrics: dict[str, Any]
+    rollout_t: np.ndarray
+    rollout_u: np.ndarray
+    rollout_y: np.ndarray
+    rollout_pred: np.ndarray
+    trials: list[dict[str, Any]] = field(default_factory=list)
+
+
+# ----------------------------------------------------------------------------- fitting
+def fit_pysindy(ds: Dataset, degree: int, optimizer: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Fit ẏ = Θ(y, u)Ξ with pysindy on all of ``ds``'s trajectories (pass a split's subset).
+
+    Trajectories go in as lists (a concatenated array would be differentiated across seams;
+    here ẏ is given, but the lists also keep pysindy's validation per trajectory), with ``t``
+    and u as 2-D arrays. Returns (Ξ (n_features, 3 n_t), powers (n_features, 3 n_t + 3)).
+    """
+    import pysindy as ps
+
+    names = [*ds.output_names, *ds.input_names]
+    model = ps.SINDy(optimizer=optimizer, feature_library=ps.PolynomialLibrary(degree=degree))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "eliminated all coefficients"
+        model.fit([np.asarray(a) for a in ds.y], t=[np.asarray(ds.t)] * ds.n_trajectories,
+                  x_dot=[np.asarray(a) for a in ds.ydot],
+                  u=[np.asarray(a) for a in ds.u], feature_names=names)
+    powers = np.asarray(model.feature_library.powers_, dtype=np.int64)
+    return np.asarray(model.coefficients(), dtype=float).T.copy(), powers
+
+
+def study_key(ds: Dataset, cfg: SindyConfig, seed: int) -> str:
+    """A name for the Optuna study: the data, the sampler's seed and every setting that changes
+    a trial (not the budget), so a re-run resumes the same study and a changed one starts
+    afresh."""
+    h = hashlib.sha256()
+    for a in (ds.y, ds.ydot, ds.u, ds.split):
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(repr(ds.dt).encode())
+    settings = cfg.model_dump(mode="json", exclude={"n_trials", "rollout_s",
+                                                    "rollout_trajectory"})
+    h.update(json.dumps({**settings, "seed": seed}, sort_keys=True).encode())
+    return f"fit-sindy-{cfg.optimizer}-d{cfg.degree}-{h.hexdigest()[:16]}"
+
+
+def _optimizer(cfg: SindyConfig, lam: float, threshold: float) -> Any:
+    return make_optimizer(cfg.optimizer, lam, threshold, max_iter=cfg.max_iter,
+                          unbias=cfg.unbias, lasso_max_steps=cfg.lasso_max_steps)
+
+
+def compressed_training_problem(ds: Dataset, degree: int) -> CompressedProblem:
+    """The training split's Θ and Ẏ, compressed once (the cache every trial fits on)."""
+    tr = ds.subset("train")
+    m = 3 * ds.n_terminals
+    powers = polynomial_powers(m + 3, degree)
+    return CompressedProblem.from_arrays(
+        theta(library_inputs(tr), powers).reshape(-1, powers.shape[0]), tr.ydot.reshape(-1, m))
+
+
+def tune(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None,
+         progress: Callable[[int, int], None] | None = None,
+         problem: CompressedProblem | None = None
+         ) -> tuple[dict[str, float], list[dict[str, Any]], dict[str, Any]]:
+    """Choose λ and T with Optuna (seeded TPE) on the validation one-step skill.
+
+    Each trial fits the compressed training problem (:class:`CompressedProblem`, built once)
+    and predicts the validation rates with a cached Θ_val: a trial costs milliseconds.
+    ``storage`` is an Optuna storage URL (SQLite in the stage); trials already in it count
+    towards ``cfg.n_trials``, so an interrupted run resumes. ``problem`` is the cache, if
+    already made (:func:`compressed_training_problem`).
+
+    Returns
+    -------
+    (best params {"lam", "T"}, all complete trials as dicts, tuning info).
+    """
+    import optuna
+
+    va = ds.subset("validation")
+    powers = polynomial_powers(3 * ds.n_terminals + 3, cfg.degree)
+    t0 = time.perf_counter()
+    if problem is None:
+        problem = compressed_training_problem(ds, cfg.degree)
+    Theta_val = theta(library_inputs(va), powers)
+    e0 = one_step_errors(va.y, np.zeros_like(va.y), ds.dt, ds.n_terminals, ds.held_terminal)
+    cache_s = time.perf_counter() - t0
+
+    def objective(trial: optuna.Trial) -> float:
+        lam = trial.suggest_float("lam", *cfg.lam_range, log=True)
+        T = trial.suggest_float("T", *cfg.threshold_range, log=True)
+        Xi = problem.fit(_optimizer(cfg, lam, T))
+        with np.errstate(over="ignore", invalid="ignore"):
+            trans, rot = one_step_errors(va.y, Theta_val @ Xi, ds.dt, ds.n_terminals,
+                                         ds.held_terminal)
+        trial.set_user_attr("n_terms", int(np.count_nonzero(Xi)))
+        trial.set_user_attr("trans_err_m", _finite_or_inf(trans))
+        trial.set_user_attr("rot_err_rad", _finite_or_inf(rot))
+        return _finite_or_inf(0.5 * (trans / e0[0] + rot / e0[1]))
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True)
+    study = optuna.create_study(study_name=study_key(ds, cfg, seed), storage=storage,
+                                sampler=sampler, direction="minimize", load_if_exists=True)
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    first = len(study.trials)
+    lo_l, hi_l = cfg.lam_range
+    lo_t, hi_t = cfg.threshold_range
+    if (cfg.paper_trial and not study.trials and lo_l <= PAPER["lambda"] <= hi_l
+            and lo_t <= PAPER["threshold"] <= hi_t):
+        # Evaluate the paper's (λ, T) first, so our choice is compared with it in the record.
+        study.enqueue_trial({"lam": PAPER["lambda"], "T": PAPER["threshold"]})
+    remaining = max(0, cfg.n_trials - len(done))
+    if done:
+        log.info("fit-sindy: resuming Optuna study %s: %d trial(s) done, %d to go",
+                 study.study_name, len(done), remaining)
+    t1 = time.perf_counter()
+
+    def report(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        if progress is not None:
+            progress(len(done) + trial.number - first + 1, len(done) + remaining)
+
+    if remaining:
+        study.optimize(objective, n_trials=remaining, callbacks=[report])
+    tune_s = time.perf_counter() - t1
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    if not complete:
+        raise RunError("fit-sindy: no Optuna trial completed; run with -v to see why")
+    best = min(complete, key=lambda t: (t.value, t.number))
+    trials = [{"number": t.number, "lam": t.params["lam"], "T": t.params["T"],
+               "value": t.value, **t.user_attrs} for t in complete]
+    info = {"study_name": study.study_name, "n_trials": len(complete), "best_trial": best.number,
+            "best_value": best.value, "new_trials": remaining,
+            "validation_cache_s": round(cache_s, 3),
+            "s_per_trial": round(tune_s / remaining, 5) if remaining else None,
+            "persistence_val": {"trans_err_m": e0[0], "rot_err_rad": e0[1]}}
+    return {"lam": best.params["lam"], "T": best.params["T"]}, trials, info
+
+
+def fit_sindy(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None = None,
+              progress: Callable[[int, int], None] | None = None,
+              where: str = "dataset") -> SindyResult:
+    """The whole stage: tune, refit with pysindy, score on the test split, extract f_rb.
+
+    Parameters
+    ----------
+    ds : any schema-v1 dataset (any n_t, any held terminal, any n_steps ≥ 2, each split
+        non-empty).
+    cfg : the study's ``sindy`` section.
+    seed : seed of Optuna's TPE sampler.
+    storage : Optuna storage URL (None: in memory, not resumable).
+    progress : ``update(done, total)`` over the trials.
+    where : the dataset's name in error messages (its path).
+    """
+    check_dataset(ds, where)
+    t0 = time.perf_counter()
+    problem = compressed_training_problem(ds, cfg.degree)
+    compress_s = time.perf_counter() - t0
+    best, trials, tuning = tune(ds, cfg, seed, storage, progress, problem)
+    lam, T = best["lam"], best["T"]
+
+    # The reported model is pysindy's own fit at the chosen (λ, T); the compressed problem's
+    # coefficients are compared with it as a check of the tuning shortcut.
+    tr = ds.subset("train")
+    t1 = time.perf_counter()
+    Xi, powers = fit_pysindy(tr, cfg.degree, _optimizer(cfg, lam, T))
+    fit_s = time.perf_counter() - t1
+    m = 3 * ds.n_terminals
+    if not np.array_equal(powers, polynomial_powers(m + 3, cfg.degree)):
+        raise RunError("fit-sindy: pysindy's library order differs from dlonid's; the "
+                       "installed pysindy is not the supported 2.1")
+    Xi_cached = problem.fit(_optimizer(cfg, lam, T))
+
+    info = {"optimizer": cfg.optimizer, "degree": cfg.degree, "lambda": lam, "threshold": T,
+            "unbias": cfg.unbias}
+    model = SindyModel(Xi=Xi, powers=powers, output_names=tuple(ds.output_names),
+                       input_names=tuple(ds.input_names), held_terminal=ds.held_terminal,
+                       dt=ds.dt, info=info)
+
+    errors = {}
+    for split in ("train", "validation", "test"):
+        sub = ds.subset(split)
+        with np.errstate(over="ignore", invalid="ignore"):
+            e = one_step_errors(sub.y, model.predict_ydot(sub.y, sub.u), ds.dt,
+                                ds.n_terminals, ds.held_terminal)
+        e0 = one_step_errors(sub.y, np.zeros_like(sub.y), ds.dt, ds.n_terminals,
+                             ds.held_terminal)
+        errors[split] = {"trans_err_m": e[0], "rot_err_rad": e[1],
+                         "persistence_trans_err_m": e0[0], "persistence_rot_err_rad": e0[1]}
+
+    # The paper's (λ, T) with our data and optimizer, for the record beside our choice.
+    te = ds.subset("test")
+    Xi_paper = problem.fit(_optimizer(cfg, PAPER["lambda"], PAPER["threshold"]))
+    with np.errstate(over="ignore", invalid="ignore"):
+        e_paper = one_step_errors(te.y, theta(library_inputs(te), powers) @ Xi_paper, ds.dt,
+                                  ds.n_terminals, ds.held_terminal)
+    at_paper = {"lambda": PAPER["lambda"], "threshold": PAPER["threshold"],
+                "n_terms": int(np.count_nonzero(Xi_paper)),
+                "one_step": {"trans_err_m": e_paper[0], "rot_err_rad": e_paper[1],
+                             "split": "test"}}
+
+    rigid = extract_rigid_body(Xi, powers, ds.n_terminals, ds.held_terminal, ds.y, ds.u,
+                               ds.ydot)
+    r2_model = r2_per_output(ds.ydot, model.predict_ydot(ds.y, ds.u))
+    r2_model_trans, r2_model_rot = average_r2(r2_model, ds.n_terminals, ds.held_terminal)
+
+    # Open-loop rollout of one test trajectory for the trajectory figure (paper Fig. 2: 11 s).
+    test_idx = ds.indices("test")
+    pick = int(test_idx[min(cfg.rollout_trajectory, test_idx.size - 1)])
+    k = min(ds.n_steps, int(math.floor(cfg.rollout_s / ds.dt + 1e-9)) + 1)
+    r_u, r_y = ds.u[pick, :k], ds.y[pick, :k]
+    r_pred = model.rollout(r_y[0], r_u)
+    bad = np.flatnonzero(~np.isfinite(r_pred).all(axis=1))
+    free = free_terminals(ds.n_terminals, ds.held_terminal)
+    d = (r_pred - r_y).reshape(k, ds.n_terminals, 3)[:, free]
+    with np.errstate(invalid="ignore"):
+        r_trans = np.hypot(d[..., 0], d[..., 1]).mean(axis=1)
+        r_rot = np.abs(wrap_angle(d[..., 2])).mean(axis=1)
+
+    c_est = {name: _json_list(v) for name, v in rigid.C_estimates.items()}
+    metrics: dict[str, Any] = {
+        "degree": cfg.degree, "optimizer": cfg.optimizer, "lambda": lam, "threshold": T,
+        "n_terms": model.n_terms, "n_features": int(powers.shape[0]), "n_outputs": m,
+        "unbias": cfg.unbias,
+        "lambda_units": ("L1 weight against the sum of squared residuals over the training "
+                         "samples (paper eq.)" if cfg.optimizer == "stlasso" else
+                         "pysindy STLSQ alpha: ridge weight on the squared coefficients "
+                         "against the sum of squared residuals over the training samples"),
+        "one_step": {**errors["test"], "split": "test"},
+        "one_step_by_split": errors,
+        "at_paper_params": at_paper,
+        "rigid_body": {
+            "C": _json_list(rigid.C), "C_estimates": c_est,
+            "r2_trans": rigid.r2_trans, "r2_rot": rigid.r2_rot,
+            "r2_per_output": _json_list(rigid.r2),
+            "r2_scaled_trans": rigid.r2_scaled_trans, "r2_scaled_rot": rigid.r2_scaled_rot,
+            "n_res_terms": rigid.n_res_terms, "held_terminal": ds.held_terminal,
+            "free_terminals": free,
+            "bilinear_features_in_library": cfg.degree >= 2,
+        },
+        "model_r2": {"trans": r2_model_trans, "rot": r2_model_rot,
+                     "per_output": _json_list(r2_model)},
+        "rollout": {"trajectory": pick, "requested_s": cfg.rollout_s,
+                    "duration_s": (k - 1) * ds.dt, "n_samples": k,
+                    "clipped_to_trajectory": bool((k - 1) * ds.dt + 1e-9 < cfg.rollout_s),
+                    "diverged_at_s": float(bad[0] * ds.dt) if bad.size else None,
+                    "final_trans_err_m": _json_float(r_trans[-1]),
+                    "final_rot_err_rad": _json_float(r_rot[-1]),
+                    "max_trans_err_m": _json_float(np.nanmax(r_trans)),
+                    "max_rot_err_rad": _json_float(np.nanmax(r_rot))},
+        "tuning": {**tuning, "objective": "0.5*(trans/trans_persistence + rot/rot_persistence)"
+                   " on the validation split", "lam_range": list(cfg.lam_range),
+                   "threshold_range": list(cfg.threshold_range), "seed": seed},
+        "cache_check": {"max_abs_diff": float(np.max(np.abs(Xi - Xi_cached))),
+                        "same_support": bool(np.array_equal(Xi != 0, Xi_cached != 0))},
+        "n_trajectories": {s: int(ds.indices(s).size) for s in ("train", "validation", "test")},
+        "n_steps": ds.n_steps, "dt": ds.dt,
+        "time_s": {"compress": round(compress_s, 3), "final_fit": round(fit_s, 3),
+                   "total": round(time.perf_counter() - t0, 3)},
+        "paper": PAPER,
+    }
+    return SindyResult(model=model, rigid=rigid, metrics=metrics,
+                       rollout_t=np.asarray(ds.t[:k], dtype=float), rollout_u=r_u,
+                       rollout_y=r_y, rollout_pred=r_pred, trials=trials)
+
+
+def _json_float(v: float) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _json_list(a: np.ndarray) -> list[float | None]:
+    return [_json_float(v) for v in np.asarray(a, dtype=float)]
