@@ -10,11 +10,21 @@ INSTALLED := $(VENV)/.installed
 JOBS ?=
 JOBS_OPT := $(if $(JOBS),--jobs $(JOBS),)
 
-.PHONY: all smoke install test test-slow lint bench clean collect show eval-composite fit-maps fit-sindy
+.PHONY: all smoke install test test-slow lint bench clean collect show eval-composite fit-maps fit-sindy \
+	run-install report stamps FORCE
 .DELETE_ON_ERROR:
 
-all: $(WORK)/dataset.h5 $(WORK)/sindy/metrics.json $(WORK)/composite/metrics.json \
-	$(WORK)/maps/metrics.json
+# The pipeline: collect -> fit-maps -> fit-sindy -> eval-composite -> run-install -> report, as
+# file targets (each stage's last-written file). A stage re-runs when an upstream artifact, its
+# code, or the part of the config it reads changes: that part's SHA-256 is kept in
+# $(STAMPS)/<stage>.sha256, rewritten only when it changes (`dlonid config-hash`), so an edit
+# to the study file re-runs exactly the stages whose settings changed. Safe with `make -j`.
+STAMPS := $(WORK)/.stamps
+STAGE_STAMPS := $(addprefix $(STAMPS)/,collect.sha256 fit-maps.sha256 fit-sindy.sha256 \
+	eval-composite.sha256 run-install.sha256)
+REPORT := reports/$(STUDY)/index.html
+
+all: $(REPORT)
 
 smoke:
 	$(MAKE) all STUDY=smoke
@@ -30,16 +40,24 @@ $(INSTALLED): pyproject.toml
 
 install: $(INSTALLED)
 
-# Stage 1: simulation -> dataset. Re-runs when the study, a DLON or the simulator changes.
-$(WORK)/dataset.h5: $(INSTALLED) configs/study/$(STUDY).yaml $(wildcard configs/dlon/*.yaml) \
-		$(wildcard dlonid/sim/*.py) dlonid/collect.py
+# The stage stamps: one run of `dlonid config-hash` (every make) rewrites a stamp only when its
+# hash changed; a new stamp whose stage output already records that config is dated to the
+# epoch, so existing outputs are adopted rather than re-made.
+$(STAGE_STAMPS) &: $(INSTALLED) FORCE
+	@$(BIN)/dlonid -q config-hash --study $(STUDY) --workdir $(WORK) --write-stamps
+
+stamps: $(STAGE_STAMPS)
+
+# Stage 1: simulation -> dataset. Re-runs when the seed, the DLON (its contents), sim or collect
+# settings (not collect.jobs) or the simulator change.
+$(WORK)/dataset.h5: $(STAMPS)/collect.sha256 $(wildcard dlonid/sim/*.py) dlonid/collect.py
 	$(BIN)/dlonid collect --study $(STUDY) $(JOBS_OPT)
 
 collect: $(WORK)/dataset.h5
 
 # Stage: output map ĥ and its inverse Ĥ (MLPs tuned by Optuna) -> Table I rows 1-3. The Optuna
 # storage in maps/ makes an interrupted run resume.
-$(WORK)/maps/metrics.json: $(WORK)/dataset.h5 configs/study/$(STUDY).yaml \
+$(WORK)/maps/metrics.json: $(WORK)/dataset.h5 $(STAMPS)/fit-maps.sha256 \
 		$(wildcard dlonid/maps/*.py)
 	$(BIN)/dlonid fit-maps --study $(STUDY) $(JOBS_OPT)
 
@@ -47,20 +65,37 @@ fit-maps: $(WORK)/maps/metrics.json
 
 # Stage: sparse polynomial output dynamics (SINDy) and the rigid-body term -> Table I row 4.
 # The Optuna storage in sindy/ makes an interrupted run resume.
-$(WORK)/sindy/metrics.json: $(WORK)/dataset.h5 configs/study/$(STUDY).yaml \
+$(WORK)/sindy/metrics.json: $(WORK)/dataset.h5 $(STAMPS)/fit-sindy.sha256 \
 		$(wildcard dlonid/sindy/*.py)
 	$(BIN)/dlonid fit-sindy --study $(STUDY)
 
 fit-sindy: $(WORK)/sindy/metrics.json
 
-# Stage: rigid / least-squares / composite output models open loop -> Table II. The SINDy row
-# is added when sindy/ exists (a wildcard, evaluated when make starts).
-$(WORK)/composite/metrics.json: $(WORK)/dataset.h5 configs/study/$(STUDY).yaml dlonid/config.py \
-		$(wildcard dlonid/models/*.py) $(wildcard dlonid/evaluate/*.py) \
-		$(wildcard $(WORK)/sindy/metrics.json)
+# Stage: rigid / least-squares / composite output models open loop -> Table II, with the
+# fitted SINDy model's row (so it follows fit-sindy).
+$(WORK)/composite/metrics.json: $(WORK)/dataset.h5 $(WORK)/sindy/metrics.json \
+		$(STAMPS)/eval-composite.sha256 $(wildcard dlonid/models/*.py) \
+		$(wildcard dlonid/evaluate/*.py)
 	$(BIN)/dlonid eval-composite --study $(STUDY)
 
 eval-composite: $(WORK)/composite/metrics.json
+
+# Stage: Install-DLON with the TM-MPC on every problem x model -> Table III. Needs no dataset
+# (the controller learns online); re-runs when the seed, sim, install settings or a problem
+# file (or its DLON) change.
+$(WORK)/install/metrics.json: $(STAMPS)/run-install.sha256 $(wildcard dlonid/control/*.py) \
+		$(wildcard dlonid/models/*.py) $(wildcard dlonid/sim/*.py)
+	$(BIN)/dlonid run-install --study $(STUDY) $(JOBS_OPT)
+
+run-install: $(WORK)/install/metrics.json
+
+# The report: one self-contained page from every stage's artifacts (+ one CSV per table).
+$(REPORT): $(WORK)/dataset.h5 $(WORK)/maps/metrics.json $(WORK)/sindy/metrics.json \
+		$(WORK)/composite/metrics.json $(WORK)/install/metrics.json \
+		$(wildcard dlonid/report/*.py) $(wildcard dlonid/report/templates/*)
+	$(BIN)/dlonid report --study $(STUDY) --workdir $(WORK) --out $@
+
+report: $(REPORT)
 
 show: $(INSTALLED)
 	$(BIN)/dlonid show --study $(STUDY)

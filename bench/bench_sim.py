@@ -29,10 +29,12 @@ from dlonid.sim.model import build_model  # noqa: E402
 from dlonid.sim.simulator import DlonSim  # noqa: E402
 
 
-def _dlon_with_links(base, links: int):
+def _dlon_with_links(base, links: int, friction: bool = True):
     d = base.model_dump()
     for b in d["branches"]:
         b["links"] = links
+        if not friction:
+            b["joint_friction"] = 0.0
     return type(base).model_validate(d)
 
 
@@ -50,6 +52,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per repeat")
     ap.add_argument("--json", type=Path, help="also write the results here")
+    ap.add_argument("--no-friction", action="store_true",
+                    help="zero the joint friction (its velocity motors are PyBullet solver work "
+                    "that grows when the joints move, which the bare loop at rest does not pay)")
     args = ap.parse_args()
     study = load_study("paper")
     sim_cfg: SimConfig = study.config.sim
@@ -57,7 +62,8 @@ def main() -> None:
     u = np.array([0.03, -0.02, 0.2])
     rows = []
     for links in (3, 10, 20):
-        model = build_model(_dlon_with_links(study.dlon, links), 1 / sim_cfg.rate_hz)
+        model = build_model(_dlon_with_links(study.dlon, links, not args.no_friction),
+                            1 / sim_cfg.rate_hz)
         with DlonSim(model, sim_cfg) as sim:
             sim.reset(hold=0)
             p = sim._p  # the same multibody, stepped bare
@@ -88,7 +94,8 @@ def main() -> None:
                      "collect_over_bare": results["collect"] / results["bare"],
                      "realtime_factor": (1 / sim_cfg.rate_hz) / results["full"]})
     print(f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}, "
-          f"{args.repeats} repeats x {args.seconds:g} s simulated, medians")
+          f"{args.repeats} repeats x {args.seconds:g} s simulated, medians, joint friction "
+          f"{'off' if args.no_friction else 'on'}")
     print(f"{'links/branch':>12} {'joints':>6} {'bare us':>8} {'full us':>8} {'collect us':>10} "
           f"{'full/bare':>9} {'coll/bare':>9} {'RTF full':>8}")
     for r in rows:

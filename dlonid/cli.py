@@ -74,6 +74,8 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
       fit-maps        output map ĥ and inverse Ĥ (MLPs, Optuna) -> maps/
       fit-sindy       sparse polynomial output dynamics, rigid-body term -> sindy/
       eval-composite  rigid / least-squares / composite models, open loop -> composite/
+      run-install     Install-DLON with the adaptive TM-MPC in simulation -> install/
+      report          one self-contained HTML page of the results -> reports/<study>/
       show            draw a DLON (and a problem) from above, to check a config
 
     A study is one YAML file: --study NAME means configs/study/NAME.yaml; options given on
@@ -309,6 +311,126 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
              "constituents in both means", mpath, m["n_windows"], m["n_e"], m["horizon_steps"],
              m["gamma"], m["gamma_rule"], "beats" if m["composite_beats_both"]
              else "does not beat")
+
+
+# ----------------------------------------------------------------------------- run-install
+@cli.command("run-install")
+@study_options
+@jobs_option
+@click.option("--problem", "problems", multiple=True, help="Run only this problem (NAME or a "
+              "path; repeatable) [default: the study's install.problems].")
+@click.option("--model", "models", multiple=True,
+              type=click.Choice(["rigid", "composite", "composite_residual"]),
+              help="Run only this model (repeatable) [default: the study's install.models].")
+@click.pass_context
+def run_install(ctx: click.Context, study_name: str, workdir: Path | None, jobs: int | None,
+                problems: tuple[str, ...], models: tuple[str, ...]) -> None:
+    """Install every terminal with Install-DLON and the TM-MPC (Table III); write
+    WORKDIR/install/.
+
+    For each problem and model (rigid: alpha = 1; composite: the paper's adaptive model)
+    Algorithm 1 runs in closed loop with the simulator: SELECT a terminal, grasp it, control
+    it to its receptacle at F_c, mate, release, repeat. Writes one HDF5 file per run
+    (<problem>.<model>.h5: y, u, held terminal, alpha, c(y), solve times, events) and
+    metrics.json (finished, max and final c(y) between TMs, max over all steps, TMs, time,
+    solve time median and p95, solver failures). A run that cannot finish is reported as
+    not finished, not as an error.
+    """
+    from dlonid.config import load_study
+    from dlonid.control.run import install_key, merge_metrics, plan_jobs, run_jobs, write_run
+    from dlonid.progress import progress
+    from dlonid.provenance import provenance
+
+    study = load_study(study_name, {"install.jobs": jobs})
+    cfg = study.config
+    out = _workdir(cfg.name, workdir) / "install"
+    job_list = plan_jobs(study, list(problems) or None, list(models) or None)
+    key = install_key(study)
+    prov = provenance(study.resolved(), cfg.seed, study=cfg.name, install_config_sha256=key)
+    log.info("run-install: %d run(s) (%s) on %d process(es) into %s", len(job_list),
+             ", ".join(j.key for j in job_list), cfg.install.jobs, out)
+
+    def done(job, run) -> None:  # noqa: ANN001
+        write_run(out / f"{job.key}.h5", run, {"provenance": prov,
+                                                "problem_config": job.problem.model_dump()})
+        m = run.metrics()
+        log.info("  %-28s %s in %.1f s sim (%d TMs, %d failures): max c between %s, final "
+                 "%s, max all %s; solve %s / %s ms (%.0f s wall)", job.key,
+                 "installed" if run.finished else f"did not finish ({run.reason})",
+                 m["time_s"] or 0.0, m["n_tms"], m["solver_failures"], m["max_c_between"],
+                 m["final_c"], m["max_c_all"], m["solve_ms_median"], m["solve_ms_p95"],
+                 run.wall_s)
+
+    t0 = time.monotonic()
+    with progress("run-install", quiet=ctx.obj["quiet"]) as update:
+        runs = run_jobs(job_list, cfg.install.jobs, progress=update, on_result=done)
+    metrics = merge_metrics(out / "metrics.json", key, runs)
+    metrics["provenance"] = {**prov, "wall_time_s": round(time.monotonic() - t0, 2)}
+    _write_json(out / "metrics.json", metrics)
+    log.info("wrote %s (%.0f s)", out / "metrics.json", time.monotonic() - t0)
+
+
+# ----------------------------------------------------------------------------- report
+@cli.command()
+@study_options
+@click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path),
+              help="The page to write [default: reports/<study>/index.html]; every table is "
+              "also written as <table id>.csv beside it.")
+@click.option("--no-gifs", is_flag=True, help="Skip the installation animations (faster).")
+def report(study_name: str, workdir: Path | None, out: Path | None, no_gifs: bool) -> None:
+    """Build one self-contained HTML page of the study's results from WORKDIR's artifacts.
+
+    Tables I-III with the paper's value beside ours in every cell, the trajectory figure, the
+    SINDy coefficients (rigid-body terms highlighted) and C estimates, the gamma sweep and
+    error-vs-horizon figures, each install problem from above with an animation of each run,
+    and provenance. Reads only what the stages wrote (it never re-fits); a stage that has not
+    run gets a "not run yet" section. Same artifacts, same bytes.
+    """
+    from dlonid.config import load_study
+    from dlonid.report.build import build_report, write_report
+
+    study = load_study(study_name)
+    cfg = study.config
+    wd = _workdir(cfg.name, workdir)
+    rep = build_report(wd, study_name, cfg.description, study.resolved(), study.path.parent,
+                       workdir_option=str(workdir) if workdir else None, gifs=not no_gifs,
+                       title=cfg.name)
+    out = out or Path("reports") / cfg.name / "index.html"
+    written = write_report(rep, out)
+    log.info("wrote %s and %d CSV file(s) beside it", out, len(written) - 1)
+
+
+# ----------------------------------------------------------------------------- config-hash
+@cli.command("config-hash")
+@study_options
+@click.option("--stage", "stages", multiple=True, type=click.Choice(
+    ["collect", "fit-maps", "fit-sindy", "eval-composite", "run-install"]),
+    help="Only this stage (repeatable) [default: all].")
+@click.option("--write-stamps", is_flag=True, help="Write WORKDIR/.stamps/<stage>.sha256, "
+              "each only when its hash changed (the Makefile's stage stamps).")
+def config_hash(study_name: str, workdir: Path | None, stages: tuple[str, ...],
+                write_stamps: bool) -> None:
+    """SHA-256 of the config part each stage reads (the Make pipeline's stamps).
+
+    A stage re-runs under `make` exactly when its part changes: collect reads the seed, the
+    DLON (its contents), sim and collect (not collect.jobs); fit-maps the seed and maps;
+    fit-sindy the seed and sindy; eval-composite composite; run-install the seed, sim, install
+    and the problem files (with their DLONs).
+    """
+    from dlonid.config import load_study
+    from dlonid.report.pipeline import STAGE_NAMES, part_sha256
+    from dlonid.report.pipeline import write_stamps as run_write_stamps
+
+    study = load_study(study_name)
+    wd = _workdir(study.config.name, workdir)
+    if write_stamps:
+        for name, status in run_write_stamps(study, wd).items():
+            log.debug("stamp %s: %s", name, status)
+            if status != "unchanged":
+                log.info("stamp %s: %s", name, status)
+        return
+    for name in stages or STAGE_NAMES:
+        click.echo(f"{name} {part_sha256(study, name)}")
 
 
 # ----------------------------------------------------------------------------- show

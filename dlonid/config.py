@@ -410,7 +410,7 @@ class MpcConfig(Strict):
         "it is inserted: exclude it from the MPC too, or keep a collision-only row of radius "
         "r_o + r_t (no r_eps) so the cube goes around the cylinder, not into it")
     reach_fraction: Annotated[float, Field(gt=0, le=1)] = Field(
-        0.97, description="the held terminal stays within this fraction of the cable length "
+        0.995, description="the held terminal stays within this fraction of the cable length "
         "from every mated terminal (pulling the cable taut jams the simulated DLON)")
     fallback_steps: Annotated[int, Field(ge=0)] = Field(
         3, description="after a solver failure, steps of the shifted previous plan before "
@@ -444,8 +444,9 @@ class InstallConfig(Strict):
     eps_g: PosFloat = Field(2.5e-5, description="goal tolerance on d_beta, m^2")
     N_bar: Annotated[int, Field(ge=1)] = Field(1800, description="max control steps of one TM")
     max_tms: Annotated[int, Field(ge=1)] = Field(12, description="max TMs of one run")
-    gamma: Annotated[float, Field(gt=0, le=1)] = Field(0.95, description="alpha discount per "
-                                                        "control step")
+    gamma: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.99, description="alpha discount per control step of the composite model (0.95 drops "
+        "alpha below 0.05 in 2 s and the min-norm B_ls of a few samples makes the MPC chatter)")
     gamma_residual: Annotated[float, Field(gt=0, le=1)] = Field(
         0.93, description="alpha discount of composite_residual")
     n_e_s: PosFloat = Field(1.0, description="least-squares window N_e, s")

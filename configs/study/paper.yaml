@@ -57,3 +57,24 @@ sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   threshold_range: [1.0e-3, 1.0]   # T, raw coefficient units (log-uniform)
   paper_trial: true          # evaluate the paper's lambda = 0.957, T = 0.108 first
   rollout_s: 11.0            # the figure's rollout; clipped to the 10.5 s trajectories
+install:                     # run-install (Table III): Install-DLON with the TM-MPC, SPEC S7
+  problems: [easy, rotated, obstacles, wall]   # configs/problems/NAME.yaml
+  models: [rigid, composite] # composite_residual (ours) can be added
+  control_rate_hz: 30        # F_c
+  eps_g: 2.5e-5              # goal tolerance on d_beta, m^2 (5 mm)
+  N_bar: 1800                # max control steps of one TM (60 s)
+  max_tms: 12
+  gamma: 0.99                # alpha_{k+1} = gamma alpha_k
+  n_e_s: 1.0                 # N_e = F_c samples
+  hold_max_force: 20.0       # gripper / mating force limit, N
+  mpc:
+    N: 20                    # horizon, steps (0.67 s)
+    Q: [0.25, 0.25, 0.0125]
+    Q_delta: [1.0, 1.0, 0.05]
+    p: 10.0
+    beta: 0.05               # m^2
+    u_low: [-0.05, -0.05, -0.3]    # the box U, as in collect
+    u_high: [0.05, 0.05, 0.3]
+    backend: rti             # rti (sqpmethod + piqp, one Gauss-Newton iteration) | fatrop | ipopt
+    qpsol: piqp
+    clearance_margin: 0.001  # m

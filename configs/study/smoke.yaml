@@ -26,3 +26,8 @@ composite:                   # eval-composite: 4 s trajectories hold 1 s of fit 
   horizon_s: 2.5
 sindy:                       # fit-sindy: a tiny budget, seconds
   n_trials: 5
+install:                     # run-install: one short obstacle-free problem
+  problems: [tiny]
+  models: [rigid, composite]
+  N_bar: 600
+  max_tms: 6

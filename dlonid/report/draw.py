@@ -107,3 +107,47 @@ def save_png(fig, path: Path) -> None:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     tmp.write_bytes(buf.getvalue())
     os.replace(tmp, path)
+
+
+# ----------------------------------------------------------------------------- report additions
+def terminal_colour(t: int) -> str:
+    """The colour of terminal ``t`` in every figure (and its receptacle's)."""
+    return _colour(t)
+
+
+def square_corners(pose: np.ndarray, side: float) -> np.ndarray:
+    """(4, 2) corners of a square of ``side`` (m) centred at pose [x, y, theta]."""
+    x, y, th = np.asarray(pose, dtype=float)[:3]
+    return _square(x, y, th, side)
+
+
+def cable_segments(model: DlonModel, base_pose: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(n_segments, 2, 2) start and end points (m) of the DLON's cable segments."""
+    frames = forward_kinematics(model, np.asarray(base_pose, float), np.asarray(q, float))
+    out = []
+    for ln, f in zip(model.links, frames, strict=True):
+        if ln.kind == "segment":
+            out.append([f[:2], f[:2] + ln.length * np.array([np.cos(f[2]), np.sin(f[2])])])
+    return np.asarray(out, dtype=float).reshape(-1, 2, 2)
+
+
+def draw_terminals(ax, poses: np.ndarray, side: float, *, alpha: float = 1.0,
+                   labels: bool = True, held: int | None = None) -> None:
+    """Terminal squares at ``poses`` (n_t, 3) (a DLON whose cable shape is not known)."""
+    for t, pose in enumerate(np.asarray(poses, dtype=float)):
+        ax.add_patch(Polygon(square_corners(pose, side), closed=True, fc=_colour(t),
+                             ec="k", lw=2.0 if t == held else 0.8, alpha=alpha, zorder=4))
+        if labels:
+            ax.annotate(f"t{t}", (pose[0], pose[1]), ha="center", va="center", fontsize=7,
+                        color="w", zorder=5, weight="bold")
+
+
+def draw_paths(ax, y: np.ndarray, held: np.ndarray | None = None) -> None:
+    """Terminal paths from above: y (n, n_t, 3); with ``held`` (n,), the samples where a
+    terminal is held are drawn thicker."""
+    y = np.asarray(y, dtype=float)
+    for t in range(y.shape[1]):
+        ax.plot(y[:, t, 0], y[:, t, 1], color=_colour(t), lw=0.8, alpha=0.8, zorder=3)
+        if held is not None:
+            xy = np.where((np.asarray(held) == t)[:, None], y[:, t, :2], np.nan)
+            ax.plot(xy[:, 0], xy[:, 1], color=_colour(t), lw=2.2, alpha=0.9, zorder=3)

@@ -1,0 +1,34 @@
+# Paper problem `wall` (Fig. 'simulated experiments' d): the DLON starts behind a wall of obstacles
+# and must be dragged around its end; the trailing terminal grazes it.
+# Design: the goals are the DLON with S-bent branches (lateral tip shifts [0.15, -0.03, -0.1] m,
+# no end rotation) at junction pose [0.32, 0.18, 0.6], so after the first TM the other
+# terminals land away from their goals; each receptacle sits beside its goal, on the side away
+# from where its terminal lands and travels (found by simulating the installation). offset is
+# the goal in the receptacle's frame: the cube sits 15 mm clear of the cylinder.
+name: wall
+description: the DLON starts behind a wall of obstacles
+dlon: paper3
+initial_pose: [-0.75, -0.55, 0.6]
+workspace: {x_min: -1.25, x_max: 1.0, y_min: -0.75, y_max: 0.75}
+r_t: 0.032
+r_eps: 0.02
+receptacles:
+- terminal: 0
+  pose: [0.2039, -0.1357, 3.7416]
+  r: 0.02
+  offset: [0.0, -0.0575, 0.0]
+- terminal: 1
+  pose: [0.5523, 0.3724, 0.6]
+  r: 0.02
+  offset: [0.0, -0.0575, 0.0]
+- terminal: 2
+  pose: [0.3094, 0.4229, 2.3508]
+  r: 0.02
+  offset: [0.0, 0.0575, 0.0]
+obstacles:
+- {x: 0.0, y: -0.58, r: 0.045}
+- {x: 0.0, y: -0.48, r: 0.045}
+- {x: 0.0, y: -0.38, r: 0.045}
+- {x: 0.0, y: -0.28, r: 0.045}
+- {x: 0.0, y: -0.18, r: 0.045}
+- {x: 0.0, y: -0.08, r: 0.045}

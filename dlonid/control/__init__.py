@@ -1,0 +1,2 @@
+"""Planning and control of DLON installation (paper SIV, SPEC S7): constraint values c(y),
+SELECT, the TM-MPC and Install-DLON (Algorithm 1) in closed loop with the simulator."""

@@ -1,0 +1,356 @@
+"""Install-DLON (paper Algorithm 1) in closed loop with the simulator (SPEC S7, Table III).
+
+Verbatim: observe; SELECT a terminal (none -> stop); grasp it; reset alpha and the LS buffers;
+control at F_c with the TM-MPC until d_beta(rho_h, rho_h,g) < eps_g (mate) or N_bar steps (give
+up this TM); release; repeat. After a release nothing holds the DLON (gravity off, the medium's
+drag damps it): the loop waits, reading only measurements, until no terminal moves more than
+``settle_tol`` per control period (at most ``settle_max_s``) before the next SELECT.
+
+The controller reads only measured terminal poses (``DlonSim.observe``), never the simulator's
+state. The LS buffers get ydot_{k-1} = (y_k - y_{k-1}) / dt, a backward difference of measured
+outputs, paired with the input u_{k-1} applied over that period.
+
+A run that cannot finish (no graspable terminal left, or the TM limit ``max_tms`` reached) ends
+cleanly with ``finished = False`` and its reason. Terminals without a receptacle are not
+installed and never selected.
+
+Table III's columns: c(y) "between TMs" is sampled at every SELECT (the initial state and after
+each release and settling), over the un-mated terminals. ``max_c_between`` is their maximum,
+``final_c`` the last one (for a finished run: before its last TM, when the last terminal is
+still free; afterwards no terminal is free and c(y) is undefined). ``max_c_all`` is the maximum
+of c(y) over the free terminals at every control sample, during TMs and between them.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dlonid.config import DlonConfig, InstallConfig, ProblemConfig, SimConfig
+from dlonid.control.constraints import (
+    Clearance,
+    c_value,
+    cable_lengths,
+    d_beta,
+    terminal_clearance,
+    workspace_excess,
+)
+from dlonid.control.mpc import TmMpc
+from dlonid.control.select import select
+from dlonid.errors import ConfigError, SimulationError
+from dlonid.models import CompositeModel, RigidBodyModel
+from dlonid.sim.model import build_model
+from dlonid.sim.scene import problem_scene
+from dlonid.sim.simulator import DlonSim
+
+MODELS = ("rigid", "composite", "composite_residual")
+PHASE_IDLE, PHASE_CONTROL = 0, 1
+
+
+@dataclass
+class Event:
+    """Something that happened at control sample ``k`` (time ``t``, s)."""
+
+    k: int
+    t: float
+    kind: str  # select, grasp, mate, give_up, release, settled, fallback, stop
+    terminal: int
+    detail: str = ""
+
+
+@dataclass
+class InstallRun:
+    """One Install-DLON run: the recording at F_c and its summary.
+
+    Arrays have one row per control sample (n samples):
+
+    t (n,) s; y (n, n_t, 3) measured poses; u (n, 3) input applied after the sample (0 when
+    nothing is held); held (n,) held terminal or -1; tm (n,) TM index or -1; phase (n,) 0 idle /
+    settling, 1 control; alpha (n,) model weight (NaN idle); c (n,) c(y) over free terminals
+    (-inf when none is free); c_terminal (n, n_t) max_o c_{t,o} per terminal (the held
+    terminal's own receptacle excluded; NaN when mated); ws_excess (n, n_t) distance outside W
+    (<= 0 inside); solve_ms (n,) MPC wall time (NaN without a solve); solve_ok (n,) bool.
+    """
+
+    problem: str
+    model: str
+    n_terminals: int
+    t: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    held: np.ndarray
+    tm: np.ndarray
+    phase: np.ndarray
+    alpha: np.ndarray
+    c: np.ndarray
+    c_terminal: np.ndarray
+    ws_excess: np.ndarray
+    solve_ms: np.ndarray
+    solve_ok: np.ndarray
+    between_k: np.ndarray
+    between_c: np.ndarray
+    events: list[Event]
+    finished: bool
+    reason: str
+    n_tms: int
+    mated: tuple[int, ...]
+    solver_failures: int
+    goals: dict[int, tuple[float, float, float]]
+    wall_s: float = 0.0
+
+    def metrics(self) -> dict:
+        """Table III's numbers for this run (SPEC S11 keys, plus a few more)."""
+        finite = self.c[np.isfinite(self.c)]
+        solves = self.solve_ms[np.isfinite(self.solve_ms)]
+        held_c = [self.c_terminal[i, h] for i, h in enumerate(self.held) if h >= 0]
+
+        def num(v: float | None) -> float | None:
+            return None if v is None or not np.isfinite(v) else round(float(v), 6)
+
+        bc = self.between_c[np.isfinite(self.between_c)]
+        return {
+            "finished": bool(self.finished), "reason": self.reason,
+            "max_c_between": num(bc.max()) if bc.size else None,
+            "final_c": num(bc[-1]) if bc.size else None,
+            "max_c_all": num(finite.max()) if finite.size else None,
+            "n_tms": int(self.n_tms), "n_mated": len(self.mated),
+            "time_s": num(self.t[-1]),
+            "solve_ms_median": num(np.median(solves)) if solves.size else None,
+            "solve_ms_p95": num(np.percentile(solves, 95)) if solves.size else None,
+            "solve_ms_max": num(solves.max()) if solves.size else None,
+            "n_solves": int(solves.size),
+            "solver_failures": int(self.solver_failures),
+            "max_c_held": num(max(held_c)) if held_c else None,
+            "max_ws_excess": num(np.nanmax(self.ws_excess)),
+            "wall_s": round(self.wall_s, 2),
+        }
+
+
+@dataclass
+class _Recorder:
+    n_t: int
+    rows: dict = field(default_factory=lambda: {k: [] for k in (
+        "t", "y", "u", "held", "tm", "phase", "alpha", "c", "c_terminal", "ws_excess",
+        "solve_ms", "solve_ok")})
+
+    def add(self, t: float, y: np.ndarray, geom: Clearance, held: int | None, mated: set,
+            tm: int, phase: int, alpha: float = np.nan) -> int:
+        ct = terminal_clearance(geom, y, held)
+        ct[list(mated)] = np.nan
+        r = self.rows
+        r["t"].append(t)
+        r["y"].append(y.copy())
+        r["u"].append(np.zeros(3))
+        r["held"].append(-1 if held is None else held)
+        r["tm"].append(tm)
+        r["phase"].append(phase)
+        r["alpha"].append(alpha)
+        r["c"].append(float(c_value(geom, y, held, mated)))
+        r["c_terminal"].append(ct)
+        r["ws_excess"].append(workspace_excess(geom, y))
+        r["solve_ms"].append(np.nan)
+        r["solve_ok"].append(True)
+        return len(r["t"]) - 1
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {k: np.asarray(v) for k, v in self.rows.items()}
+        out["y"] = out["y"].reshape(-1, self.n_t, 3)
+        out["u"] = out["u"].reshape(-1, 3)
+        return out
+
+
+def make_model(name: str, n_terminals: int, held: int, cfg: InstallConfig, N_e: int
+               ) -> RigidBodyModel | CompositeModel:
+    """The output model of ``name`` (rigid: alpha = 1 always)."""
+    if name == "rigid":
+        return RigidBodyModel(n_terminals, held)
+    if name in ("composite", "composite_residual"):
+        res = name == "composite_residual"
+        return CompositeModel(n_terminals, held, gamma=cfg.gamma_residual if res else cfg.gamma,
+                              N_e=N_e, rcond=cfg.ls_rcond, lam=cfg.ls_lam, known_rows=True,
+                              form="residual" if res else "convex")
+    raise ValueError(f"unknown model {name!r}; choose from {MODELS}")
+
+
+def _alpha_B(model: RigidBodyModel | CompositeModel, n_t: int) -> tuple[float, np.ndarray]:
+    if isinstance(model, CompositeModel):
+        return model.alpha_, model.B_ls_
+    return 1.0, np.zeros((3 * n_t, 3))
+
+
+def install_dlon(problem: ProblemConfig, dlon: DlonConfig, sim_cfg: SimConfig,
+                 cfg: InstallConfig, model_name: str, seed: int = 0,
+                 progress: Callable[[float], None] | None = None,
+                 mpc_overrides: dict | None = None) -> InstallRun:
+    """Run Install-DLON on one problem with one output model.
+
+    Parameters
+    ----------
+    problem : the installation problem (its DLON is ``dlon``).
+    dlon : the DLON description.
+    sim_cfg : physics settings.
+    cfg : Install-DLON, model and TM-MPC settings.
+    model_name : ``rigid``, ``composite`` (paper) or ``composite_residual`` (ours).
+    seed : seeds the measurement noise (used only when ``cfg.noise`` is non-zero).
+    progress : called with the simulated time, s, about every simulated second.
+    mpc_overrides : extra keyword arguments of :class:`~dlonid.control.mpc.TmMpc` (tests).
+
+    Returns
+    -------
+    InstallRun : the recording and its summary; a run that cannot finish (or whose simulation
+    fails) is returned with ``finished = False`` and its reason, never raised.
+    """
+    if sim_cfg.rate_hz % cfg.control_rate_hz:
+        raise ConfigError(f"install.control_rate_hz ({cfg.control_rate_hz}) must divide "
+                          f"sim.rate_hz ({sim_cfg.rate_hz})")
+    if model_name not in MODELS:
+        raise ConfigError(f"unknown model {model_name!r}; choose from {', '.join(MODELS)}")
+    if cfg.hold_max_force is not None:
+        sim_cfg = sim_cfg.model_copy(update={"hold_max_force": cfg.hold_max_force})
+    loop = _Loop(problem, dlon, sim_cfg, cfg, model_name, seed, progress, mpc_overrides or {})
+    return loop.run()
+
+
+class _Loop:
+    """Algorithm 1 with its recording; one instance per run."""
+
+    def __init__(self, problem: ProblemConfig, dlon: DlonConfig, sim_cfg: SimConfig,
+                 cfg: InstallConfig, model_name: str, seed: int,
+                 progress: Callable[[float], None] | None, mpc_overrides: dict) -> None:
+        self.problem, self.cfg, self.model_name = problem, cfg, model_name
+        self.n_sub = sim_cfg.rate_hz // cfg.control_rate_hz
+        self.dt = 1.0 / cfg.control_rate_hz
+        self.model = build_model(dlon, 1.0 / sim_cfg.rate_hz)
+        self.n_t = self.model.n_terminals
+        self.scene = problem_scene(problem)
+        self.geom = Clearance.from_scene(self.scene, problem.r_t, problem.r_eps)
+        self.goals = {r.terminal: np.array(r.goal) for r in self.scene.receptacles}
+        self.candidates = sorted(self.goals)
+        N_e = max(1, round(cfg.n_e_s * cfg.control_rate_hz))
+        form = "residual" if model_name == "composite_residual" else "convex"
+        self.mpc = TmMpc(self.geom, self.n_t, self.dt, cfg.mpc, form=form,
+                         cable=cable_lengths(self.model), anchors=self.goals, **mpc_overrides)
+        self.dyn = make_model(model_name, self.n_t, self.candidates[0], cfg, N_e)
+        self.sim = DlonSim(self.model, sim_cfg, self.scene)
+        self.rng = np.random.default_rng(seed)
+        self.progress = progress
+        self.next_report = 1.0
+        self.rec = _Recorder(self.n_t)
+        self.events: list[Event] = []
+        self.between_k: list[int] = []
+        self.between_c: list[float] = []
+        self.mated: set[int] = set()
+        self.n_tms = 0
+        self.k = 0
+
+    # ------------------------------------------------------------------ measurement
+    def observe(self) -> np.ndarray:
+        n = self.cfg.noise
+        y = self.sim.observe(self.rng, n.pos_std_m, n.rot_std_rad)
+        if self.progress is not None and self.sim.time >= self.next_report:
+            self.progress(self.sim.time)
+            self.next_report = self.sim.time + 1.0
+        return y
+
+    def event(self, kind: str, terminal: int = -1, detail: str = "") -> None:
+        self.events.append(Event(self.k, self.sim.time, kind, terminal, detail))
+
+    # ------------------------------------------------------------------ Algorithm 1
+    def run(self) -> InstallRun:
+        wall0 = time.perf_counter()
+        finished, reason = False, ""
+        with self.sim:
+            self.sim.reset(base_pose=np.array(self.problem.initial_pose))
+            try:
+                y = self.observe()
+                self.k = self.rec.add(self.sim.time, y, self.geom, None, self.mated, -1,
+                                      PHASE_IDLE)
+                while True:
+                    if all(t in self.mated for t in self.candidates):
+                        finished, reason = True, "installed"
+                        break
+                    self.between_k.append(self.k)
+                    self.between_c.append(float(c_value(self.geom, y, None, self.mated)))
+                    t_h = select(self.geom, y, self.mated, self.candidates)
+                    if t_h is None:
+                        reason = "no graspable terminal left"
+                        self.event("stop", detail=reason)
+                        break
+                    if self.n_tms >= self.cfg.max_tms:
+                        reason = f"TM limit ({self.cfg.max_tms}) reached"
+                        self.event("stop", detail=reason)
+                        break
+                    self.event("select", t_h)
+                    y = self.terminal_manipulation(t_h, y)
+                    y = self.settle(y)
+            except SimulationError as exc:  # a failed simulation ends this run, not the study
+                reason = f"simulation failed: {exc}"
+                self.event("stop", detail=reason)
+        arrays = self.rec.arrays()
+        return InstallRun(
+            problem=self.problem.name, model=self.model_name, n_terminals=self.n_t, **arrays,
+            between_k=np.array(self.between_k, int), between_c=np.array(self.between_c, float),
+            events=self.events, finished=finished, reason=reason, n_tms=self.n_tms,
+            mated=tuple(sorted(self.mated)), solver_failures=self.mpc.failures_,
+            goals={t: tuple(float(v) for v in g) for t, g in self.goals.items()},
+            wall_s=time.perf_counter() - wall0)
+
+    def terminal_manipulation(self, t_h: int, y: np.ndarray) -> np.ndarray:
+        """Grasp t_h, control it to its goal (mate) or for N_bar steps (give up), release."""
+        cfg, rec, sim = self.cfg, self.rec, self.sim
+        tm, goal = self.n_tms, self.goals[t_h]
+        self.n_tms += 1
+        sim.grasp(t_h)
+        self.event("grasp", t_h)
+        self.dyn.reset(held=t_h, mated=sorted(self.mated))  # alpha_0 = 1, empty LS buffers
+        self.mpc.start(t_h, sorted(self.mated), goal)
+        y_prev, u_prev = y, np.zeros(3)
+        for step in range(cfg.N_bar + 1):
+            if step > 0 and isinstance(self.dyn, CompositeModel):
+                # ydot_{k-1} from measured outputs only, paired with the input applied then.
+                self.dyn.update(((y - y_prev) / self.dt).ravel(), u_prev, y_prev.ravel())
+            alpha, B_ls = _alpha_B(self.dyn, self.n_t)
+            for key, v in (("alpha", alpha), ("phase", PHASE_CONTROL), ("held", t_h),
+                           ("tm", tm)):
+                rec.rows[key][self.k] = v
+            if d_beta(y[t_h], goal, cfg.mpc.beta) < cfg.eps_g:
+                sim.mate(t_h, goal)
+                self.mated.add(t_h)
+                self.event("mate", t_h)
+                break
+            if step == cfg.N_bar:
+                self.event("give_up", t_h, f"goal not reached in N_bar = {cfg.N_bar} steps")
+                break
+            st = self.mpc.control(y, alpha, B_ls)
+            rec.rows["u"][self.k] = st.u
+            rec.rows["solve_ms"][self.k] = st.solve_s * 1e3
+            rec.rows["solve_ok"][self.k] = st.ok
+            if not st.ok:
+                self.event("fallback", t_h, f"{st.fallback}: {st.status}")
+            sim.step(st.u, self.n_sub)
+            y_prev, u_prev = y, st.u
+            y = self.observe()
+            self.k = rec.add(sim.time, y, self.geom, t_h, self.mated, tm, PHASE_CONTROL)
+        sim.release()
+        self.event("release", t_h)
+        return y
+
+    def settle(self, y: np.ndarray) -> np.ndarray:
+        """Nothing held: wait, on measurements only, until no terminal moves more than
+        settle_tol per control period (at most settle_max_s)."""
+        waited = 0.0
+        while waited < self.cfg.settle_max_s:
+            self.sim.step(None, self.n_sub)
+            waited += self.dt
+            y_new = self.observe()
+            self.k = self.rec.add(self.sim.time, y_new, self.geom, None, self.mated, -1,
+                                  PHASE_IDLE)
+            moved = float(np.abs(y_new[:, :2] - y[:, :2]).max())
+            y = y_new
+            if moved < self.cfg.settle_tol:
+                break
+        self.event("settled", detail=f"{waited:.2f} s")
+        return y

@@ -1,0 +1,197 @@
+"""The `run-install` stage: every (problem, model) of a study, in processes, and its artifacts.
+
+Each run is written to ``install/<problem>.<model>.h5`` (temp name, then renamed) and summarised
+in ``install/metrics.json`` under ``<problem>.<model>`` (SPEC S11). A re-run with a subset of
+problems or models updates those entries and keeps the others if they were made with the same
+install configuration; entries of another configuration are dropped.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from dlonid.config import (
+    DlonConfig,
+    InstallConfig,
+    ProblemConfig,
+    SimConfig,
+    Study,
+    config_sha256,
+    load_dlon,
+    load_model,
+    resolve_config_path,
+)
+from dlonid.control.install import MODELS, InstallRun, install_dlon
+from dlonid.errors import ConfigError
+from dlonid.sim.model import build_model
+from dlonid.sim.scene import check_problem
+
+SCHEMA = "dlonid.install"
+SCHEMA_VERSION = 1
+
+# Table III of the paper (max / final c(y) between TMs; None: did not finish).
+PAPER_TABLE3 = {
+    "easy": {"rigid": (-0.210, -0.302), "composite": (-0.210, -0.305)},
+    "rotated": {"rigid": (-0.136, -0.264), "composite": (-0.143, -0.290)},
+    "obstacles": {"rigid": None, "composite": (0.031, -0.015)},
+    "wall": {"rigid": (0.012, -0.049), "composite": (0.017, -0.115)},
+}
+
+
+@dataclass(frozen=True)
+class InstallJob:
+    """One run, picklable for a worker process."""
+
+    problem: ProblemConfig
+    dlon: DlonConfig
+    sim: SimConfig
+    install: InstallConfig
+    model: str
+    seed: int
+
+    @property
+    def key(self) -> str:
+        return f"{self.problem.name}.{self.model}"
+
+
+def load_problem(name_or_path: str, base: Path | None = None
+                 ) -> tuple[ProblemConfig, DlonConfig, Path]:
+    """A problem and its DLON, validated (the DLON must fit the receptacles and must not start
+    inside an obstacle)."""
+    path = resolve_config_path(name_or_path, "problems")
+    if base is not None and not path.is_absolute() and not path.exists():
+        path = base / path
+    problem = load_model(path, ProblemConfig)
+    dlon, _ = load_dlon(problem.dlon, base=path.parent)
+    check_problem(problem, build_model(dlon, 1 / 240), str(path))
+    return problem, dlon, path
+
+
+def install_key(study: Study) -> str:
+    """Hash of what determines the runs (the DLON, physics, install settings, seed; not jobs)."""
+    inst = study.config.install.model_dump(mode="json")
+    inst.pop("jobs")
+    return config_sha256({"dlon": study.dlon.model_dump(mode="json"),
+                          "sim": study.config.sim.model_dump(mode="json"),
+                          "install": inst, "seed": study.config.seed})
+
+
+def plan_jobs(study: Study, problems: list[str] | None = None,
+              models: list[str] | None = None) -> list[InstallJob]:
+    """The runs of a study (optionally a subset), in problem-major order."""
+    cfg = study.config
+    problems = problems or cfg.install.problems
+    models = models or cfg.install.models
+    for m in models:
+        if m not in MODELS:
+            raise ConfigError(f"unknown model {m!r}; choose from {', '.join(MODELS)}")
+    jobs = []
+    for name in problems:
+        problem, dlon, _ = load_problem(name, base=study.path.parent)
+        for m in models:
+            jobs.append(InstallJob(problem, dlon, cfg.sim, cfg.install, m, cfg.seed))
+    return jobs
+
+
+def _run_job(job: InstallJob) -> InstallRun:
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    return install_dlon(job.problem, job.dlon, job.sim, job.install, job.model, job.seed)
+
+
+def run_jobs(jobs: list[InstallJob], n_jobs: int = 1,
+             progress: Callable[[int, int], None] | None = None,
+             on_result: Callable[[InstallJob, InstallRun], None] | None = None
+             ) -> dict[str, InstallRun]:
+    """Run every job (in ``n_jobs`` spawned processes when > 1); results by ``job.key``."""
+    out: dict[str, InstallRun] = {}
+    total = len(jobs)
+    if progress:
+        progress(0, total)
+    if n_jobs <= 1 or total <= 1:
+        for i, job in enumerate(jobs):
+            out[job.key] = run = _run_job(job)
+            if on_result:
+                on_result(job, run)
+            if progress:
+                progress(i + 1, total)
+        return out
+    with ProcessPoolExecutor(max_workers=min(n_jobs, total),
+                             mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(_run_job, job): job for job in jobs}
+        for i, fut in enumerate(as_completed(futures)):
+            job = futures[fut]
+            out[job.key] = run = fut.result()
+            if on_result:
+                on_result(job, run)
+            if progress:
+                progress(i + 1, total)
+    return {job.key: out[job.key] for job in jobs}
+
+
+# ----------------------------------------------------------------------------- artifacts
+def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
+    """One run as HDF5 (schema ``dlonid.install`` v1), written to a temp name and renamed."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with h5py.File(tmp, "w") as f:
+        f.attrs["schema"] = SCHEMA
+        f.attrs["schema_version"] = SCHEMA_VERSION
+        f.attrs["problem"] = run.problem
+        f.attrs["model"] = run.model
+        f.attrs["n_terminals"] = run.n_terminals
+        f.attrs["finished"] = run.finished
+        f.attrs["reason"] = run.reason
+        f.attrs["metrics"] = json.dumps(run.metrics(), sort_keys=True)
+        f.attrs["goals"] = json.dumps({str(k): v for k, v in run.goals.items()})
+        for k, v in attrs.items():
+            f.attrs[k] = v if isinstance(v, (str, int, float, bool)) else json.dumps(v)
+        for name in ("t", "y", "u", "held", "tm", "phase", "alpha", "c", "c_terminal",
+                     "ws_excess", "solve_ms", "solve_ok", "between_k", "between_c"):
+            f.create_dataset(name, data=np.asarray(getattr(run, name)), compression="gzip")
+        ev = f.create_group("events")
+        ev.create_dataset("k", data=np.array([e.k for e in run.events], np.int64))
+        ev.create_dataset("t", data=np.array([e.t for e in run.events], float))
+        ev.create_dataset("terminal", data=np.array([e.terminal for e in run.events], np.int64))
+        str_t = h5py.string_dtype()
+        ev.create_dataset("kind", data=np.array([e.kind for e in run.events], object),
+                          dtype=str_t)
+        ev.create_dataset("detail", data=np.array([e.detail for e in run.events], object),
+                          dtype=str_t)
+    os.replace(tmp, path)
+
+
+META_KEYS = ("install_config_sha256", "paper_table3", "provenance")
+
+
+def merge_metrics(path: Path, key: str, runs: dict[str, InstallRun]) -> dict:
+    """metrics.json content: ``{problem: {model: metrics}}`` (SPEC S11's ``<problem>.<model>``
+    as nested objects) from the previous file when it was made with the same configuration
+    ``key``, updated with ``runs``; plus the paper's Table III for comparison."""
+    old: dict = {}
+    if path.is_file():
+        try:
+            old = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            old = {}
+    out: dict = {}
+    if old.get("install_config_sha256") == key:
+        out = {k: dict(v) for k, v in old.items() if k not in META_KEYS and isinstance(v, dict)}
+    for k, run in runs.items():
+        prob, model = k.split(".", 1)
+        out.setdefault(prob, {})[model] = run.metrics()
+    out = {p: dict(sorted(d.items())) for p, d in sorted(out.items())}
+    out["install_config_sha256"] = key
+    out["paper_table3"] = {
+        p: {m: ({"finished": False} if v is None else
+                {"finished": True, "max_c_between": v[0], "final_c": v[1]})
+            for m, v in d.items()} for p, d in PAPER_TABLE3.items()}
+    return out

@@ -1,0 +1,195 @@
+"""The pipeline's stages, the config parts each one reads, and the Make stamps keyed by them.
+
+``make all`` re-runs a stage when a config part it reads changes, and only then. Each stage's
+part is a slice of the resolved study (:func:`config_part`); its SHA-256 is written to
+``WORKDIR/.stamps/<stage>.sha256`` by :func:`write_stamps` only when it differs from the file's
+content, so an unchanged config leaves the stamp's mtime alone and Make sees nothing to do.
+
+A stamp written for the first time (a fresh clone, or a work directory made by hand with the
+stage commands) would make every existing artifact look stale. So when the stamp changes and
+the stage's artifact already records a config whose part has the same hash, the stamp is dated
+back to the epoch: the artifact is up to date with this config and nothing re-runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from dlonid.config import (
+    DlonConfig,
+    ProblemConfig,
+    Study,
+    StudyConfig,
+    config_sha256,
+    load_dlon,
+    load_model,
+    resolve_config_path,
+)
+from dlonid.errors import DlonidError
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One pipeline stage: its CLI command, its output folder and its finished-marker file."""
+
+    name: str
+    command: str
+    artifact: str  # relative to the work directory; written last by the stage
+
+    def cli(self, study: str) -> str:
+        return f"dlonid {self.command} --study {study}"
+
+
+STAGES: tuple[Stage, ...] = (
+    Stage("collect", "collect", "dataset.h5"),
+    Stage("fit-maps", "fit-maps", "maps/metrics.json"),
+    Stage("fit-sindy", "fit-sindy", "sindy/metrics.json"),
+    Stage("eval-composite", "eval-composite", "composite/metrics.json"),
+    Stage("run-install", "run-install", "install/metrics.json"),
+)
+STAGE_NAMES = tuple(s.name for s in STAGES)
+
+# Settings that cannot change a stage's results (collect is bit-identical whatever --jobs).
+_IGNORED = {"collect": {"jobs"}}
+
+
+def stage(name: str) -> Stage:
+    for s in STAGES:
+        if s.name == name:
+            return s
+    raise KeyError(f"unknown stage {name!r}; stages: {', '.join(STAGE_NAMES)}")
+
+
+def _problems_part(names: list[str], base: Path | None) -> list[Any]:
+    """The problems run-install reads, each with its DLON inlined. A problem that does not load
+    is hashed by its error text, so the stamp still changes when it is fixed and run-install
+    reports the error itself."""
+    out: list[Any] = []
+    for name in names:
+        path = resolve_config_path(name, "problems")
+        if base is not None and not path.is_absolute() and not path.exists():
+            path = base / path
+        try:
+            problem = load_model(path, ProblemConfig)
+            dlon, _ = load_dlon(problem.dlon, base=path.parent)
+        except DlonidError as exc:
+            out.append({"name": name, "error": str(exc)})
+            continue
+        d = problem.model_dump(mode="json")
+        d["dlon"] = dlon.model_dump(mode="json")
+        out.append(d)
+    return out
+
+
+def config_part(resolved: dict[str, Any], name: str, study_dir: Path | None = None
+                ) -> dict[str, Any]:
+    """The part of a resolved study (:meth:`Study.resolved`: the DLON inlined) that stage
+    ``name`` reads. ``study_dir`` resolves relative problem paths (run-install)."""
+    def section(key: str) -> Any:
+        v = resolved.get(key)
+        if isinstance(v, dict):
+            v = {k: x for k, x in v.items() if k not in _IGNORED.get(name, set())}
+        return v
+
+    if name == "collect":
+        return {"seed": resolved.get("seed"), "dlon": resolved.get("dlon"),
+                "sim": section("sim"), "collect": section("collect")}
+    if name == "fit-maps":
+        return {"seed": resolved.get("seed"), "maps": section("maps")}
+    if name == "fit-sindy":
+        return {"seed": resolved.get("seed"), "sindy": section("sindy")}
+    if name == "eval-composite":
+        return {"composite": section("composite")}
+    if name == "run-install":
+        inst = section("install") or {}
+        return {"seed": resolved.get("seed"), "sim": section("sim"), "install": inst,
+                "problems": _problems_part(list(inst.get("problems", [])), study_dir)}
+    raise KeyError(f"unknown stage {name!r}; stages: {', '.join(STAGE_NAMES)}")
+
+
+def part_sha256(study: Study, name: str) -> str:
+    """SHA-256 of the config part stage ``name`` reads, for the loaded study."""
+    return config_sha256(config_part(study.resolved(), name, study.path.parent))
+
+
+def normalise_resolved(recorded: dict[str, Any]) -> dict[str, Any] | None:
+    """A resolved study recorded by an artifact, re-validated by today's config models (so a
+    field added since with its default does not count as a change); None if it no longer
+    validates."""
+    try:
+        d = dict(recorded)
+        dlon = DlonConfig.model_validate(d.pop("dlon"))
+        cfg = StudyConfig.model_validate({**d, "dlon": dlon.name})
+    except Exception:  # noqa: BLE001 - any failure means "not the same config"
+        return None
+    out = cfg.model_dump(mode="json")
+    out["dlon"] = dlon.model_dump(mode="json")
+    return out
+
+
+def recorded_config(workdir: Path, name: str) -> dict[str, Any] | None:
+    """The resolved study the stage's finished artifact records, or None (absent, unreadable,
+    or it records none)."""
+    path = Path(workdir) / stage(name).artifact
+    if not path.is_file():
+        return None
+    try:
+        if path.suffix == ".h5":
+            import h5py
+
+            with h5py.File(path, "r") as f:
+                text = f.attrs.get("config")
+                text = text.decode() if isinstance(text, bytes) else text
+            cfg = json.loads(text) if text else None
+        else:
+            cfg = json.loads(path.read_text()).get("provenance", {}).get("config")
+    except Exception:  # noqa: BLE001 - a broken artifact is simply not up to date
+        return None
+    return cfg if isinstance(cfg, dict) else None
+
+
+def recorded_part_sha256(workdir: Path, name: str, study_dir: Path | None = None
+                         ) -> str | None:
+    """SHA-256 of stage ``name``'s part of the config its artifact records, or None (also
+    for run-install, whose artifacts record the problems' names but not their files)."""
+    if name == "run-install":
+        return None  # its artifact does not record the problem files' contents
+    rec = recorded_config(workdir, name)
+    norm = normalise_resolved(rec) if rec is not None else None
+    if norm is None:
+        return None
+    return config_sha256(config_part(norm, name, study_dir))
+
+
+def write_stamps(study: Study, workdir: Path, stamp_dir: Path | None = None
+                 ) -> dict[str, str]:
+    """Write ``<stamp_dir>/<stage>.sha256`` for every stage whose hash changed (default
+    ``WORKDIR/.stamps``); returns {stage: 'unchanged' | 'changed' | 'adopted'} ('adopted': new
+    hash, but the stage's artifact already matches it, so the stamp is dated to the epoch)."""
+    workdir = Path(workdir)
+    stamp_dir = Path(stamp_dir) if stamp_dir is not None else workdir / ".stamps"
+    stamp_dir.mkdir(parents=True, exist_ok=True)
+    status = {}
+    for s in STAGES:
+        h = part_sha256(study, s.name)
+        path = stamp_dir / f"{s.name}.sha256"
+        if path.is_file() and path.read_text().strip() == h:
+            status[s.name] = "unchanged"
+            continue
+        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        tmp.write_text(h + "\n")
+        os.replace(tmp, path)
+        if recorded_part_sha256(workdir, s.name, study.path.parent) == h:
+            os.utime(path, (0, 0))
+            status[s.name] = "adopted"
+        else:
+            status[s.name] = "changed"
+    return status
+
+
+__all__ = ["STAGES", "STAGE_NAMES", "Stage", "config_part", "normalise_resolved",
+           "part_sha256", "recorded_config", "recorded_part_sha256", "stage", "write_stamps"]
