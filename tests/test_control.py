@@ -171,7 +171,7 @@ def test_a_failed_solve_falls_back_and_is_counted(backend):
     ok = mpc.control(Y0, 1.0, np.zeros((9, 3)))
     assert ok.ok
     bad = np.zeros((9, 3))
-    bad[4, 2] = np.nan  # a NaN parameter: the solver fails for real
+    bad[4, 2] = np.nan  # a NaN parameter: refused before the solver, a failed step
     shifted = mpc.control(Y0, 1.0, bad)
     assert not shifted.ok and shifted.fallback == "shifted"
     np.testing.assert_allclose(shifted.u, ok.plan[1])  # the previous plan, shifted

@@ -402,10 +402,15 @@ class TmMpc:
         if pb is None:
             raise RuntimeError("call start() before control()")
         p = pb.params(y, self.u_prev, self.goal, alpha, B_ls)
-        cold = self._w is None
-        w0 = pb.cold_guess(y, self.u_prev) if cold else pb.shift(self._w, y, self.u_prev)
-        iters = self.cfg.rti_cold_iters if cold else 1
-        w, ok, status, dt, n_it = pb.solve(p, w0, iters)
+        if not np.all(np.isfinite(p)):
+            # Never hand a solver non-finite data: fatrop was measured to loop on a NaN
+            # parameter. It is a failed step like any other (fallback, counted, cold start).
+            w, ok, status, dt, n_it = None, False, "non-finite parameters", 0.0, 0
+        else:
+            cold = self._w is None
+            w0 = pb.cold_guess(y, self.u_prev) if cold else pb.shift(self._w, y, self.u_prev)
+            iters = self.cfg.rti_cold_iters if cold else 1
+            w, ok, status, dt, n_it = pb.solve(p, w0, iters)
         if ok:
             plan = pb.inputs(w)
             self._w, self._plan, self._since_ok = w, plan, 0
