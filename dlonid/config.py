@@ -395,8 +395,10 @@ class MpcConfig(Strict):
         "rti", description="rti: sqpmethod, one Gauss-Newton SQP iteration per step (real "
         "time); fatrop: converged interior point exploiting the stage structure; ipopt: the "
         "same NLP with IPOPT (a do-mpc-style baseline)")
-    qpsol: Literal["piqp", "hpipm", "osqp", "qpoases", "daqp"] = Field(
-        "piqp", description="QP solver of the rti backend")
+    qpsol: Literal["piqp", "qpoases"] = Field(
+        "piqp", description="QP solver of the rti backend (bench/bench_mpc.py: piqp 3 ms, "
+        "qpoases as accurate but ~15x slower; osqp and daqp were inaccurate here and hpipm "
+        "does not accept this stage layout)")
     rti_cold_iters: Annotated[int, Field(ge=1)] = Field(
         3, description="SQP iterations of a cold-started rti solve (first step of a TM)")
     clearance_margin: NonNegFloat = Field(0.001, description="tightening of every clearance "

@@ -163,32 +163,36 @@ def test_rti_and_converged_backends_agree_in_closed_loop():
     assert np.abs(Yr - Yf)[:, :, :2].max() < 2e-3  # m, all terminals, 3 s
 
 
-@pytest.mark.parametrize("backend", ["rti", "fatrop"])
-def test_a_failed_solve_falls_back_and_is_counted(backend):
+def test_after_a_failure_the_shifted_plan_then_zero_velocity_is_applied():
     g = _geom(obstacles=((0.0, -0.3, 0.05),))
-    mpc = TmMpc(g, 3, 1 / 30, MpcConfig(N=8, backend=backend))
+    mpc = TmMpc(g, 3, 1 / 30, MpcConfig(N=8, fallback_steps=3))
     mpc.start(0, [], np.array([0.2, -0.6, 0.5]))
     ok = mpc.control(Y0, 1.0, np.zeros((9, 3)))
     assert ok.ok
     bad = np.zeros((9, 3))
-    bad[4, 2] = np.nan  # a NaN parameter: refused before the solver, a failed step
-    shifted = mpc.control(Y0, 1.0, bad)
-    assert not shifted.ok and shifted.fallback == "shifted"
-    np.testing.assert_allclose(shifted.u, ok.plan[1])  # the previous plan, shifted
-    for _ in range(3):
-        last = mpc.control(Y0, 1.0, bad)
-    assert last.fallback == "zero" and np.all(last.u == 0)
-    assert mpc.failures_ == 4
+    bad[4, 2] = np.nan  # a NaN model parameter never reaches the solver
+    steps = [mpc.control(Y0, 1.0, bad) for _ in range(4)]
+    assert [s.fallback for s in steps] == ["shifted"] * 3 + ["zero"]
+    for k in range(3):
+        np.testing.assert_allclose(steps[k].u, ok.plan[k + 1])  # the previous plan, shifted
+    assert np.all(steps[3].u == 0) and mpc.failures_ == 4
     again = mpc.control(Y0, 1.0, np.zeros((9, 3)))  # cold-started, recovers
-    assert again.ok and np.all(np.isfinite(again.u))
+    assert again.ok and again.iterations >= 1
 
 
-def test_iteration_limit_zero_is_a_failure_not_a_crash():
-    g = _geom()
-    mpc = TmMpc(g, 3, 1 / 30, MpcConfig(N=5, backend="fatrop", max_iter=0))
+@pytest.mark.parametrize("backend, nlp, qp", [
+    ("rti", {}, {"piqp": {"max_iter": 1}}),   # the QP stops early: its step is rejected
+    ("fatrop", {"fatrop": {"max_iter": 0}}, {}),
+    ("ipopt", {"ipopt": {"max_iter": 0}}, {}),
+])
+def test_a_real_solver_failure_falls_back_not_crashes(backend, nlp, qp):
+    g = _geom(obstacles=((0.0, -0.3, 0.05),))
+    mpc = TmMpc(g, 3, 1 / 30, MpcConfig(N=6, backend=backend), qp_options=qp,
+                nlp_options=nlp)
     mpc.start(0, [], np.array([0.2, -0.6, 0.5]))
     s = mpc.control(Y0, 1.0, np.zeros((9, 3)))
-    assert not s.ok and s.fallback == "zero" and mpc.failures_ == 1
+    assert not s.ok and s.fallback == "zero" and np.all(s.u == 0)
+    assert s.plan is None and mpc.failures_ == 1  # the failed iterate is never applied
 
 
 def test_problem_layout_is_stage_structured():

@@ -48,6 +48,11 @@ from dlonid.models.rigid import B_rb_casadi
 
 _RTI_OK = ("Maximum_Iterations_Exceeded", "Solve_Succeeded",
            "Search_Direction_Becomes_Too_Small")
+# sqpmethod does not report its QP's status (a QP stopped early still returns
+# "Maximum_Iterations_Exceeded"), so an RTI solution is also checked: after a Newton step the
+# shooting gaps and the initial-state rows close up to the linearisation error (about 1 mm from
+# a cold start, far less warm); a failed QP leaves centimetres, m or rad.
+_GAP_TOL = 1e-2
 
 
 @dataclass
@@ -239,13 +244,14 @@ class TmMpcProblem:
         ubx[self.layout.iU] = cfg.u_high
         lbx[self.layout.iS] = 0.0
         self._bounds = dict(lbx=ca.DM(lbx), ubx=ca.DM(ubx), lbg=ca.DM(lbg), ubg=ca.DM(ubg))
-        self._lbx, self._ubx = lbx, ubx
+        self._eq = np.array(lbg) == np.array(ubg)
         nlp = {"x": wv, "p": P, "f": f, "g": gv}
-        # Evaluate the residual Jacobian etc. cheaply later (for diagnostics).
-        self._path_fun = ca.Function("path", [X[1], S[0]], [path(X[1], S[0])])
         self.n_w, self.n_g = off, int(gv.numel())
 
         common = {"print_time": False, "error_on_fail": False}
+        # The stage structure, for fatrop's Riccati recursion.
+        structure = {"N": N, "nx": [nx] * (N + 1), "nu": [3] + [3 + na] * (N - 1) + [na],
+                     "ng": [nx] + [self.n_ineq] * N}
         if self.backend == "rti":
             J = ca.jacobian(rv, wv)
             lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", gv.numel())
@@ -257,13 +263,11 @@ class TmMpcProblem:
                     "qpsol_options": {"error_on_fail": False, **qp_options}, **nlp_options}
             self.solver = ca.nlpsol("tm_mpc_rti", "sqpmethod", nlp, opts)
         elif self.backend == "fatrop":
-            nu = [3] + [3 + na] * (N - 1) + [na]
-            ng = [nx] + [self.n_ineq] * N
             fopts = {"mu_init": cfg.mu_init, "tol": cfg.tol, "max_iter": cfg.max_iter,
                      "print_level": 0}
             fopts.update(nlp_options.pop("fatrop", {}))
-            opts = {**common, "structure_detection": "manual", "N": N, "nx": [nx] * (N + 1),
-                    "nu": nu, "ng": ng, "expand": True, "fatrop": fopts, **nlp_options}
+            opts = {**common, "structure_detection": "manual", **structure, "expand": True,
+                    "fatrop": fopts, **nlp_options}
             self.solver = ca.nlpsol("tm_mpc_fatrop", "fatrop", nlp, opts)
         elif self.backend == "ipopt":
             iopts = {"print_level": 0, "tol": cfg.tol, "max_iter": cfg.max_iter,
@@ -312,6 +316,9 @@ class TmMpcProblem:
         solver, full steps). Any exception, non-finite solution or unsuccessful status is a
         failure (ok False); a failed solver's iterate is still returned for diagnostics."""
         t0 = time.perf_counter()
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(w0))):
+            # a NaN measurement or model parameter never reaches a solver (fatrop can hang)
+            return None, False, "non-finite measurement or parameter", 0.0, 0
         w, status, iters, ok = w0, "", 0, True
         try:
             for _ in range(iterations if self.backend == "rti" else 1):
@@ -323,6 +330,10 @@ class TmMpcProblem:
                 ok = (status in _RTI_OK) if self.backend == "rti" else bool(st.get("success"))
                 if not ok:
                     break
+            if ok and self.backend == "rti":
+                gap = float(np.abs(np.asarray(sol["g"], float).ravel()[self._eq]).max())
+                if not gap <= _GAP_TOL:
+                    ok, status = False, f"{status}; QP step rejected (gap {gap:.2g})"
         except RuntimeError as exc:  # casadi raises on a failed QP inside sqpmethod
             return None, False, f"exception: {str(exc).splitlines()[0][:200]}", \
                 time.perf_counter() - t0, iters

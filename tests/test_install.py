@@ -1,0 +1,133 @@
+"""Install-DLON (Algorithm 1) in closed loop with the simulator, and `dlonid run-install`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from dlonid.cli import cli
+from dlonid.config import InstallConfig, ProblemConfig, SimConfig, load_dlon, load_study
+from dlonid.control.install import install_dlon
+from dlonid.control.run import load_problem
+from dlonid.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY = ROOT / "configs" / "problems" / "tiny.yaml"
+
+
+@pytest.fixture(scope="module")
+def tiny() -> tuple[ProblemConfig, object]:
+    problem, dlon, _ = load_problem(str(TINY))
+    return problem, dlon
+
+
+def _install(problem, dlon, model="composite", **cfg):
+    cfg = {"N_bar": 600, "max_tms": 6, **cfg}
+    return install_dlon(problem, dlon, SimConfig(), InstallConfig(**cfg), model)
+
+
+@pytest.mark.parametrize("model", ["rigid", "composite"])
+def test_smoke_problem_is_installed(tiny, model):
+    run = _install(*tiny, model=model)
+    m = run.metrics()
+    assert run.finished and m["n_mated"] == 3 and m["n_tms"] == 3, run.reason
+    assert m["max_c_all"] < 0 and m["solver_failures"] == 0
+    assert m["solve_ms_median"] < 20  # loose: the machine is shared
+    kinds = [e.kind for e in run.events]
+    assert kinds.count("grasp") == kinds.count("mate") == kinds.count("release") == 3
+    # the recording: alpha is 1 at each grasp and decays only for the composite model
+    starts = [e.k for e in run.events if e.kind == "grasp"]
+    assert np.all(run.alpha[starts] == 1.0)
+    ctl = run.phase == 1
+    assert (run.alpha[ctl].min() < 0.9) == (model == "composite")
+    assert np.all(np.isfinite(run.y)) and run.y.shape == (len(run.t), 3, 3)
+
+
+def test_a_terminal_inside_a_clearance_is_pulled_out_by_another(tiny):
+    problem, dlon = tiny
+    d = problem.model_dump()
+    # an obstacle 75 mm from terminal 2 (clearance radius 82 mm): it starts ungraspable
+    d["obstacles"] = [{"x": -0.022, "y": 0.296, "r": 0.03}]
+    run = _install(ProblemConfig.model_validate(d), dlon)
+    selects = [e.terminal for e in run.events if e.kind == "select"]
+    assert run.between_c[0] > 0 and selects[0] != 2
+    assert run.c_terminal[0, 2] > 0 and run.c_terminal[run.between_k[1], 2] < 0
+    assert run.finished and 2 in run.mated
+
+
+def test_a_run_that_cannot_finish_ends_cleanly(tiny):
+    run = _install(*tiny, N_bar=5, max_tms=2)
+    assert not run.finished and run.reason.startswith("TM limit")
+    m = run.metrics()
+    assert m["finished"] is False and m["n_tms"] == 2
+    assert [e.kind for e in run.events].count("give_up") == 2
+
+
+def test_install_config_is_validated():
+    with pytest.raises(ValueError, match="contain u = 0"):
+        InstallConfig(mpc={"u_low": [0.01, -0.05, -0.3]})
+    with pytest.raises(ValueError):
+        InstallConfig(modles=["rigid"])
+    assert load_study("paper").config.install.problems == ["easy", "rotated", "obstacles",
+                                                           "wall"]
+
+
+def test_shipped_problems_are_valid():
+    for name in ("easy", "rotated", "obstacles", "wall", "tiny"):
+        problem, dlon, _ = load_problem(name)
+        assert problem.name == name and len(problem.receptacles) == 3
+
+
+def test_a_problem_naming_a_missing_terminal_is_refused(tmp_path):
+    d = yaml.safe_load(TINY.read_text())
+    d["receptacles"][0]["terminal"] = 7
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(d))
+    with pytest.raises(ConfigError, match="receptacles.0.terminal"):
+        load_problem(str(path))
+
+
+# ----------------------------------------------------------------------------- CLI
+def test_run_install_cli_writes_runs_and_merges_metrics(tmp_path):
+    wd = tmp_path / "w"
+    r = CliRunner().invoke(cli, ["-q", "run-install", "--study", "smoke", "--workdir", str(wd),
+                                 "--model", "composite"])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(cli, ["-q", "run-install", "--study", "smoke", "--workdir", str(wd),
+                                 "--model", "rigid"])
+    assert r.exit_code == 0, r.output
+    m = json.loads((wd / "install" / "metrics.json").read_text())
+    for model in ("rigid", "composite"):
+        e = m["tiny"][model]
+        for key in ("finished", "max_c_between", "final_c", "max_c_all", "n_tms", "time_s",
+                    "solve_ms_median", "solve_ms_p95", "solver_failures"):
+            assert key in e
+        assert e["finished"] is True
+    assert m["paper_table3"]["obstacles"]["rigid"] == {"finished": False}
+    with h5py.File(wd / "install" / "tiny.composite.h5") as f:
+        assert f.attrs["schema"] == "dlonid.install" and f.attrs["schema_version"] == 1
+        n = len(f["t"])
+        assert f["y"].shape == (n, 3, 3) and f["u"].shape == (n, 3)
+        for name in ("held", "alpha", "c", "solve_ms", "c_terminal"):
+            assert f[name].shape[0] == n
+        kinds = [k.decode() if isinstance(k, bytes) else k for k in f["events/kind"][()]]
+        assert {"grasp", "mate", "release"} <= set(kinds)
+        assert json.loads(f.attrs["metrics"])["finished"] is True
+    assert not list((wd / "install").glob(".*tmp*"))  # written atomically
+
+
+def test_run_install_cli_refuses_an_unknown_problem(tmp_path):
+    r = CliRunner().invoke(cli, ["run-install", "--study", "smoke", "--workdir", str(tmp_path),
+                                 "--problem", "no_such_problem"])
+    assert r.exit_code == 2 and "no_such_problem" in r.output
+
+
+def test_dlon_is_resolved_for_the_smoke_study():
+    dlon, _ = load_dlon("paper3")
+    assert dlon.n_terminals == 3
