@@ -16,6 +16,7 @@ from dlonid.config import InstallConfig, ProblemConfig, SimConfig, load_dlon, lo
 from dlonid.control.install import install_dlon
 from dlonid.control.run import load_problem
 from dlonid.errors import ConfigError
+from dlonid.sim.model import build_model, terminal_poses
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ROOT / "configs" / "problems" / "tiny.yaml"
@@ -47,6 +48,15 @@ def test_smoke_problem_is_installed(tiny, model):
     ctl = run.phase == 1
     assert (run.alpha[ctl].min() < 0.9) == (model == "composite")
     assert np.all(np.isfinite(run.y)) and run.y.shape == (len(run.t), 3, 3)
+    # the cable's recorded state (for drawing) reproduces the measured terminal poses, to
+    # within one physics step of motion (PyBullet's link states come from inside the step)
+    model_ = build_model(tiny[1], 1 / 240)
+    assert run.base_pose.shape == (len(run.t), 3)
+    assert run.q.shape == (len(run.t), model_.n_joints)
+    for i in np.linspace(0, len(run.t) - 1, 7).astype(int):
+        fk = terminal_poses(model_, run.base_pose[i], run.q[i])
+        assert np.abs(fk[:, :2] - run.y[i, :, :2]).max() < 5e-4
+        assert np.abs(np.angle(np.exp(1j * (fk[:, 2] - run.y[i, :, 2])))).max() < 5e-3
 
 
 def test_a_terminal_inside_a_clearance_is_pulled_out_by_another(tiny):

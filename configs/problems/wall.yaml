@@ -1,5 +1,11 @@
 # Paper problem `wall` (Fig. 'simulated experiments' d): the DLON starts behind a wall of obstacles
-# and must be dragged around its end; the trailing terminal grazes it.
+# and must be dragged around its end; the trailing terminal passes its end just outside the
+# clearance ring.
+# The wall's height was chosen with `bench/scan_problem.py --problem wall --shift 0 DY`
+# (measured here): as shipped (top cylinder at y = -0.10) both models install in
+# 3 TMs with max c(y) -6.3 mm; 10 mm higher, both violate by 1.5 mm after a release (the cable
+# relaxes once let go, which neither model predicts); 20 mm higher (the first design), the
+# composite model gives up one TM and both violate by 6-7 mm.
 # Design: the goals are the DLON with S-bent branches (lateral tip shifts [0.15, -0.03, -0.1] m,
 # no end rotation) at junction pose [0.32, 0.18, 0.6], so after the first TM the other
 # terminals land away from their goals; each receptacle sits beside its goal, on the side away
@@ -26,9 +32,9 @@ receptacles:
   r: 0.02
   offset: [0.0, 0.0575, 0.0]
 obstacles:
-- {x: 0.0, y: -0.58, r: 0.045}
-- {x: 0.0, y: -0.48, r: 0.045}
-- {x: 0.0, y: -0.38, r: 0.045}
-- {x: 0.0, y: -0.28, r: 0.045}
-- {x: 0.0, y: -0.18, r: 0.045}
-- {x: 0.0, y: -0.08, r: 0.045}
+- {x: 0.0, y: -0.10, r: 0.045}
+- {x: 0.0, y: -0.20, r: 0.045}
+- {x: 0.0, y: -0.30, r: 0.045}
+- {x: 0.0, y: -0.40, r: 0.045}
+- {x: 0.0, y: -0.50, r: 0.045}
+- {x: 0.0, y: -0.60, r: 0.045}

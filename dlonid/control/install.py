@@ -72,7 +72,9 @@ class InstallRun:
     settling, 1 control; alpha (n,) model weight (NaN idle); c (n,) c(y) over free terminals
     (-inf when none is free); c_terminal (n, n_t) max_o c_{t,o} per terminal (the held
     terminal's own receptacle excluded; NaN when mated); ws_excess (n, n_t) distance outside W
-    (<= 0 inside); solve_ms (n,) MPC wall time (NaN without a solve); solve_ok (n,) bool.
+    (<= 0 inside); solve_ms (n,) MPC wall time (NaN without a solve); solve_ok (n,) bool;
+    base_pose (n, 3) junction pose and q (n, n_joints) joint angles, rad: the simulator's
+    state, recorded only so the report can draw the cable (the controller never reads it).
     """
 
     problem: str
@@ -90,6 +92,8 @@ class InstallRun:
     ws_excess: np.ndarray
     solve_ms: np.ndarray
     solve_ok: np.ndarray
+    base_pose: np.ndarray
+    q: np.ndarray
     between_k: np.ndarray
     between_c: np.ndarray
     events: list[Event]
@@ -134,10 +138,11 @@ class _Recorder:
     n_t: int
     rows: dict = field(default_factory=lambda: {k: [] for k in (
         "t", "y", "u", "held", "tm", "phase", "alpha", "c", "c_terminal", "ws_excess",
-        "solve_ms", "solve_ok")})
+        "solve_ms", "solve_ok", "base_pose", "q")})
 
     def add(self, t: float, y: np.ndarray, geom: Clearance, held: int | None, mated: set,
-            tm: int, phase: int, alpha: float = np.nan) -> int:
+            tm: int, phase: int, shape: tuple[np.ndarray, np.ndarray],
+            alpha: float = np.nan) -> int:
         ct = terminal_clearance(geom, y, held)
         ct[list(mated)] = np.nan
         r = self.rows
@@ -153,6 +158,8 @@ class _Recorder:
         r["ws_excess"].append(workspace_excess(geom, y))
         r["solve_ms"].append(np.nan)
         r["solve_ok"].append(True)
+        r["base_pose"].append(shape[0])
+        r["q"].append(shape[1])
         return len(r["t"]) - 1
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -255,6 +262,11 @@ class _Loop:
             self.next_report = self.sim.time + 1.0
         return y
 
+    def record(self, y: np.ndarray, held: int | None, tm: int, phase: int) -> int:
+        """Add the sample ``y`` (and, for drawing only, the cable's state) to the recording."""
+        return self.rec.add(self.sim.time, y, self.geom, held, self.mated, tm, phase,
+                            (self.sim.base_pose(), self.sim.joint_angles()))
+
     def event(self, kind: str, terminal: int = -1, detail: str = "") -> None:
         self.events.append(Event(self.k, self.sim.time, kind, terminal, detail))
 
@@ -266,8 +278,7 @@ class _Loop:
             self.sim.reset(base_pose=np.array(self.problem.initial_pose))
             try:
                 y = self.observe()
-                self.k = self.rec.add(self.sim.time, y, self.geom, None, self.mated, -1,
-                                      PHASE_IDLE)
+                self.k = self.record(y, None, -1, PHASE_IDLE)
                 while True:
                     if all(t in self.mated for t in self.candidates):
                         finished, reason = True, "installed"
@@ -333,7 +344,7 @@ class _Loop:
             sim.step(st.u, self.n_sub)
             y_prev, u_prev = y, st.u
             y = self.observe()
-            self.k = rec.add(sim.time, y, self.geom, t_h, self.mated, tm, PHASE_CONTROL)
+            self.k = self.record(y, t_h, tm, PHASE_CONTROL)
         sim.release()
         self.event("release", t_h)
         return y
@@ -346,8 +357,7 @@ class _Loop:
             self.sim.step(None, self.n_sub)
             waited += self.dt
             y_new = self.observe()
-            self.k = self.rec.add(self.sim.time, y_new, self.geom, None, self.mated, -1,
-                                  PHASE_IDLE)
+            self.k = self.record(y_new, None, -1, PHASE_IDLE)
             moved = float(np.abs(y_new[:, :2] - y[:, :2]).max())
             y = y_new
             if moved < self.cfg.settle_tol:

@@ -155,7 +155,8 @@ def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
         for k, v in attrs.items():
             f.attrs[k] = v if isinstance(v, (str, int, float, bool)) else json.dumps(v)
         for name in ("t", "y", "u", "held", "tm", "phase", "alpha", "c", "c_terminal",
-                     "ws_excess", "solve_ms", "solve_ok", "between_k", "between_c"):
+                     "ws_excess", "solve_ms", "solve_ok", "base_pose", "q", "between_k",
+                     "between_c"):
             f.create_dataset(name, data=np.asarray(getattr(run, name)), compression="gzip")
         ev = f.create_group("events")
         ev.create_dataset("k", data=np.array([e.k for e in run.events], np.int64))
