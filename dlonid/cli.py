@@ -316,15 +316,19 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
 # ----------------------------------------------------------------------------- run-install
 @cli.command("run-install")
 @study_options
+@seed_option
 @jobs_option
 @click.option("--problem", "problems", multiple=True, help="Run only this problem (NAME or a "
               "path; repeatable) [default: the study's install.problems].")
 @click.option("--model", "models", multiple=True,
               type=click.Choice(["rigid", "composite", "composite_residual"]),
               help="Run only this model (repeatable) [default: the study's install.models].")
+@click.option("--force", is_flag=True, help="Redo runs whose file was already made with the "
+              "same configuration [default: keep them; an interrupted run-install resumes].")
 @click.pass_context
-def run_install(ctx: click.Context, study_name: str, workdir: Path | None, jobs: int | None,
-                problems: tuple[str, ...], models: tuple[str, ...]) -> None:
+def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
+                seed: int | None, jobs: int | None, problems: tuple[str, ...],
+                models: tuple[str, ...], force: bool) -> None:
     """Install every terminal with Install-DLON and the TM-MPC (Table III); write
     WORKDIR/install/.
 
@@ -335,17 +339,33 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None, jobs:
     metrics.json (finished, max and final c(y) between TMs, max over all steps, TMs, time,
     solve time median and p95, solver failures). A run that cannot finish is reported as
     not finished, not as an error.
+
+    Each run's file is written as soon as it ends, so an interrupted run-install resumes:
+    runs whose file was made with the same install configuration and problem are kept
+    (--force redoes them).
     """
     from dlonid.config import load_study
-    from dlonid.control.run import install_key, merge_metrics, plan_jobs, run_jobs, write_run
+    from dlonid.control.run import (
+        finished_runs,
+        install_key,
+        merge_metrics,
+        plan_jobs,
+        run_jobs,
+        write_run,
+    )
     from dlonid.progress import progress
     from dlonid.provenance import provenance
 
-    study = load_study(study_name, {"install.jobs": jobs})
+    study = load_study(study_name, {"seed": seed, "install.jobs": jobs})
     cfg = study.config
     out = _workdir(cfg.name, workdir) / "install"
     job_list = plan_jobs(study, list(problems) or None, list(models) or None)
     key = install_key(study)
+    kept = {} if force else finished_runs(out, key, job_list)
+    if kept:
+        log.info("run-install: keeping %d finished run(s) of the same configuration (%s); "
+                 "--force redoes them", len(kept), ", ".join(kept))
+        job_list = [j for j in job_list if j.key not in kept]
     prov = provenance(study.resolved(), cfg.seed, study=cfg.name, install_config_sha256=key)
     log.info("run-install: %d run(s) (%s) on %d process(es) into %s", len(job_list),
              ", ".join(j.key for j in job_list), cfg.install.jobs, out)
@@ -364,7 +384,7 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None, jobs:
     t0 = time.monotonic()
     with progress("run-install", quiet=ctx.obj["quiet"]) as update:
         runs = run_jobs(job_list, cfg.install.jobs, progress=update, on_result=done)
-    metrics = merge_metrics(out / "metrics.json", key, runs)
+    metrics = merge_metrics(out / "metrics.json", key, {**kept, **runs})
     metrics["provenance"] = {**prov, "wall_time_s": round(time.monotonic() - t0, 2)}
     _write_json(out / "metrics.json", metrics)
     log.info("wrote %s (%.0f s)", out / "metrics.json", time.monotonic() - t0)

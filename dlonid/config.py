@@ -459,8 +459,9 @@ class InstallConfig(Strict):
     settle_max_s: PosFloat = Field(4.0, description="longest wait for the DLON to settle, s")
     hold_max_force: PosFloat | None = Field(
         20.0, description="force limit of the gripper and of the mating constraints during "
-        "installation, N (None: sim.hold_max_force). With 200 N a cable pressed against a "
-        "cylinder is forced past its joint limit and the simulation diverges")
+        "installation, N (None: sim.hold_max_force, 200 N). A gripper of 100 N or more "
+        "pulling a taut cable away from a mated terminal makes PyBullet diverge "
+        "(tests/test_sim.py); 20 N yields instead")
     noise: NoiseConfig = NoiseConfig()
     mpc: MpcConfig = MpcConfig()
     jobs: Annotated[int, Field(ge=1)] = Field(1, description="runs in parallel processes "

@@ -130,6 +130,22 @@ def test_run_install_cli_writes_runs_and_merges_metrics(tmp_path):
         assert {"grasp", "mate", "release"} <= set(kinds)
         assert json.loads(f.attrs["metrics"])["finished"] is True
     assert not list((wd / "install").glob(".*tmp*"))  # written atomically
+    # a re-run resumes: both runs are kept (same configuration), metrics unchanged
+    before = (wd / "install" / "tiny.rigid.h5").stat().st_mtime_ns
+    r = CliRunner().invoke(cli, ["run-install", "--study", "smoke", "--workdir", str(wd)])
+    assert r.exit_code == 0 and "keeping 2 finished run(s)" in r.output, r.output
+    assert (wd / "install" / "tiny.rigid.h5").stat().st_mtime_ns == before
+    m2 = json.loads((wd / "install" / "metrics.json").read_text())
+    assert {k: m2["tiny"][k] for k in m2["tiny"]} == m["tiny"]
+    # --force redoes a run; another configuration (here the seed) redoes every run
+    r = CliRunner().invoke(cli, ["-q", "run-install", "--study", "smoke", "--workdir", str(wd),
+                                 "--model", "rigid", "--force"])
+    assert r.exit_code == 0 and (wd / "install" / "tiny.rigid.h5").stat().st_mtime_ns > before
+    r = CliRunner().invoke(cli, ["run-install", "--study", "smoke", "--workdir", str(wd),
+                                 "--model", "rigid", "--seed", "7"])
+    assert r.exit_code == 0 and "keeping" not in r.output, r.output
+    m3 = json.loads((wd / "install" / "metrics.json").read_text())
+    assert list(m3["tiny"]) == ["rigid"] and m3["provenance"]["seed"] == 7
 
 
 def test_run_install_cli_refuses_an_unknown_problem(tmp_path):

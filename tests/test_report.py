@@ -277,30 +277,25 @@ def test_table3_paper_did_not_finish(pipeline):
 
 
 def test_install_run_with_recorded_shape_draws_the_cable(pipeline):
-    """A run file that records /base_pose and /q gets its cable drawn (no 'not recorded' note);
-    one without them is drawn from its terminal poses and the page says so."""
+    """run-install records /base_pose and /q, so the cable is drawn (no 'not recorded' note);
+    a run file without them (an older one) is drawn from its terminal poses and the page says
+    so."""
     from dataclasses import replace
 
     from dlonid.report.install import install_section
-    from dlonid.sim.model import build_model
 
     _, w = pipeline
     a = load_artifacts(w, "rtiny")
-    sec = install_section(a, "rtiny", None, None, gifs=False)
-    assert any("record terminal poses only" in n for n in sec.notes)
-    from dlonid.config import load_dlon
-
-    model = build_model(load_dlon("paper3")[0], 1 / 240)
-    runs = {}
-    for key, r in a.install.runs.items():
-        n = len(r.arrays["t"])
-        arrays = {**r.arrays, "base_pose": np.zeros((n, 3)),
-                  "q": np.tile(model.rest_q, (n, 1))}
-        runs[key] = replace(r, arrays=arrays)
-    a2 = replace(a, install=replace(a.install, runs=runs))
-    sec2 = install_section(a2, "rtiny", None, None, gifs=True)
-    assert not any("record terminal poses only" in n for n in sec2.notes)
-    figs = {b.id: b for b in sec2.blocks if hasattr(b, "mime")}
+    for r in a.install.runs.values():
+        assert r.arrays["base_pose"].shape == (len(r.arrays["t"]), 3)
+    sec = install_section(a, "rtiny", None, None, gifs=True)
+    assert not any("record terminal poses only" in n for n in sec.notes)
+    figs = {b.id: b for b in sec.blocks if hasattr(b, "mime")}
     assert figs["anim-install-tinyp-rigid"].mime == "image/gif"
-    drawn = [b for b in sec.blocks if getattr(b, "id", "") == "fig-install-tinyp"][0]
+    runs = {k: replace(r, arrays={n: v for n, v in r.arrays.items() if n not in ("base_pose", "q")})
+            for k, r in a.install.runs.items()}
+    a2 = replace(a, install=replace(a.install, runs=runs))
+    sec2 = install_section(a2, "rtiny", None, None, gifs=False)
+    assert any("record terminal poses only" in n for n in sec2.notes)
+    drawn = [b for b in sec2.blocks if getattr(b, "id", "") == "fig-install-tinyp"][0]
     assert figs["fig-install-tinyp"].data != drawn.data  # the cable is in the picture

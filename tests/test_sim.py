@@ -159,3 +159,48 @@ def test_bad_arguments(paper_dlon, sim_cfg):
         sim.reset()
         with pytest.raises(InputError, match="no terminal 7"):
             sim.grasp(7)
+
+
+def test_full_hold_force_against_a_wall_is_stable(paper_dlon):
+    """At the default 200 N a held terminal driven into a wall of cylinders for 8 s stays
+    outside them and the simulation does not diverge."""
+    cfg = SimConfig(hold_max_force=200.0)
+    with _sim(paper_dlon, cfg) as free:
+        y0 = free.reset()
+    wall = tuple(Circle(float(y0[1, 0]) + 0.08, float(y0[1, 1]) + dy, 0.045)
+                 for dy in (-0.1, 0.0, 0.1))
+    with _sim(paper_dlon, cfg, Scene(obstacles=wall)) as sim:
+        sim.reset()
+        sim.grasp(1)
+        ys = []
+        for _ in range(8 * 30):
+            sim.step(np.array([0.05, 0.0, 0.0]), RATE // 30)
+            ys.append(sim.observe())  # raises DivergenceError if the DLON flew apart
+    ys = np.array(ys)
+    d = np.hypot(ys[:, 1, 0] - wall[1].x, ys[:, 1, 1] - wall[1].y)
+    assert d.min() > 0.045 + paper_dlon.terminal.size / 2 - 3e-3
+
+
+@pytest.mark.parametrize("force", [20.0, 200.0])
+def test_pulling_a_taut_cable_from_a_mated_terminal(paper_dlon, force):
+    """The gripper pulls terminal 1 away from mated terminal 0 far beyond the cable's reach.
+    With run-install's 20 N the cable just stays taut (20 s); with 200 N the two constraints
+    fight across the straightened chain and PyBullet diverges after about 7.6 s (measured: 50 N
+    holds, 100 N does not) -- detected and raised as DivergenceError, never NaN poses."""
+    with _sim(paper_dlon, SimConfig(hold_max_force=force)) as sim:
+        sim.reset()
+        sim.mate(0)
+        sim.grasp(1)
+
+        def pull() -> np.ndarray:
+            for _ in range(20 * 30):
+                sim.step(np.array([0.05, 0.05, 0.0]), RATE // 30)
+                y = sim.observe()
+            return y
+
+        if force > 50:
+            with pytest.raises(DivergenceError, match="diverged"):
+                pull()
+        else:
+            y = pull()
+            assert np.all(np.isfinite(y)) and np.hypot(*(y[1, :2] - y[0, :2])) > 0.5

@@ -138,6 +138,10 @@ def run_jobs(jobs: list[InstallJob], n_jobs: int = 1,
 
 
 # ----------------------------------------------------------------------------- artifacts
+RUN_ARRAYS = ("t", "y", "u", "held", "tm", "phase", "alpha", "c", "c_terminal", "ws_excess",
+              "solve_ms", "solve_ok", "base_pose", "q", "between_k", "between_c")
+
+
 def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
     """One run as HDF5 (schema ``dlonid.install`` v1), written to a temp name and renamed."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -154,9 +158,7 @@ def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
         f.attrs["goals"] = json.dumps({str(k): v for k, v in run.goals.items()})
         for k, v in attrs.items():
             f.attrs[k] = v if isinstance(v, (str, int, float, bool)) else json.dumps(v)
-        for name in ("t", "y", "u", "held", "tm", "phase", "alpha", "c", "c_terminal",
-                     "ws_excess", "solve_ms", "solve_ok", "base_pose", "q", "between_k",
-                     "between_c"):
+        for name in RUN_ARRAYS:
             f.create_dataset(name, data=np.asarray(getattr(run, name)), compression="gzip")
         ev = f.create_group("events")
         ev.create_dataset("k", data=np.array([e.k for e in run.events], np.int64))
@@ -170,13 +172,38 @@ def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
     os.replace(tmp, path)
 
 
+def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict]:
+    """Metrics of the jobs whose run file in ``out`` is complete and was made with the same
+    install configuration ``key`` and problem: what an interrupted ``run-install`` need not
+    redo. Unreadable or other-configuration files are simply redone."""
+    done: dict[str, dict] = {}
+    for job in jobs:
+        path = out / f"{job.key}.h5"
+        if not path.is_file():
+            continue
+        try:
+            with h5py.File(path, "r") as f:
+                prov = json.loads(f.attrs["provenance"])
+                same = (f.attrs.get("schema") == SCHEMA
+                        and all(name in f for name in RUN_ARRAYS)
+                        and f.attrs.get("schema_version") == SCHEMA_VERSION
+                        and prov.get("install_config_sha256") == key
+                        and json.loads(f.attrs["problem_config"])
+                        == json.loads(json.dumps(job.problem.model_dump(mode="json"))))
+                if same:
+                    done[job.key] = json.loads(f.attrs["metrics"])
+        except (OSError, KeyError, ValueError, TypeError, AttributeError):
+            continue
+    return done
+
+
 META_KEYS = ("install_config_sha256", "paper_table3", "provenance")
 
 
-def merge_metrics(path: Path, key: str, runs: dict[str, InstallRun]) -> dict:
+def merge_metrics(path: Path, key: str, runs: dict[str, InstallRun | dict]) -> dict:
     """metrics.json content: ``{problem: {model: metrics}}`` (SPEC S11's ``<problem>.<model>``
     as nested objects) from the previous file when it was made with the same configuration
-    ``key``, updated with ``runs``; plus the paper's Table III for comparison."""
+    ``key``, updated with ``runs`` (runs or their metrics); plus the paper's Table III."""
     old: dict = {}
     if path.is_file():
         try:
@@ -188,7 +215,7 @@ def merge_metrics(path: Path, key: str, runs: dict[str, InstallRun]) -> dict:
         out = {k: dict(v) for k, v in old.items() if k not in META_KEYS and isinstance(v, dict)}
     for k, run in runs.items():
         prob, model = k.split(".", 1)
-        out.setdefault(prob, {})[model] = run.metrics()
+        out.setdefault(prob, {})[model] = run if isinstance(run, dict) else run.metrics()
     out = {p: dict(sorted(d.items())) for p, d in sorted(out.items())}
     out["install_config_sha256"] = key
     out["paper_table3"] = {
