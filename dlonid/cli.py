@@ -114,22 +114,54 @@ def _write_json(path: Path, obj: Any) -> None:
     os.replace(tmp, path)
 
 
+def _dataset_stage(study_name: str, workdir: Path | None, overrides: dict[str, Any]
+                   ) -> tuple[Any, Path, Path, Any]:
+    """What fit-maps, fit-sindy and eval-composite start from: the study (with the command
+    line's overrides), the work directory, and its dataset (path and contents)."""
+    from dlonid.config import load_study
+    from dlonid.dataset import read_dataset
+
+    study = load_study(study_name, overrides)
+    out = _workdir(study.config.name, workdir)
+    path = out / "dataset.h5"
+    return study, out, path, read_dataset(path)
+
+
+def _dataset_provenance(study: Any, path: Path, ds: Any, **extra: Any) -> dict:
+    """Provenance of a stage that read the dataset at ``path``."""
+    from dlonid.provenance import provenance
+
+    return provenance(study.resolved(), study.config.seed, study=study.config.name,
+                      dataset=str(path), dataset_config_sha256=ds.attrs.get("config_sha256", ""),
+                      **extra)
+
+
 # ----------------------------------------------------------------------------- collect
 @cli.command()
 @study_options
 @seed_option
 @jobs_option
 @click.option("--n-trajectories", type=click.IntRange(3), help="Override collect.n_trajectories.")
+@click.option("--executor", type=click.Choice(["local", "dask"]), default="local",
+              show_default=True, help="Where trajectories run: local processes, or Dask "
+              "distributed (needs the dask extra).")
+@click.option("--scheduler", metavar="ADDRESS", help="With --executor dask: the scheduler, "
+              "tcp://HOST:PORT [default: a local cluster of --jobs workers].")
 @click.pass_context
 def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int | None,
-            jobs: int | None, n_trajectories: int | None) -> None:
+            jobs: int | None, n_trajectories: int | None, executor: str,
+            scheduler: str | None) -> None:
     """Simulate the study's DLON and write WORKDIR/dataset.h5 (schema dlonid.dataset v1).
 
     Each trajectory holds one terminal and drives it with a constant velocity drawn from the
     box U, filters, differentiates and downsamples (paper SIII-A). The result does not depend
     on --jobs. Finished trajectories are kept in WORKDIR/.collect-partial/, so an interrupted
     run continues when the same command is run again; the dataset appears only when complete.
+    With --executor dask the same per-trajectory function runs on a Dask cluster (every
+    worker needs dlonid installed); the dataset is the same, byte for byte.
     """
+    if scheduler is not None and executor != "dask":
+        raise click.UsageError("--scheduler needs --executor dask")
     from dlonid.collect import CollectJob
     from dlonid.collect import collect as run_collect
     from dlonid.config import load_study
@@ -143,12 +175,16 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     out = _workdir(cfg.name, workdir)
     job = CollectJob(study.dlon, cfg.sim, cfg.collect, cfg.seed)
     store = TrajectoryStore(out / ".collect-partial", job.key()).open()
-    log.info("collecting %d trajectories of %s (%s) on %d process(es) into %s",
-             cfg.collect.n_trajectories, study.dlon.name, study.path, cfg.collect.jobs, out)
+    where = (f"{cfg.collect.jobs} process(es)" if executor == "local" else
+             f"Dask at {scheduler}" if scheduler else
+             f"a local Dask cluster of {cfg.collect.jobs} worker(s)")
+    log.info("collecting %d trajectories of %s (%s) on %s into %s",
+             cfg.collect.n_trajectories, study.dlon.name, study.path, where, out)
     t0 = time.monotonic()
     with progress("collect", quiet=ctx.obj["quiet"]) as update:
         ds = run_collect(study, store, jobs=cfg.collect.jobs, progress=update,
-                         attrs=provenance(study.resolved(), cfg.seed, study=cfg.name))
+                         attrs=provenance(study.resolved(), cfg.seed, study=cfg.name),
+                         executor=executor, scheduler=scheduler)
     wall = time.monotonic() - t0
     path = out / "dataset.h5"
     write_dataset(path, ds)
@@ -183,25 +219,17 @@ def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: in
     run continues when re-run, and `optuna-dashboard sqlite:///WORKDIR/maps/optuna.db` shows
     it. Writes h.pt, H.pt, trajectory.csv and metrics.json (Table I rows 1-3, test split).
     """
-    from dlonid.config import load_study
-    from dlonid.dataset import read_dataset
     from dlonid.maps.fit import fit_maps as run_fit_maps
     from dlonid.maps.fit import write_maps
     from dlonid.progress import progress
-    from dlonid.provenance import provenance
 
-    study = load_study(study_name, {"seed": seed, "maps.jobs": jobs, "maps.n_trials": trials,
-                                    "maps.timeout_s": timeout})
+    study, out, path, ds = _dataset_stage(study_name, workdir, {
+        "seed": seed, "maps.jobs": jobs, "maps.n_trials": trials, "maps.timeout_s": timeout})
     cfg = study.config
-    out = _workdir(cfg.name, workdir)
-    path = out / "dataset.h5"
-    ds = read_dataset(path)
     with progress("fit-maps trials", quiet=ctx.obj["quiet"]) as update:
         result = run_fit_maps(ds, cfg.maps, cfg.seed, out / "maps", progress=update,
                               where=str(path))
-    write_maps(result, out / "maps", provenance(
-        study.resolved(), cfg.seed, study=cfg.name, dataset=str(path),
-        dataset_config_sha256=ds.attrs.get("config_sha256", "")))
+    write_maps(result, out / "maps", _dataset_provenance(study, path, ds))
     m = result.metrics
     log.info("wrote %s: ĥ %d params, %.3g m / %.3g rad; Ĥ %d params, %.3g rad; ĥ(Ĥ(y)) "
              "%.3g m / %.3g rad (test split; %d trials, %.0f s)", out / "maps" / "metrics.json",
@@ -232,27 +260,20 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
     coefficients.csv, residual_coefficients.csv, rigid_body.csv, equations.txt, rollout.csv
     (one test trajectory, 11 s or the trajectory's length if shorter) and trials.csv.
     """
-    from dlonid.config import load_study
-    from dlonid.dataset import read_dataset
     from dlonid.progress import progress
-    from dlonid.provenance import provenance
     from dlonid.sindy.fit import fit_sindy as run_fit_sindy
     from dlonid.sindy.io import write_artifacts
 
-    study = load_study(study_name, {"seed": seed, "sindy.degree": degree,
-                                    "sindy.optimizer": optimizer, "sindy.n_trials": trials})
+    study, out, path, ds = _dataset_stage(study_name, workdir, {
+        "seed": seed, "sindy.degree": degree, "sindy.optimizer": optimizer,
+        "sindy.n_trials": trials})
     cfg = study.config
-    out = _workdir(cfg.name, workdir)
-    path = out / "dataset.h5"
-    ds = read_dataset(path)
     sdir = out / "sindy"
     sdir.mkdir(parents=True, exist_ok=True)
     with progress("fit-sindy trials", quiet=ctx.obj["quiet"]) as update:
         result = run_fit_sindy(ds, cfg.sindy, cfg.seed, f"sqlite:///{sdir / 'optuna.db'}",
                                progress=update, where=str(path))
-    write_artifacts(result, sdir, {"provenance": provenance(
-        study.resolved(), cfg.seed, study=cfg.name, dataset=str(path),
-        dataset_config_sha256=ds.attrs.get("config_sha256", ""))})
+    write_artifacts(result, sdir, {"provenance": _dataset_provenance(study, path, ds)})
     m = result.metrics
     log.info("wrote %s: %s degree %d, lambda %.3g, T %.3g, %d terms; one-step (test) %.3g m / "
              "%.3g rad; f_rb R^2 %.3f (trans) / %.3f (rot); %d trials", sdir / "metrics.json",
@@ -280,28 +301,20 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
     split (composite.gamma_rule). Writes metrics.json, windows.csv, error_vs_time.csv and
     gamma_sweep.csv.
     """
-    from dlonid.config import load_study
-    from dlonid.dataset import read_dataset
     from dlonid.evaluate.composite import evaluate_composite
     from dlonid.evaluate.io import load_sindy, write_composite
     from dlonid.progress import progress
-    from dlonid.provenance import provenance
 
     overrides = {} if gamma is None else {"composite.gamma": gamma,
                                           "composite.gamma_rule": "fixed"}
-    study = load_study(study_name, overrides)
+    study, out, path, ds = _dataset_stage(study_name, workdir, overrides)
     cfg = study.config
-    out = _workdir(cfg.name, workdir)
-    path = out / "dataset.h5"
-    ds = read_dataset(path)
     sindy = load_sindy(out / "sindy", ds) if cfg.composite.include_sindy else None
     t0 = time.monotonic()
     with progress("eval-composite", quiet=ctx.obj["quiet"]) as update:
         result = evaluate_composite(ds, cfg.composite, sindy=sindy, progress=update)
-    mpath = write_composite(result, out / "composite", provenance(
-        study.resolved(), cfg.seed, study=cfg.name, dataset=str(path),
-        dataset_config_sha256=ds.attrs.get("config_sha256", ""),
-        wall_time_s=round(time.monotonic() - t0, 3)))
+    mpath = write_composite(result, out / "composite", _dataset_provenance(
+        study, path, ds, wall_time_s=round(time.monotonic() - t0, 3)))
     m = result.metrics()
     for name in result.models:
         log.info("  %-20s trans %.4f ± %.4f m   rot %.4f ± %.4f rad", name,

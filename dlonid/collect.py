@@ -7,7 +7,9 @@ downsample to ``sample_rate_hz``, drop a random trim at the start (a distinct in
 trajectory) and keep a fixed length.
 
 :func:`simulate_trajectory` is a pure function (configs, index, seed) -> arrays, so any executor
-can run it; :func:`collect` runs it over processes with a resumable store.
+can run it; :func:`collect` runs it over local processes (the default) or a Dask cluster
+(SPEC S10: ``executor="dask"``, a scheduler address or a local ``Client()``), with a resumable
+store. The arrays do not depend on the executor or the number of workers.
 """
 
 from __future__ import annotations
@@ -15,8 +17,9 @@ from __future__ import annotations
 import logging
 import math
 import multiprocessing as mp
-from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +33,7 @@ from dlonid.dataset import (
     assign_splits,
     output_names,
 )
-from dlonid.errors import ConfigError
+from dlonid.errors import ConfigError, RunError
 from dlonid.sim.model import build_model
 from dlonid.sim.simulator import DlonSim
 
@@ -139,17 +142,56 @@ def _worker_run(job: CollectJob, index: int) -> tuple[int, dict[str, np.ndarray]
 ProgressFn = Callable[[int, int], None]
 
 
+EXECUTORS = ("local", "dask")
+DASK_CONNECT_TIMEOUT_S = 20
+
+
+@contextmanager
+def open_executor(executor: str, jobs: int, scheduler: str | None = None
+                  ) -> Iterator[tuple[Executor, int]]:
+    """A ``concurrent.futures`` executor and how many tasks it runs at once.
+
+    ``local``: ``jobs`` spawned processes (workers start clean: no inherited physics client
+    or BLAS threads). ``dask``: the Dask cluster at ``scheduler`` (``tcp://HOST:PORT``; its
+    workers must have dlonid installed), or without one a local cluster of ``jobs``
+    single-threaded worker processes (``Client()``)."""
+    if executor == "local":
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            yield pool, jobs
+        return
+    if executor != "dask":
+        raise ConfigError(f"unknown executor {executor!r}; choose from {', '.join(EXECUTORS)}")
+    try:
+        from distributed import Client
+    except ImportError as exc:
+        raise ConfigError("--executor dask needs Dask distributed: pip install "
+                          "'dlonid[dask]' (or dask[distributed])") from exc
+    try:
+        client = (Client(scheduler, timeout=f"{DASK_CONNECT_TIMEOUT_S}s") if scheduler else
+                  Client(n_workers=jobs, threads_per_worker=1, processes=True,
+                         dashboard_address=None))
+    except (OSError, TimeoutError) as exc:
+        raise RunError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from exc
+    try:
+        slots = max(1, sum(client.nthreads().values()))
+        with client.get_executor() as pool:
+            yield pool, slots
+    finally:
+        client.close()
+
+
 def run_trajectories(job: CollectJob, indices: list[int], jobs: int,
-                     on_done: Callable[[int, dict[str, np.ndarray]], None]) -> None:
-    """Run ``simulate_trajectory`` for ``indices`` on ``jobs`` processes; ``on_done`` is called
-    in this process, in completion order, for each result (the caller stores it)."""
-    if jobs <= 1 or len(indices) <= 1:
+                     on_done: Callable[[int, dict[str, np.ndarray]], None],
+                     executor: str = "local", scheduler: str | None = None) -> None:
+    """Run ``simulate_trajectory`` for ``indices`` on ``jobs`` workers of ``executor`` (see
+    :func:`open_executor`); ``on_done`` is called in this process, in completion order, for
+    each result (the caller stores it). At most twice the workers' slots are in flight, so an
+    interrupt loses little."""
+    if executor == "local" and (jobs <= 1 or len(indices) <= 1):
         for i in indices:
             on_done(i, simulate_trajectory(job, i))
         return
-    # spawn: workers start clean (no inherited physics client or BLAS threads).
-    ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+    with open_executor(executor, jobs, scheduler) as (pool, jobs):
         pending: set[Future] = set()
         todo = iter(indices)
         try:
@@ -196,7 +238,8 @@ def assemble(job: CollectJob, results: dict[int, dict[str, np.ndarray]],
 
 
 def collect(study: Study, store: TrajectoryStore, *, jobs: int = 1,
-            progress: ProgressFn | None = None, attrs: dict | None = None) -> Dataset:
+            progress: ProgressFn | None = None, attrs: dict | None = None,
+            executor: str = "local", scheduler: str | None = None) -> Dataset:
     """Collect the study's dataset, reusing the trajectories already in ``store``.
 
     Parameters
@@ -204,7 +247,8 @@ def collect(study: Study, store: TrajectoryStore, *, jobs: int = 1,
     study : the loaded study (its ``collect``, ``sim`` and DLON).
     store : an opened store keyed by :meth:`CollectJob.key`; finished trajectories are saved
         there as they complete, so an interrupted run resumes.
-    jobs : worker processes.
+    jobs : worker processes (local, or of a local Dask cluster).
+    executor, scheduler : where trajectories run (:func:`open_executor`).
     progress : called with (done, total) after each trajectory.
     attrs : provenance attributes for the dataset.
     """
@@ -228,5 +272,6 @@ def collect(study: Study, store: TrajectoryStore, *, jobs: int = 1,
         if progress:
             progress(len(results), total)
 
-    run_trajectories(job, [i for i in range(n) if i not in results], jobs, on_done)
+    run_trajectories(job, [i for i in range(n) if i not in results], jobs, on_done,
+                     executor=executor, scheduler=scheduler)
     return assemble(job, results, attrs or {})

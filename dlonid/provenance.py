@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import os
 import platform
 import subprocess
 from importlib import metadata
@@ -39,12 +40,21 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def created_utc() -> str:
+    """Now, as ``YYYY-MM-DDTHH:MM:SSZ`` -- or the time ``SOURCE_DATE_EPOCH`` gives (the
+    reproducible-builds convention), so two runs can produce the same bytes."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    when = (_dt.datetime.fromtimestamp(int(epoch), _dt.UTC) if epoch.isdigit()
+            else _dt.datetime.now(_dt.UTC))
+    return when.strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
 def provenance(config: dict[str, Any], seed: int, **extra: Any) -> dict[str, Any]:
     """Root attributes recording where an artifact came from (SPEC S1)."""
     return {
         "dlonid_version": dlonid.__version__,
         "git_commit": git_commit(),
-        "created_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "created_utc": created_utc(),
         "config": config,
         "config_sha256": config_sha256(config),
         "seed": seed,

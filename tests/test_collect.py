@@ -131,3 +131,50 @@ def test_killed_cli_run_resumes_and_is_atomic(tmp_path):
     subprocess.run(exe + ["--workdir", str(work)], check=True, timeout=300)
     assert not partial.exists()
     assert _same(read_dataset(ref / "dataset.h5"), read_dataset(work / "dataset.h5"))
+
+
+def test_dask_executor_gives_the_same_bytes(tmp_path, tiny_study, monkeypatch):
+    """SPEC S10: the same per-trajectory function on a local Dask cluster (Client()) writes
+    the same dataset file, byte for byte, as local processes (same --jobs: the resolved
+    config, jobs included, is recorded in the file's provenance; SOURCE_DATE_EPOCH fixes
+    its created_utc)."""
+    pytest.importorskip("distributed")
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    from click.testing import CliRunner
+
+    from dlonid.cli import cli
+
+    out = {}
+    for name, extra in (("local", ["-j", "2"]), ("dask", ["--executor", "dask", "-j", "2"])):
+        r = CliRunner().invoke(cli, ["collect", "--study", str(tiny_study), "--workdir",
+                                     str(tmp_path / name), *extra])
+        assert r.exit_code == 0, r.output
+        out[name] = (tmp_path / name / "dataset.h5").read_bytes()
+    assert "local Dask cluster of 2 worker(s)" in r.output
+    assert out["local"] == out["dask"]
+
+
+def test_dask_executor_refusals(tmp_path, tiny_study, monkeypatch):
+    pytest.importorskip("distributed")
+    from click.testing import CliRunner
+
+    import dlonid.collect
+    from dlonid.cli import cli
+
+    args = ["collect", "--study", str(tiny_study), "--workdir", str(tmp_path / "w")]
+    r = CliRunner().invoke(cli, [*args, "--scheduler", "tcp://127.0.0.1:1"])
+    assert r.exit_code == 2 and "--scheduler needs --executor dask" in r.output
+    monkeypatch.setattr(dlonid.collect, "DASK_CONNECT_TIMEOUT_S", 1)
+    r = CliRunner().invoke(cli, [*args, "--executor", "dask", "--scheduler",
+                                 "tcp://127.0.0.1:1"])
+    assert r.exit_code == 1 and "cannot reach the Dask scheduler" in r.output, r.output
+    assert "Traceback" not in r.output and not (tmp_path / "w" / "dataset.h5").exists()
+
+
+def test_created_utc_follows_source_date_epoch(monkeypatch):
+    from dlonid.provenance import created_utc
+
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "0")
+    assert created_utc() == "1970-01-01T00:00:00Z"
+    monkeypatch.delenv("SOURCE_DATE_EPOCH")
+    assert created_utc().startswith("20") and created_utc().endswith("Z")
