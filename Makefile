@@ -103,7 +103,6 @@ show: $(INSTALLED)
 # Several stage tests read the smoke study's dataset: make it first (about 10 s; nothing when
 # it is up to date), so the tests never depend on what a working tree happens to hold.
 test: $(INSTALLED)
-	$(MAKE) --no-print-directory collect STUDY=smoke
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "not slow"
 
 test-slow: $(INSTALLED)

@@ -48,3 +48,20 @@ def write_study(folder: Path, name: str = "tiny", dlon: str | Path = "paper3",
 @pytest.fixture()
 def tiny_study(tmp_path) -> Path:
     return write_study(tmp_path)
+
+
+@pytest.fixture(scope="session")
+def smoke_dataset(tmp_path_factory) -> Path:
+    """The smoke study's dataset (configs/study/smoke.yaml), made once per test session by
+    `dlonid collect` into a temporary folder: tests never read or write data/ (~8 s)."""
+    from click.testing import CliRunner
+
+    from dlonid.cli import cli
+
+    work = tmp_path_factory.mktemp("smoke")
+    r = CliRunner().invoke(cli, ["-q", "collect", "--study", str(CONFIGS / "study" /
+                                                                  "smoke.yaml"),
+                                 "--workdir", str(work)])
+    if r.exit_code != 0:
+        raise RuntimeError(f"collecting the smoke dataset failed:\n{r.output}")
+    return work / "dataset.h5"

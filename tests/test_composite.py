@@ -27,7 +27,6 @@ from dlonid.evaluate.composite import (
 from dlonid.models import B_rb
 from dlonid.se2 import compose
 
-SMOKE = Path("data/smoke/dataset.h5")
 CFG = CompositeConfig(horizon_s=2.0, gamma_grid=[0.8, 0.9, 0.95, 0.99])
 
 
@@ -171,19 +170,18 @@ def test_deterministic():
 
 
 # ----------------------------------------------------------------------------- CLI
-def _work(tmp_path: Path, ds: Dataset | None = None) -> Path:
+def _work(tmp_path: Path, ds: Dataset | Path) -> Path:
     work = tmp_path / "work"
     work.mkdir()
-    if ds is None:
-        shutil.copy(SMOKE, work / "dataset.h5")
+    if isinstance(ds, Path):
+        shutil.copy(ds, work / "dataset.h5")
     else:
         write_dataset(work / "dataset.h5", ds)
     return work
 
 
-@pytest.mark.skipif(not SMOKE.exists(), reason="needs data/smoke/dataset.h5 (make smoke)")
-def test_cli_on_smoke_dataset(tmp_path):
-    work = _work(tmp_path)
+def test_cli_on_smoke_dataset(tmp_path, smoke_dataset):
+    work = _work(tmp_path, smoke_dataset)
     res = CliRunner().invoke(cli, ["eval-composite", "--study", "smoke", "--workdir", str(work)])
     assert res.exit_code == 0, res.output
     out = work / "composite"
@@ -232,12 +230,12 @@ def test_cli_too_short_for_the_horizon(tmp_path):
     assert "composite.horizon_s" in res.output and "Traceback" not in res.output
 
 
-def test_cli_bad_config_value(tmp_path):
+def test_cli_bad_config_value(tmp_path, smoke_dataset):
     study = tmp_path / "s.yaml"
     data = yaml.safe_load(Path("configs/study/smoke.yaml").read_text())
     data.setdefault("composite", {})["gamma_grid"] = [0.5, 1.5]
     study.write_text(yaml.safe_dump(data))
-    work = _work(tmp_path)
+    work = _work(tmp_path, smoke_dataset)
     res = CliRunner().invoke(cli, ["eval-composite", "--study", str(study), "--workdir",
                                    str(work)])
     assert res.exit_code == 2

@@ -13,7 +13,6 @@ from dlonid.dataset import read_dataset, write_dataset
 from dlonid.maps.mlp import load_map
 
 ROOT = Path(__file__).resolve().parent.parent
-SMOKE = ROOT / "data" / "smoke" / "dataset.h5"
 SPEC_KEYS = ("h.params", "h.trans_err_m", "h.rot_err_rad", "H.params", "H.rot_err_rad",
              "hH.trans_err_m", "hH.rot_err_rad", "n_trials")
 
@@ -25,10 +24,8 @@ def lookup(m, dotted):
 
 
 @pytest.fixture()
-def workdir(tmp_path):
-    if not SMOKE.exists():
-        pytest.skip("data/smoke/dataset.h5 not built (make smoke)")
-    shutil.copy(SMOKE, tmp_path / "dataset.h5")
+def workdir(tmp_path, smoke_dataset):
+    shutil.copy(smoke_dataset, tmp_path / "dataset.h5")
     return tmp_path
 
 

@@ -15,7 +15,6 @@ from dlonid.maps.tune import storage
 from dlonid.se2 import compose
 
 ROOT = Path(__file__).resolve().parent.parent
-SMOKE = ROOT / "data" / "smoke" / "dataset.h5"
 TIMING = ("wall_time_s", "trial_seconds_median", "tuning_seconds")
 
 
@@ -32,10 +31,8 @@ def strip_timing(m):
 
 
 @pytest.fixture(scope="module")
-def smoke():
-    if not SMOKE.exists():
-        pytest.skip("data/smoke/dataset.h5 not built (make smoke)")
-    return read_dataset(SMOKE)
+def smoke(smoke_dataset):
+    return read_dataset(smoke_dataset)
 
 
 def finished_params(maps_dir: Path, role: str):

@@ -16,9 +16,8 @@ from dlonid.dataset import write_dataset
 from dlonid.sindy import load_model
 from dlonid.sindy.synthetic import synthetic_dataset
 
-from .conftest import CONFIGS, ROOT
+from .conftest import CONFIGS
 
-SMOKE_DS = ROOT / "data" / "smoke" / "dataset.h5"
 SMOKE_STUDY = CONFIGS / "study" / "smoke.yaml"
 
 
@@ -26,15 +25,15 @@ def _run(*args):
     return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
 
 
-def _workdir(tmp_path):
+def _workdir(tmp_path, smoke_dataset):
     w = tmp_path / "w"
     w.mkdir()
-    shutil.copy(SMOKE_DS, w / "dataset.h5")
+    shutil.copy(smoke_dataset, w / "dataset.h5")
     return w
 
 
-def test_fit_sindy_smoke_run(tmp_path):
-    w = _workdir(tmp_path)
+def test_fit_sindy_smoke_run(tmp_path, smoke_dataset):
+    w = _workdir(tmp_path, smoke_dataset)
     r = _run("fit-sindy", "--study", SMOKE_STUDY, "--workdir", w, "--trials", 3, "--seed", 4)
     assert r.exit_code == 0, r.output
     s = w / "sindy"
@@ -64,8 +63,8 @@ def test_fit_sindy_smoke_run(tmp_path):
     assert "lambda" in (s / "equations.txt").read_text()
 
 
-def test_fit_sindy_degree_and_optimizer_options(tmp_path):
-    w = _workdir(tmp_path)
+def test_fit_sindy_degree_and_optimizer_options(tmp_path, smoke_dataset):
+    w = _workdir(tmp_path, smoke_dataset)
     r = _run("fit-sindy", "--study", SMOKE_STUDY, "--workdir", w, "--trials", 2,
              "--degree", 1, "--optimizer", "stlsq")
     assert r.exit_code == 0, r.output
@@ -85,18 +84,18 @@ def test_missing_dataset_exit_2(tmp_path):
     assert r.exit_code == 2 and "dlonid collect" in r.output and "Traceback" not in r.output
 
 
-def test_truncated_dataset_exit_2(tmp_path):
+def test_truncated_dataset_exit_2(tmp_path, smoke_dataset):
     w = tmp_path / "w"
     w.mkdir()
-    data = SMOKE_DS.read_bytes()
+    data = smoke_dataset.read_bytes()
     (w / "dataset.h5").write_bytes(data[: len(data) // 2])
     r = _run("fit-sindy", "--study", SMOKE_STUDY, "--workdir", w)
     assert r.exit_code == 2 and "dataset.h5" in r.output and "Traceback" not in r.output
     assert not (w / "sindy" / "metrics.json").exists()
 
 
-def test_other_schema_version_exit_2(tmp_path):
-    w = _workdir(tmp_path)
+def test_other_schema_version_exit_2(tmp_path, smoke_dataset):
+    w = _workdir(tmp_path, smoke_dataset)
     with h5py.File(w / "dataset.h5", "r+") as f:
         f.attrs["schema_version"] = "2.0"
     r = _run("fit-sindy", "--study", SMOKE_STUDY, "--workdir", w)

@@ -13,10 +13,6 @@ from dlonid.sindy.optimizer import CompressedProblem, make_optimizer
 from dlonid.sindy.rigid import rigid_body_rates
 from dlonid.sindy.synthetic import synthetic_dataset
 
-from .conftest import ROOT
-
-SMOKE = ROOT / "data" / "smoke" / "dataset.h5"
-
 # Exact rates and no noise: tiny λ, T below the smallest true coefficient (0.1).
 TIGHT = {"stlasso": {"lam_range": (1e-7, 1e-5), "threshold_range": (1e-3, 1e-2)},
          "stlsq": {"lam_range": (1e-10, 1e-8), "threshold_range": (1e-3, 1e-2)}}
@@ -107,8 +103,8 @@ def test_degree_one_runs_without_bilinear_features():
 
 @pytest.mark.parametrize("optimizer", ["stlasso", "stlsq"])
 @pytest.mark.parametrize(("lam", "T"), [(0.957, 0.108), (0.01, 0.01)])
-def test_compressed_trial_equals_pysindy_fit(optimizer, lam, T):
-    ds = read_dataset(SMOKE).subset("train")
+def test_compressed_trial_equals_pysindy_fit(optimizer, lam, T, smoke_dataset):
+    ds = read_dataset(smoke_dataset).subset("train")
     Xi_ps, powers = fit_pysindy(ds, 2, make_optimizer(optimizer, lam, T))
     m = 3 * ds.n_terminals
     problem = CompressedProblem.from_arrays(
@@ -119,10 +115,10 @@ def test_compressed_trial_equals_pysindy_fit(optimizer, lam, T):
 
 
 @pytest.mark.parametrize(("lam", "T"), [(0.957, 0.108), (0.01, 0.01)])
-def test_compressed_stlsq_equals_plain_pysindy_stlsq(lam, T):
+def test_compressed_stlsq_equals_plain_pysindy_stlsq(lam, T, smoke_dataset):
     import pysindy as ps
 
-    ds = read_dataset(SMOKE).subset("train")
+    ds = read_dataset(smoke_dataset).subset("train")
     Xi_c, _ = fit_pysindy(ds, 2, make_optimizer("stlsq", lam, T))
     Xi_plain, _ = fit_pysindy(ds, 2, ps.STLSQ(threshold=T, alpha=lam, unbias=False))
     assert np.array_equal(Xi_c != 0, Xi_plain != 0)
