@@ -373,6 +373,7 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     cfg = study.config
     out = _workdir(cfg.name, workdir) / "install"
     job_list = plan_jobs(study, list(problems) or None, list(models) or None)
+    listed = None if problems or models else {j.key for j in job_list}
     key = install_key(study)
     kept = {} if force else finished_runs(out, key, job_list)
     if kept:
@@ -397,7 +398,7 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     t0 = time.monotonic()
     with progress("run-install", quiet=ctx.obj["quiet"]) as update:
         runs = run_jobs(job_list, cfg.install.jobs, progress=update, on_result=done)
-    metrics = merge_metrics(out / "metrics.json", key, {**kept, **runs})
+    metrics = merge_metrics(out / "metrics.json", key, {**kept, **runs}, only=listed)
     metrics["provenance"] = {**prov, "wall_time_s": round(time.monotonic() - t0, 2)}
     _write_json(out / "metrics.json", metrics)
     log.info("wrote %s (%.0f s)", out / "metrics.json", time.monotonic() - t0)

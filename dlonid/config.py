@@ -450,7 +450,8 @@ class InstallConfig(Strict):
         0.99, description="alpha discount per control step of the composite model (0.95 drops "
         "alpha below 0.05 in 2 s and the min-norm B_ls of a few samples makes the MPC chatter)")
     gamma_residual: Annotated[float, Field(gt=0, le=1)] = Field(
-        0.93, description="alpha discount of composite_residual")
+        0.99, description="alpha discount of composite_residual, as for the composite (on "
+        "`obstacles` 0.98 and 0.93 let a free terminal violate its clearance by 25 and 17 mm)")
     n_e_s: PosFloat = Field(1.0, description="least-squares window N_e, s")
     ls_rcond: PosFloat = 1e-3
     ls_lam: NonNegFloat = 0.0

@@ -137,6 +137,17 @@ def test_run_install_cli_writes_runs_and_merges_metrics(tmp_path):
     assert (wd / "install" / "tiny.rigid.h5").stat().st_mtime_ns == before
     m2 = json.loads((wd / "install" / "metrics.json").read_text())
     assert {k: m2["tiny"][k] for k in m2["tiny"]} == m["tiny"]
+    # a study listing fewer models keeps those runs and drops the others from metrics.json
+    data = yaml.safe_load((ROOT / "configs" / "study" / "smoke.yaml").read_text())
+    data["install"]["models"] = ["rigid"]
+    data["dlon"] = str(ROOT / "configs" / "dlon" / f"{data['dlon']}.yaml")
+    data["install"]["problems"] = [str(ROOT / "configs" / "problems" / f"{p}.yaml")
+                                   for p in data["install"]["problems"]]
+    fewer = tmp_path / "fewer.yaml"
+    fewer.write_text(yaml.safe_dump(data))
+    r = CliRunner().invoke(cli, ["run-install", "--study", str(fewer), "--workdir", str(wd)])
+    assert r.exit_code == 0 and "keeping 1 finished run(s)" in r.output, r.output
+    assert list(json.loads((wd / "install" / "metrics.json").read_text())["tiny"]) == ["rigid"]
     # --force redoes a run; another configuration (here the seed) redoes every run
     r = CliRunner().invoke(cli, ["-q", "run-install", "--study", "smoke", "--workdir", str(wd),
                                  "--model", "rigid", "--force"])

@@ -77,9 +77,11 @@ def load_problem(name_or_path: str, base: Path | None = None
 
 
 def install_key(study: Study) -> str:
-    """Hash of what determines the runs (the DLON, physics, install settings, seed; not jobs)."""
+    """Hash of what determines a run's result (the DLON, physics, install settings, seed; not
+    jobs, nor which problems and models are run: each run file records its problem)."""
     inst = study.config.install.model_dump(mode="json")
-    inst.pop("jobs")
+    for k in ("jobs", "problems", "models"):
+        inst.pop(k)
     return config_sha256({"dlon": study.dlon.model_dump(mode="json"),
                           "sim": study.config.sim.model_dump(mode="json"),
                           "install": inst, "seed": study.config.seed})
@@ -200,10 +202,13 @@ def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict
 META_KEYS = ("install_config_sha256", "paper_table3", "provenance")
 
 
-def merge_metrics(path: Path, key: str, runs: dict[str, InstallRun | dict]) -> dict:
+def merge_metrics(path: Path, key: str, runs: dict[str, InstallRun | dict],
+                  only: set[str] | None = None) -> dict:
     """metrics.json content: ``{problem: {model: metrics}}`` (SPEC S11's ``<problem>.<model>``
     as nested objects) from the previous file when it was made with the same configuration
-    ``key``, updated with ``runs`` (runs or their metrics); plus the paper's Table III."""
+    ``key``, updated with ``runs`` (runs or their metrics); plus the paper's Table III.
+    ``only``: keep just these ``<problem>.<model>`` entries (a full run of the study drops
+    problems and models it no longer lists)."""
     old: dict = {}
     if path.is_file():
         try:
@@ -216,6 +221,9 @@ def merge_metrics(path: Path, key: str, runs: dict[str, InstallRun | dict]) -> d
     for k, run in runs.items():
         prob, model = k.split(".", 1)
         out.setdefault(prob, {})[model] = run if isinstance(run, dict) else run.metrics()
+    if only is not None:
+        out = {p: {m: v for m, v in d.items() if f"{p}.{m}" in only} for p, d in out.items()}
+        out = {p: d for p, d in out.items() if d}
     out = {p: dict(sorted(d.items())) for p, d in sorted(out.items())}
     out["install_config_sha256"] = key
     out["paper_table3"] = {
