@@ -87,14 +87,56 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
 
 
 # ----------------------------------------------------------------------------- shared options
+def _parse_sets(ctx: click.Context, param: click.Parameter, values: tuple[str, ...]
+                ) -> dict[str, Any]:
+    """``KEY=VALUE`` pairs (VALUE read as YAML) -> {dotted key: value}, kept for _load_study."""
+    import yaml
+
+    sets: dict[str, Any] = {}
+    for item in values:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise click.BadParameter(f"{item!r} is not KEY=VALUE (e.g. install.gamma=0.98)",
+                                     ctx=ctx, param=param)
+        try:
+            sets[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise click.BadParameter(f"{item!r}: the value is not YAML ({exc})", ctx=ctx,
+                                     param=param) from exc
+    ctx.meta["dlonid.sets"] = sets
+    return sets
+
+
 def study_options(f: Callable) -> Callable:
-    """``--study`` and ``--workdir``, shared by every stage command."""
+    """``--study``/``--config``, ``--set`` and ``--workdir``, shared by every stage command."""
     f = click.option("--workdir", type=click.Path(file_okay=False, path_type=Path),
                      help="Where the stage reads inputs and writes outputs "
                      "[default: data/<study name>].")(f)
-    f = click.option("--study", "study_name", default="paper", show_default=True,
+    f = click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", expose_value=False,
+                     callback=_parse_sets, help="Override one study setting, validated like "
+                     "the file (repeatable), e.g. --set install.gamma=0.98 or --set "
+                     "'install.models=[rigid]'; give a --workdir so the default one keeps "
+                     "the study's own results.")(f)
+    f = click.option("--study", "--config", "study_name", default="paper", show_default=True,
                      help="Study config: NAME (configs/study/NAME.yaml) or a path.")(f)
     return f
+
+
+def _load_study(study_name: str, overrides: dict[str, Any] | None = None) -> Any:
+    """load_study with the command's --set overrides, then its own options (which win)."""
+    from dlonid.config import load_study
+    from dlonid.errors import ConfigError
+
+    sets = click.get_current_context().meta.get("dlonid.sets", {})
+    given = {k: v for k, v in (overrides or {}).items() if v is not None}
+    try:
+        return load_study(study_name, {**sets, **given})
+    except ConfigError as exc:
+        culprits = [k for k in sets if k in str(exc)]
+        if not culprits:
+            raise
+        raise ConfigError(f"{exc}\n  (set on the command line: "
+                          + ", ".join(f"--set {k}=..." for k in culprits) + ")") from exc
 
 
 seed_option = click.option("--seed", type=click.IntRange(0, 2**32 - 1),
@@ -118,10 +160,9 @@ def _dataset_stage(study_name: str, workdir: Path | None, overrides: dict[str, A
                    ) -> tuple[Any, Path, Path, Any]:
     """What fit-maps, fit-sindy and eval-composite start from: the study (with the command
     line's overrides), the work directory, and its dataset (path and contents)."""
-    from dlonid.config import load_study
     from dlonid.dataset import read_dataset
 
-    study = load_study(study_name, overrides)
+    study = _load_study(study_name, overrides)
     out = _workdir(study.config.name, workdir)
     path = out / "dataset.h5"
     return study, out, path, read_dataset(path)
@@ -164,12 +205,11 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
         raise click.UsageError("--scheduler needs --executor dask")
     from dlonid.collect import CollectJob
     from dlonid.collect import collect as run_collect
-    from dlonid.config import load_study
     from dlonid.dataset import TrajectoryStore, write_dataset
     from dlonid.progress import progress
     from dlonid.provenance import provenance
 
-    study = load_study(study_name, {"seed": seed, "collect.jobs": jobs,
+    study = _load_study(study_name, {"seed": seed, "collect.jobs": jobs,
                                     "collect.n_trajectories": n_trajectories})
     cfg = study.config
     out = _workdir(cfg.name, workdir)
@@ -357,7 +397,6 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     runs whose file was made with the same install configuration and problem are kept
     (--force redoes them).
     """
-    from dlonid.config import load_study
     from dlonid.control.run import (
         finished_runs,
         install_key,
@@ -369,7 +408,7 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     from dlonid.progress import progress
     from dlonid.provenance import provenance
 
-    study = load_study(study_name, {"seed": seed, "install.jobs": jobs})
+    study = _load_study(study_name, {"seed": seed, "install.jobs": jobs})
     cfg = study.config
     out = _workdir(cfg.name, workdir) / "install"
     job_list = plan_jobs(study, list(problems) or None, list(models) or None)
@@ -420,10 +459,9 @@ def report(study_name: str, workdir: Path | None, out: Path | None, no_gifs: boo
     and provenance. Reads only what the stages wrote (it never re-fits); a stage that has not
     run gets a "not run yet" section. Same artifacts, same bytes.
     """
-    from dlonid.config import load_study
     from dlonid.report.build import build_report, write_report
 
-    study = load_study(study_name)
+    study = _load_study(study_name)
     cfg = study.config
     wd = _workdir(cfg.name, workdir)
     rep = build_report(wd, study_name, cfg.description, study.resolved(), study.path.parent,
@@ -451,11 +489,10 @@ def config_hash(study_name: str, workdir: Path | None, stages: tuple[str, ...],
     fit-sindy the seed and sindy; eval-composite composite; run-install the seed, sim, install
     and the problem files (with their DLONs).
     """
-    from dlonid.config import load_study
     from dlonid.report.pipeline import STAGE_NAMES, part_sha256
     from dlonid.report.pipeline import write_stamps as run_write_stamps
 
-    study = load_study(study_name)
+    study = _load_study(study_name)
     wd = _workdir(study.config.name, workdir)
     if write_stamps:
         for name, status in run_write_stamps(study, wd).items():
@@ -485,7 +522,6 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
         ProblemConfig,
         load_dlon,
         load_model,
-        load_study,
         resolve_config_path,
     )
     from dlonid.report.draw import save_png, top_view
@@ -506,7 +542,7 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
         pose, name = np.array(problem.initial_pose), problem.name
         title = f"problem {problem.name} ({dlon.name})"
     elif study_name:
-        study = load_study(study_name)
+        study = _load_study(study_name)
         dlon, pose, name = study.dlon, np.array(study.config.collect.initial_pose), study_name
         model = build_model(dlon, 1 / study.config.sim.rate_hz)
         title = f"study {study.config.name}: DLON {dlon.name}"

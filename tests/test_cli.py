@@ -114,3 +114,25 @@ def test_inspect(tmp_path, tiny_study):
     assert r.exit_code == 0 and "4 trajectories" in r.output and "x0, y0, theta0" in r.output
     r = _run("inspect", tmp_path / "nothing.h5")
     assert r.exit_code == 2 and "dlonid collect" in r.output
+
+
+def test_set_overrides_a_study_setting_and_config_is_an_alias(tmp_path, tiny_study):
+    """--set KEY=VALUE (VALUE as YAML) overrides the study like the file would, validated;
+    the command's own options win over it; --config is --study."""
+    w = tmp_path / "w"
+    r = _run("collect", "--config", tiny_study, "--workdir", w, "--set", "collect.n_trajectories=5",
+             "--set", "seed=9", "--seed", 4)
+    assert r.exit_code == 0, r.output
+    ds = read_dataset(w / "dataset.h5")
+    assert ds.n_trajectories == 5 and ds.attrs["seed"] == 4  # --seed beats --set seed=9
+    base = _run("config-hash", "--study", "smoke", "--stage", "run-install").output
+    other = _run("config-hash", "--study", "smoke", "--stage", "run-install", "--set",
+                 "install.models=[rigid]").output
+    assert base != other and base.startswith("run-install ")
+    r = _run("config-hash", "--study", "smoke", "--set", "install.gama=1")
+    assert r.exit_code == 2 and "install.gama: unknown key" in r.output
+    assert "--set install.gama" in r.output and "Traceback" not in r.output
+    r = _run("config-hash", "--study", "smoke", "--set", "install.gamma=2")
+    assert r.exit_code == 2 and "install.gamma" in r.output
+    r = _run("config-hash", "--study", "smoke", "--set", "nokey")
+    assert r.exit_code == 2 and "KEY=VALUE" in r.output
