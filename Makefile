@@ -106,7 +106,6 @@ test: $(INSTALLED)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "not slow"
 
 test-slow: $(INSTALLED)
-	$(MAKE) --no-print-directory collect STUDY=smoke
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m slow
 
 lint: $(INSTALLED)
