@@ -116,6 +116,9 @@ bench: $(INSTALLED)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_collect.py
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_maps.py
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_sindy.py
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_models.py
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_mpc.py
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_mpc_scaling.py
 
 clean:
 	rm -rf $(WORK) reports/$(STUDY)

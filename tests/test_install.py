@@ -171,28 +171,10 @@ def test_dlon_is_resolved_for_the_smoke_study():
 
 
 def test_a_four_terminal_tree_is_installed_whatever_the_terminal_order():
-    """Nothing assumes 3 terminals or an order: tree4 (a branch leaving mid-trunk) with
-    receptacles for terminals 3, 1 and 0 only. The goals are the DLON at rest turned by
-    0.25 rad about its junction; each receptacle sits 65 mm ahead of its goal along the turn.
-    Terminal 2 has no receptacle: it is never selected and stays free."""
-    from dlonid.se2 import compose
-
-    dlon, _ = load_dlon("tree4")
-    model = build_model(dlon, 1 / 240)
-    rest = terminal_poses(model, np.zeros(3), model.rest_q)
-    recs = []
-    for t in (3, 1, 0):
-        g = compose(np.array([0.0, 0.0, 0.25]), rest[t])
-        ahead = np.array([-g[1], g[0]]) / np.hypot(g[0], g[1])
-        rp = g[:2] + 0.065 * ahead
-        c, s = np.cos(g[2]), np.sin(g[2])
-        d = g[:2] - rp  # the goal in the receptacle's frame (same heading)
-        recs.append({"terminal": t, "pose": [float(rp[0]), float(rp[1]), float(g[2])],
-                     "r": 0.01, "offset": [c * d[0] + s * d[1], -s * d[0] + c * d[1], 0.0]})
-    problem = ProblemConfig.model_validate({
-        "name": "tree4_turn", "dlon": "tree4", "initial_pose": [0, 0, 0],
-        "workspace": {"x_min": -0.5, "x_max": 0.9, "y_min": -0.5, "y_max": 0.6},
-        "r_t": 0.025, "r_eps": 0.02, "receptacles": recs, "obstacles": []})
+    """Nothing assumes 3 terminals or an order: problem tree4_turn (DLON tree4, a branch
+    leaving mid-trunk) has receptacles for terminals 3, 1 and 0 only, its goals the DLON at
+    rest turned by 0.25 rad. Terminal 2 has no receptacle: it is never selected, stays free."""
+    problem, dlon, _ = load_problem("tree4_turn")
     run = _install(problem, dlon)
     assert run.finished and run.mated == (0, 1, 3), run.reason
     assert run.y.shape[1:] == (4, 3) and run.c_terminal.shape[1] == 4
