@@ -7,6 +7,7 @@ model): finished, TMs, give-ups, max c(y) between TMs and over all steps. This i
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/scan_problem.py --problem wall \
         --shift 0 0.03 --shift 0 0.02 --shift 0 0.01 --shift 0 0 [--models rigid composite]
+        [--set install.mpc.clearance_margin=0.005]
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import argparse
 import json
 import os
 import time
+
+import yaml
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
@@ -31,8 +34,14 @@ def main() -> None:
                     help="obstacle shift, m (repeatable) [default: 0 0]")
     ap.add_argument("--models", nargs="+", default=None)
     ap.add_argument("--json", help="also write the rows to this JSON file")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a study setting, as dlonid's --set (repeatable)")
     args = ap.parse_args()
-    study = load_study(args.study)
+    sets = {}
+    for item in args.sets:
+        key, _, text = item.partition("=")
+        sets[key] = yaml.safe_load(text)
+    study = load_study(args.study, sets)
     inst = study.config.install
     problem, dlon, _ = load_problem(args.problem, base=study.path.parent)
     rows = []
