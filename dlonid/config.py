@@ -437,10 +437,11 @@ class InstallConfig(Strict):
     problems: list[str] = Field(["easy", "rotated", "obstacles", "wall"], min_length=1,
                                 description="problem names (configs/problems/NAME.yaml) or "
                                 "paths")
-    models: list[Literal["rigid", "composite", "composite_residual"]] = Field(
+    models: list[Literal["rigid", "composite", "composite_residual", "composite_guarded"]] = Field(
         ["rigid", "composite"], min_length=1, description="rigid: alpha = 1; composite: the "
         "paper's alpha B_rb + (1 - alpha) B_ls; composite_residual: ours, B_rb + (1 - alpha) "
-        "B_res")
+        "B_res; composite_guarded: ours, the paper's form with alpha kept up while the least "
+        "squares predicts worse than the rigid body")
     control_rate_hz: Annotated[int, Field(ge=1)] = Field(30, description="F_c; must divide "
                                                          "sim.rate_hz")
     eps_g: PosFloat = Field(2.5e-5, description="goal tolerance on d_beta, m^2")

@@ -33,7 +33,7 @@ def _install(problem, dlon, model="composite", **cfg):
     return install_dlon(problem, dlon, SimConfig(), InstallConfig(**cfg), model)
 
 
-@pytest.mark.parametrize("model", ["rigid", "composite"])
+@pytest.mark.parametrize("model", ["rigid", "composite", "composite_guarded"])
 def test_smoke_problem_is_installed(tiny, model):
     run = _install(*tiny, model=model)
     m = run.metrics()
@@ -46,7 +46,7 @@ def test_smoke_problem_is_installed(tiny, model):
     starts = [e.k for e in run.events if e.kind == "grasp"]
     assert np.all(run.alpha[starts] == 1.0)
     ctl = run.phase == 1
-    assert (run.alpha[ctl].min() < 0.9) == (model == "composite")
+    assert (run.alpha[ctl].min() < 0.9) == (model != "rigid")
     assert np.all(np.isfinite(run.y)) and run.y.shape == (len(run.t), 3, 3)
     # the cable's recorded state (for drawing) reproduces the measured terminal poses, to
     # within one physics step of motion (PyBullet's link states come from inside the step)

@@ -287,6 +287,41 @@ def test_composite_residual_on_rigid_data_is_rigid():
         m.update(np.zeros(9), np.zeros(3))
 
 
+def test_guarded_alpha_follows_the_paper_when_least_squares_predicts_better():
+    # ydot = B_true u with a constant B_true the rigid body gets wrong and the least squares
+    # fits exactly: E_ls -> 0, so alpha = gamma^k, the paper's rule
+    rng = np.random.default_rng(11)
+    B_true = np.vstack([np.eye(3), rng.normal(size=(6, 3))])
+    m = CompositeModel(3, 0, gamma=0.9, N_e=30, alpha_rule="guarded")
+    for k in range(1, 61):
+        y, u = rng.normal(size=9), rng.uniform(-1, 1, 3)
+        m.update(B_true @ u, u, y=y)
+        assert m.alpha_ >= 0.9 ** k - 1e-12 and m.alpha_decay_ == pytest.approx(0.9 ** k)
+    # what is left of E_ls is the first samples' (before 4 were buffered), decayed by 0.9^57
+    assert m.err_ls_ < 0.01 * m.err_rb_
+    w = m.err_ls_ / (m.err_rb_ + m.err_ls_)
+    assert m.alpha_ == pytest.approx(max(0.9 ** 60, w)) and m.alpha_ < 0.01
+
+
+def test_guarded_alpha_keeps_the_rigid_body_while_least_squares_predicts_worse():
+    # rigid-body data plus noise in ydot: the rigid body's one-step error is the noise, the
+    # least squares' out-of-sample error is larger (it fits the noise), so alpha stays > 1/2
+    # while the paper's rule would be gamma^60 = 0.002
+    rng = np.random.default_rng(12)
+    m = CompositeModel(3, 0, gamma=0.9, N_e=10, alpha_rule="guarded")
+    for _ in range(60):
+        y, u = rng.normal(size=9), rng.uniform(-1, 1, 3)
+        m.update(B_rb(y, 0) @ u + rng.normal(0, 0.3, 9), u, y=y)
+    assert m.alpha_decay_ == pytest.approx(0.9 ** 60)
+    assert m.err_ls_ > m.err_rb_ and m.alpha_ > 0.5
+    m.reset()
+    assert m.alpha_ == 1.0 and m.err_rb_ == m.err_ls_ == 0.0
+    with pytest.raises(ValueError, match="needs y"):
+        m.update(np.zeros(9), np.zeros(3))
+    with pytest.raises(ValueError, match="guarded"):
+        CompositeModel(3, 0, form="residual", alpha_rule="guarded")
+
+
 def test_composite_casadi_matches_numpy():
     rng = np.random.default_rng(11)
     m = CompositeModel(3, 0, gamma=0.9)

@@ -59,7 +59,7 @@ sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   rollout_s: 11.0            # the figure's rollout; clipped to the 10.5 s trajectories
 install:                     # run-install (Table III): Install-DLON with the TM-MPC, SPEC S7
   problems: [easy, rotated, obstacles, wall]   # configs/problems/NAME.yaml
-  models: [rigid, composite, composite_residual]  # the last is ours: B_rb + (1 - alpha) B_res
+  models: [rigid, composite, composite_residual, composite_guarded]  # the last two are ours
   control_rate_hz: 30        # F_c
   eps_g: 2.5e-5              # goal tolerance on d_beta, m^2 (5 mm)
   N_bar: 1800                # max control steps of one TM (60 s)

@@ -46,7 +46,7 @@ from dlonid.sim.model import build_model
 from dlonid.sim.scene import problem_scene
 from dlonid.sim.simulator import DlonSim
 
-MODELS = ("rigid", "composite", "composite_residual")
+MODELS = ("rigid", "composite", "composite_residual", "composite_guarded")
 PHASE_IDLE, PHASE_CONTROL = 0, 1
 
 
@@ -174,11 +174,12 @@ def make_model(name: str, n_terminals: int, held: int, cfg: InstallConfig, N_e: 
     """The output model of ``name`` (rigid: alpha = 1 always)."""
     if name == "rigid":
         return RigidBodyModel(n_terminals, held)
-    if name in ("composite", "composite_residual"):
+    if name in ("composite", "composite_residual", "composite_guarded"):
         res = name == "composite_residual"
         return CompositeModel(n_terminals, held, gamma=cfg.gamma_residual if res else cfg.gamma,
                               N_e=N_e, rcond=cfg.ls_rcond, lam=cfg.ls_lam, known_rows=True,
-                              form="residual" if res else "convex")
+                              form="residual" if res else "convex",
+                              alpha_rule="guarded" if name == "composite_guarded" else "decay")
     raise ValueError(f"unknown model {name!r}; choose from {MODELS}")
 
 
@@ -200,7 +201,8 @@ def install_dlon(problem: ProblemConfig, dlon: DlonConfig, sim_cfg: SimConfig,
     dlon : the DLON description.
     sim_cfg : physics settings.
     cfg : Install-DLON, model and TM-MPC settings.
-    model_name : ``rigid``, ``composite`` (paper) or ``composite_residual`` (ours).
+    model_name : ``rigid``, ``composite`` (paper), ``composite_residual`` or
+        ``composite_guarded`` (ours).
     seed : seeds the measurement noise (used only when ``cfg.noise`` is non-zero).
     progress : called with the simulated time, s, about every simulated second.
     mpc_overrides : extra keyword arguments of :class:`~dlonid.control.mpc.TmMpc` (tests).

@@ -13,6 +13,15 @@ Two forms (``form``):
   DLON-specific part, which is what the paper's SINDy decomposition f_s = C f_rb + f_res
   suggests. It needs y with each sample (``update(ydot, u, y)``).
 
+Two rules for alpha (``alpha_rule``):
+
+- ``"decay"`` (the paper's): alpha_k = gamma^k.
+- ``"guarded"`` (ours, convex form only): alpha_k = max(gamma^k, E_ls / (E_rb + E_ls)), with
+  E_rb, E_ls exponentially weighted (factor gamma) one-step errors of the rigid body and of
+  the least-squares part on the free terminals' rows, each measured on a sample *before* it
+  enters the buffer. It never trusts the least squares more than the paper's rule does, and
+  trusts it less while it predicts worse than the rigid body (too few or too noisy samples).
+
 :func:`composite_B` is the formula, shared by the numpy model, the evaluation and CasADi.
 """
 
@@ -29,6 +38,9 @@ from dlonid.models.rigid import B_rb, B_rb_casadi
 
 Form = Literal["convex", "residual"]
 FORMS = ("convex", "residual")
+AlphaRule = Literal["decay", "guarded"]
+ALPHA_RULES = ("decay", "guarded")
+_GUARD_MIN_SAMPLES = 4  # below this the least squares has no out-of-sample error yet
 
 
 def composite_B(B_rb_y: Any, B_ls: Any, alpha: Any, form: Form = "convex") -> Any:
@@ -58,20 +70,28 @@ class CompositeModel(OutputModel):
     gamma : discount per control step, in (0, 1] (1 keeps the rigid body forever).
     N_e, rcond, lam, known_rows : of the least-squares part (see :class:`LeastSquaresModel`).
     form : ``"convex"`` (the paper's) or ``"residual"``.
+    alpha_rule : ``"decay"`` (the paper's) or ``"guarded"`` (convex form only; see above).
 
     Attributes
     ----------
     alpha_ : current weight of the rigid body.
+    alpha_decay_ : gamma^k, the paper's alpha.
+    err_rb_, err_ls_ : with ``"guarded"``: the weighted one-step errors, (m/s)^2 + (rad/s)^2.
     ls : the least-squares part (its ``B_ls_`` is the current estimate).
     """
 
     def __init__(self, n_terminals: int, held: int, mated: Iterable[int] = (),
                  gamma: float = 0.9, N_e: int = 30, rcond: float = 1e-3, lam: float = 0.0,
-                 known_rows: bool = True, form: Form = "convex") -> None:
+                 known_rows: bool = True, form: Form = "convex",
+                 alpha_rule: AlphaRule = "decay") -> None:
         if not 0 < gamma <= 1:
             raise ValueError(f"gamma must lie in (0, 1], got {gamma}")
         if form not in FORMS:
             raise ValueError(f"form must be one of {FORMS}, got {form!r}")
+        if alpha_rule not in ALPHA_RULES or (alpha_rule == "guarded" and form != "convex"):
+            raise ValueError(f"alpha_rule must be one of {ALPHA_RULES} ('guarded' with the "
+                             f"convex form only), got {alpha_rule!r} with form {form!r}")
+        self.alpha_rule = alpha_rule
         self._set_roles(n_terminals, held, mated)
         self.gamma = float(gamma)
         self.form = form
@@ -79,7 +99,11 @@ class CompositeModel(OutputModel):
         self.ls = LeastSquaresModel(n_terminals, held, self.mated, N_e=N_e, rcond=rcond,
                                     lam=lam, known_rows=known_rows and form == "convex")
         self._zero_known = known_rows and form == "residual"
-        self.alpha_ = 1.0
+        self._restart()
+
+    def _restart(self) -> None:
+        self.alpha_ = self.alpha_decay_ = 1.0
+        self.err_rb_ = self.err_ls_ = 0.0
 
     @property
     def N_e(self) -> int:
@@ -90,20 +114,38 @@ class CompositeModel(OutputModel):
         """New manipulation: alpha = 1, empty least-squares buffer; optionally new roles."""
         super().reset(held, mated)
         self.ls.reset(self.held, self.mated)
-        self.alpha_ = 1.0
+        self._restart()
         return self
 
     def decay(self, n: int = 1) -> CompositeModel:
-        """alpha <- gamma^n alpha without new data."""
-        self.alpha_ *= self.gamma ** n
+        """alpha <- gamma^n alpha without new data (the guarded floor is kept)."""
+        self.alpha_decay_ *= self.gamma ** n
+        self.alpha_ = self.alpha_decay_ if self.alpha_rule == "decay" else max(
+            self.alpha_decay_, self._guard())
         return self
+
+    def _guard(self) -> float:
+        total = self.err_rb_ + self.err_ls_
+        return 1.0 if total <= 0 else self.err_ls_ / total
 
     def update(self, ydot: np.ndarray, u: np.ndarray,
                y: np.ndarray | None = None) -> CompositeModel:
         """One control step: add (ydot_k, u_k) to the buffer and discount alpha.
 
-        ``y`` (3 n_t,), the output the sample was taken at, is required by the residual form.
+        ``y`` (3 n_t,), the output the sample was taken at, is required by the residual form
+        and the guarded rule.
         """
+        if self.alpha_rule == "guarded":
+            if y is None:
+                raise ValueError("the guarded composite needs y with each sample")
+            ydot_, u_ = np.asarray(ydot, float), np.asarray(u, float)
+            free = ~known_mask(self.n_terminals, self.held, self.mated)
+            e_rb = float(np.sum((ydot_ - B_rb(y, self.held, self.mated) @ u_)[free] ** 2))
+            e_ls = (float(np.sum((ydot_ - self.B_ls_ @ u_)[free] ** 2))
+                    if self.ls.n_samples_ >= _GUARD_MIN_SAMPLES else e_rb)
+            g = self.gamma
+            self.err_rb_ = g * self.err_rb_ + (1 - g) * e_rb
+            self.err_ls_ = g * self.err_ls_ + (1 - g) * e_ls
         if self.form == "residual":
             if y is None:
                 raise ValueError("the residual composite needs y with each sample")

@@ -43,7 +43,8 @@ MODEL_LABELS = {
     "composite_residual": "Composite, residual form (ours)", "sindy": "SINDy f_s (fitted)",
 }
 INSTALL_MODEL_LABELS = {"rigid": "Rigid body", "composite": "Composite",
-                        "composite_residual": "Composite, residual form (ours)"}
+                        "composite_residual": "Composite, residual form (ours)",
+                        "composite_guarded": "Composite, guarded α (ours)"}
 NA = "N/A"
 MISSING = "—"
 
