@@ -20,15 +20,12 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from _tm_setup import tm_setup  # noqa: E402  (bench/ is on sys.path when run as a script)
 
 from dlonid.config import load_study  # noqa: E402
-from dlonid.control.constraints import Clearance, cable_lengths  # noqa: E402
 from dlonid.control.install import make_model  # noqa: E402
 from dlonid.control.mpc import TmMpc  # noqa: E402
-from dlonid.control.run import load_problem  # noqa: E402
 from dlonid.control.select import select  # noqa: E402
-from dlonid.sim.model import build_model  # noqa: E402
-from dlonid.sim.scene import problem_scene  # noqa: E402
 from dlonid.sim.simulator import DlonSim  # noqa: E402
 
 
@@ -36,15 +33,10 @@ def first_tm(study, problem_name: str, N: int, steps: int) -> dict:
     """Solve times of the RTI over the first TM of a problem at horizon N."""
     cfg = study.config.install
     mcfg = cfg.mpc.model_copy(update={"N": N, "backend": "rti"})
-    problem, dlon, _ = load_problem(problem_name, base=study.path.parent)
-    sim_cfg = study.config.sim.model_copy(update={"hold_max_force": cfg.hold_max_force})
-    model = build_model(dlon, 1 / sim_cfg.rate_hz)
-    n_t = model.n_terminals
-    scene = problem_scene(problem)
-    geom = Clearance.from_scene(scene, problem.r_t, problem.r_eps)
-    goals = {r.terminal: np.array(r.goal) for r in scene.receptacles}
-    dt, n_sub = 1 / cfg.control_rate_hz, sim_cfg.rate_hz // cfg.control_rate_hz
-    mpc = TmMpc(geom, n_t, dt, mcfg, cable=cable_lengths(model), anchors=goals)
+    s = tm_setup(study, problem_name)
+    problem, model, scene, geom, goals = s.problem, s.model, s.scene, s.geom, s.goals
+    sim_cfg, dt, n_sub, n_t = s.sim_cfg, s.dt, s.n_sub, s.model.n_terminals
+    mpc = TmMpc(geom, n_t, dt, mcfg, **s.mpc_kwargs())
     with DlonSim(model, sim_cfg, scene) as sim:
         y = sim.reset(base_pose=np.array(problem.initial_pose))
         t_h = select(geom, y, [], sorted(goals))
