@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import sys
 import time
 import traceback
@@ -150,10 +149,9 @@ def _workdir(study_name: str, workdir: Path | None) -> Path:
 
 
 def _write_json(path: Path, obj: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
+    from dlonid.atomic import write_text
+
+    write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
 
 
 def _dataset_stage(study_name: str, workdir: Path | None, overrides: dict[str, Any]

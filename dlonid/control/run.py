@@ -19,6 +19,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from dlonid.atomic import atomic_path
 from dlonid.config import (
     DlonConfig,
     InstallConfig,
@@ -146,9 +147,7 @@ RUN_ARRAYS = ("t", "y", "u", "held", "tm", "phase", "alpha", "c", "c_terminal", 
 
 def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
     """One run as HDF5 (schema ``dlonid.install`` v1), written to a temp name and renamed."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with h5py.File(tmp, "w") as f:
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.attrs["schema"] = SCHEMA
         f.attrs["schema_version"] = SCHEMA_VERSION
         f.attrs["problem"] = run.problem
@@ -171,7 +170,6 @@ def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
                           dtype=str_t)
         ev.create_dataset("detail", data=np.array([e.detail for e in run.events], object),
                           dtype=str_t)
-    os.replace(tmp, path)
 
 
 def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict]:

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import shutil
 import zipfile
 from pathlib import Path
 
 import numpy as np
+
+from dlonid.atomic import atomic_path, write_text
 
 log = logging.getLogger(__name__)
 
@@ -39,9 +40,7 @@ class TrajectoryStore:
                 shutil.rmtree(self.folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         if not key_file.exists():
-            tmp = key_file.with_suffix(".tmp")
-            tmp.write_text(json.dumps({"key": self.key}))
-            os.replace(tmp, key_file)
+            write_text(key_file, json.dumps({"key": self.key}))
         return self
 
     def _path(self, index: int) -> Path:
@@ -58,9 +57,8 @@ class TrajectoryStore:
         return out
 
     def save(self, index: int, arrays: dict[str, np.ndarray]) -> None:
-        tmp = self.folder / f".traj_{index:06d}.tmp.npz"
-        np.savez(tmp, **arrays)
-        os.replace(tmp, self._path(index))
+        with atomic_path(self._path(index)) as tmp, open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)  # a file object: np.savez would append .npz to a name
 
     def load(self, index: int) -> dict[str, np.ndarray] | None:
         """The stored arrays, or None if the file is unreadable (it is then removed)."""

@@ -11,7 +11,6 @@ joint angles), ``/split`` (absent: a seeded 70/15/15 split by trajectory is made
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -19,6 +18,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from dlonid.atomic import atomic_path
 from dlonid.errors import DataError, MissingArtifactError
 
 SCHEMA = "dlonid.dataset"
@@ -161,39 +161,31 @@ def write_dataset(path: Path, ds: Dataset) -> None:
 
     Datasets are stored without timestamps so equal content gives equal array bytes."""
     ds.validate(str(path))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with h5py.File(tmp, "w", track_order=True) as f:
-            opts = {"track_times": False}
-            f.create_dataset("y", data=ds.y.astype(np.float64), **opts)
-            f.create_dataset("ydot", data=ds.ydot.astype(np.float64), **opts)
-            f.create_dataset("u", data=ds.u.astype(np.float64), **opts)
-            f.create_dataset("t", data=ds.t.astype(np.float64), **opts)
-            f.create_dataset("split", data=ds.split.astype(np.int8), **opts)
-            if ds.x is not None:
-                f.create_dataset("x", data=ds.x.astype(np.float64), **opts)
-            if ds.traj_seed is not None:
-                f.create_dataset("traj_seed", data=ds.traj_seed.astype(np.uint64), **opts)
-            if ds.trim_s is not None:
-                f.create_dataset("trim_s", data=ds.trim_s.astype(np.float64), **opts)
-            a = f.attrs
-            a["schema"] = SCHEMA
-            a["schema_version"] = SCHEMA_VERSION
-            a["n_terminals"] = ds.n_terminals
-            a["held_terminal"] = ds.held_terminal
-            a["sample_rate_hz"] = float(ds.sample_rate_hz)
-            a["output_names"] = list(ds.output_names)
-            a["input_names"] = list(ds.input_names)
-            if ds.state_names is not None:
-                a["state_names"] = list(ds.state_names)
-            for key, value in ds.attrs.items():
-                a[key] = _attr(value)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_path(path) as tmp, h5py.File(tmp, "w", track_order=True) as f:
+        opts = {"track_times": False}
+        f.create_dataset("y", data=ds.y.astype(np.float64), **opts)
+        f.create_dataset("ydot", data=ds.ydot.astype(np.float64), **opts)
+        f.create_dataset("u", data=ds.u.astype(np.float64), **opts)
+        f.create_dataset("t", data=ds.t.astype(np.float64), **opts)
+        f.create_dataset("split", data=ds.split.astype(np.int8), **opts)
+        if ds.x is not None:
+            f.create_dataset("x", data=ds.x.astype(np.float64), **opts)
+        if ds.traj_seed is not None:
+            f.create_dataset("traj_seed", data=ds.traj_seed.astype(np.uint64), **opts)
+        if ds.trim_s is not None:
+            f.create_dataset("trim_s", data=ds.trim_s.astype(np.float64), **opts)
+        a = f.attrs
+        a["schema"] = SCHEMA
+        a["schema_version"] = SCHEMA_VERSION
+        a["n_terminals"] = ds.n_terminals
+        a["held_terminal"] = ds.held_terminal
+        a["sample_rate_hz"] = float(ds.sample_rate_hz)
+        a["output_names"] = list(ds.output_names)
+        a["input_names"] = list(ds.input_names)
+        if ds.state_names is not None:
+            a["state_names"] = list(ds.state_names)
+        for key, value in ds.attrs.items():
+            a[key] = _attr(value)
 
 
 def _names(a: Any) -> tuple[str, ...]:

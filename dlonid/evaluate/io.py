@@ -6,9 +6,10 @@ import csv
 import io
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
+
+from dlonid.atomic import write_text
 
 
 def _fmt(v: Any) -> Any:
@@ -17,19 +18,6 @@ def _fmt(v: Any) -> Any:
     if hasattr(v, "item"):  # numpy scalar
         return _fmt(v.item())
     return v
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
@@ -42,7 +30,7 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     w.writeheader()
     for r in rows:
         w.writerow({k: _fmt(v) for k, v in r.items()})
-    write_atomic(path, buf.getvalue())
+    write_text(path, buf.getvalue())
 
 
 def json_safe(obj: Any) -> Any:
@@ -60,7 +48,7 @@ def json_safe(obj: Any) -> Any:
 
 def write_json(path: Path, obj: Any) -> None:
     """Pretty, key-sorted, strict JSON (numpy scalars converted, NaN/inf as null)."""
-    write_atomic(path, json.dumps(json_safe(obj), indent=2, sort_keys=True, allow_nan=False)
+    write_text(path, json.dumps(json_safe(obj), indent=2, sort_keys=True, allow_nan=False)
                  + "\n")
 
 

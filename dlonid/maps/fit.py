@@ -15,7 +15,6 @@ import io
 import json
 import logging
 import multiprocessing as mp
-import os
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -26,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from dlonid.atomic import write_text
 from dlonid.config import MapsConfig
 from dlonid.dataset import Dataset
 from dlonid.errors import DataError, InputError
@@ -288,12 +288,6 @@ def _fit_maps(data: MapsData, cfg: MapsConfig, seed: int, maps_dir: Path, jobs: 
     return MapsResult(h=h, H=H, metrics=metrics, trajectory=traj["arrays"], tuning=tuning)
 
 
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_maps(result: MapsResult, maps_dir: Path, provenance: dict[str, Any]) -> None:
     """Write ``h.pt``, ``H.pt``, ``trajectory.csv`` and ``metrics.json`` (last, so its presence
     means the rest is there) into ``maps_dir``, each atomically."""
@@ -314,10 +308,10 @@ def write_maps(result: MapsResult, maps_dir: Path, provenance: dict[str, Any]) -
     writer.writerow(cols)
     for row in zip(*(result.trajectory[c] for c in cols), strict=True):
         writer.writerow([f"{v:.9g}" for v in row])
-    _atomic_text(maps_dir / "trajectory.csv", buf.getvalue())
+    write_text(maps_dir / "trajectory.csv", buf.getvalue())
     out = {**m, "provenance": provenance}
-    _atomic_text(maps_dir / "metrics.json",
-                 json.dumps(out, indent=2, sort_keys=True, default=str) + "\n")
+    write_text(maps_dir / "metrics.json",
+               json.dumps(out, indent=2, sort_keys=True, default=str) + "\n")
 
 
 __all__ = ["MapsData", "MapsResult", "evaluate", "fit_maps", "prepare",

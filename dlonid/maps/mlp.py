@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from dlonid.atomic import atomic_path
 from dlonid.errors import DataError, MissingArtifactError
 
 FORMAT = "dlonid.maps.mlp"
@@ -229,13 +229,8 @@ def save_map(path: Path, net: MapNet, meta: dict[str, Any] | None = None) -> Non
         "input_names": list(net.input_names), "output_names": list(net.output_names),
         "meta": dict(meta or {}),
     }
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
+    with atomic_path(path) as tmp:
         torch.save(obj, tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def load_map(path: Path, *, made_by: str = "dlonid fit-maps") -> MapNet:

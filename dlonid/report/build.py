@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import base64
 import logging
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from dlonid import __version__
+from dlonid.atomic import write_bytes
 from dlonid.report import tables as T
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
 from dlonid.report.pipeline import STAGES, config_part, normalise_resolved, recorded_config
@@ -381,13 +381,6 @@ def render_html(report: Report) -> str:
     return env.get_template("index.html.j2").render(report=report)
 
 
-def _atomic(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
 def write_report(report: Report, out: Path) -> list[Path]:
     """Write every table as ``<table id>.csv`` beside ``out``, then the page ``out`` (last, so
     its presence means the CSVs are there). CSVs of tables no longer in the report are
@@ -397,13 +390,13 @@ def write_report(report: Report, out: Path) -> list[Path]:
     names = set()
     for t in report.tables:
         p = out.parent / f"{t.id}.csv"
-        _atomic(p, t.csv_text().encode("utf-8"))
+        write_bytes(p, t.csv_text().encode("utf-8"))
         names.add(p.name)
         written.append(p)
     for stale in out.parent.glob("table-*.csv"):
         if stale.name not in names:
             stale.unlink()
-    _atomic(out, render_html(report).encode("utf-8"))
+    write_bytes(out, render_html(report).encode("utf-8"))
     written.append(out)
     return written
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from dlonid.atomic import write_text
 from dlonid.config import (
     DlonConfig,
     ProblemConfig,
@@ -180,9 +181,7 @@ def write_stamps(study: Study, workdir: Path, stamp_dir: Path | None = None
         if path.is_file() and path.read_text().strip() == h:
             status[s.name] = "unchanged"
             continue
-        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-        tmp.write_text(h + "\n")
-        os.replace(tmp, path)
+        write_text(path, h + "\n")
         if recorded_part_sha256(workdir, s.name, study.path.parent) == h:
             os.utime(path, (0, 0))
             status[s.name] = "adopted"

@@ -20,21 +20,14 @@ import csv
 import io
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from dlonid.atomic import write_text
 from dlonid.sindy.fit import SindyResult
 from dlonid.sindy.rigid import ESTIMATES
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _csv(rows: list[list[Any]]) -> str:
@@ -93,8 +86,8 @@ def write_artifacts(result: SindyResult, out: Path, extra_metrics: dict[str, Any
         rows += [[n, *[float(v) for v in M[j]]] for j, n in enumerate(names)]
         return _csv(rows)
 
-    _atomic_text(out / "coefficients.csv", matrix(model.Xi))
-    _atomic_text(out / "residual_coefficients.csv", matrix(rigid.Xi_res))
+    write_text(out / "coefficients.csv", matrix(model.Xi))
+    write_text(out / "residual_coefficients.csv", matrix(rigid.Xi_res))
 
     rows: list[list[Any]] = [["output", "feature", "coefficient", "ideal", "C_times_ideal"]]
     for i, o in enumerate(outs):
@@ -106,8 +99,8 @@ def write_artifacts(result: SindyResult, out: Path, extra_metrics: dict[str, Any
     for i, o in enumerate(outs):
         rows.append([o, *[_fmt(rigid.C_estimates[k][i]) for k in ESTIMATES],
                      _fmt(rigid.r2[i])])
-    _atomic_text(out / "rigid_body.csv", _csv(rows))
-    _atomic_text(out / "equations.txt", equations_text(result))
+    write_text(out / "rigid_body.csv", _csv(rows))
+    write_text(out / "equations.txt", equations_text(result))
 
     ins = list(model.input_names)
     rows = [["t", *ins, *outs, *[f"{o}_pred" for o in outs]]]
@@ -115,13 +108,13 @@ def write_artifacts(result: SindyResult, out: Path, extra_metrics: dict[str, Any
         rows.append([float(result.rollout_t[k]), *[float(v) for v in result.rollout_u[k]],
                      *[float(v) for v in result.rollout_y[k]],
                      *[_fmt(v) for v in result.rollout_pred[k]]])
-    _atomic_text(out / "rollout.csv", _csv(rows))
+    write_text(out / "rollout.csv", _csv(rows))
 
     keys = ["number", "lam", "T", "value", "n_terms", "trans_err_m", "rot_err_rad"]
     rows = [keys] + [[t.get(k) for k in keys] for t in sorted(result.trials,
                                                               key=lambda t: t["number"])]
-    _atomic_text(out / "trials.csv", _csv(rows))
+    write_text(out / "trials.csv", _csv(rows))
 
     metrics = json_safe({**result.metrics, **extra_metrics})
-    _atomic_text(out / "metrics.json", json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    write_text(out / "metrics.json", json.dumps(metrics, indent=2, sort_keys=True) + "\n")
 

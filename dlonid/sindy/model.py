@@ -8,13 +8,13 @@ library can wrap it through :meth:`SindyModel.predict_ydot` without pysindy and 
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from dlonid.atomic import write_text
 from dlonid.errors import DataError, MissingArtifactError
 from dlonid.sindy.library import feature_names, theta
 
@@ -112,11 +112,7 @@ class SindyModel:
 
     def save(self, path: Path) -> None:
         """Write the model as JSON (atomic: a temporary file renamed)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-        tmp.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
-        os.replace(tmp, path)
+        write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
 
 
 def _stack(y: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
