@@ -42,6 +42,9 @@ def test_smoke_problem_is_installed(tiny, model):
     assert m["solve_ms_median"] < 20  # loose: the machine is shared
     kinds = [e.kind for e in run.events]
     assert kinds.count("grasp") == kinds.count("mate") == kinds.count("release") == 3
+    drift = run.release_drift()  # one per release; none free after the last
+    assert drift.shape == (3,) and np.all(drift[:2] >= 0) and drift[2] == 0
+    assert m["max_release_drift_m"] == pytest.approx(drift.max(), abs=1e-6)
     # the recording: alpha is 1 at each grasp and decays only for the composite model
     starts = [e.k for e in run.events if e.kind == "grasp"]
     assert np.all(run.alpha[starts] == 1.0)

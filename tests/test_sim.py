@@ -181,12 +181,12 @@ def test_full_hold_force_against_a_wall_is_stable(paper_dlon):
     assert d.min() > 0.045 + paper_dlon.terminal.size / 2 - 3e-3
 
 
-@pytest.mark.parametrize("force", [20.0, 200.0])
+@pytest.mark.parametrize("force", [20.0, 50.0, 100.0, 200.0])
 def test_pulling_a_taut_cable_from_a_mated_terminal(paper_dlon, force):
     """The gripper pulls terminal 1 away from mated terminal 0 far beyond the cable's reach.
-    With run-install's 20 N the cable just stays taut (20 s); with 200 N the two constraints
-    fight across the straightened chain and PyBullet diverges after about 7.6 s (measured: 50 N
-    holds, 100 N does not) -- detected and raised as DivergenceError, never NaN poses."""
+    Up to 50 N (run-install uses 20 N) the cable just stays taut for 20 s; from 100 N the two
+    constraints fight across the straightened chain and PyBullet diverges within 20 s --
+    detected and raised as DivergenceError, never NaN poses."""
     with _sim(paper_dlon, SimConfig(hold_max_force=force)) as sim:
         sim.reset()
         sim.mate(0)

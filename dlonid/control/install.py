@@ -129,8 +129,24 @@ class InstallRun:
             "solver_failures": int(self.solver_failures),
             "max_c_held": num(max(held_c)) if held_c else None,
             "max_ws_excess": num(np.nanmax(self.ws_excess)),
+            "max_release_drift_m": num(self.release_drift().max(initial=0.0)),
             "wall_s": round(self.wall_s, 2),
         }
+
+    def release_drift(self) -> np.ndarray:
+        """(n_releases,) how far the free terminals moved, m (the largest of them), between
+        each release and the end of the settling after it: the cable relaxing on its own,
+        which no model of ydot = B(y) u predicts."""
+        out, start = [], None
+        for e in self.events:
+            if e.kind == "release":
+                start = e.k
+            elif e.kind == "settled" and start is not None:
+                free = ~np.isnan(self.c_terminal[e.k])  # mated terminals are NaN
+                d = np.hypot(*(self.y[e.k, :, :2] - self.y[start, :, :2]).T)[free]
+                out.append(float(d.max(initial=0.0)))
+                start = None
+        return np.array(out)
 
 
 @dataclass
