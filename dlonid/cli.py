@@ -17,6 +17,7 @@ from typing import Any
 import click
 
 from dlonid import __version__
+from dlonid.config import INSTALL_MODELS
 from dlonid.errors import DlonidError, InputError
 
 log = logging.getLogger("dlonid")
@@ -372,8 +373,7 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
 @click.option("--problem", "problems", multiple=True, help="Run only this problem (NAME or a "
               "path; repeatable) [default: the study's install.problems].")
 @click.option("--model", "models", multiple=True,
-              type=click.Choice(["rigid", "composite", "composite_residual",
-                                 "composite_guarded"]),
+              type=click.Choice(INSTALL_MODELS),
               help="Run only this model (repeatable) [default: the study's install.models].")
 @click.option("--force", is_flag=True, help="Redo runs whose file was already made with the "
               "same configuration [default: keep them; an interrupted run-install resumes].")

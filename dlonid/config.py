@@ -11,7 +11,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Annotated, Any, Literal, TypeVar
+from typing import Annotated, Any, Literal, TypeVar, get_args
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -379,6 +379,11 @@ Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
 NonNegVec3 = tuple[NonNegFloat, NonNegFloat, NonNegFloat]
 
 
+#: The output models run-install can run (one definition: config, CLI and the install loop).
+InstallModel = Literal["rigid", "composite", "composite_residual", "composite_guarded"]
+INSTALL_MODELS: tuple[str, ...] = get_args(InstallModel)
+
+
 class MpcConfig(Strict):
     """TM-MPC (paper eq. TM-MPC, SPEC S7): horizon, weights, input box U, soft constraints and
     the solver backend. Costs are in SI units: d_beta in m^2, u in m/s and rad/s."""
@@ -437,7 +442,7 @@ class InstallConfig(Strict):
     problems: list[str] = Field(["easy", "rotated", "obstacles", "wall"], min_length=1,
                                 description="problem names (configs/problems/NAME.yaml) or "
                                 "paths")
-    models: list[Literal["rigid", "composite", "composite_residual", "composite_guarded"]] = Field(
+    models: list[InstallModel] = Field(
         ["rigid", "composite"], min_length=1, description="rigid: alpha = 1; composite: the "
         "paper's alpha B_rb + (1 - alpha) B_ls; composite_residual: ours, B_rb + (1 - alpha) "
         "B_res; composite_guarded: ours, the paper's form with alpha kept up while the least "

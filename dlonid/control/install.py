@@ -29,12 +29,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dlonid.config import DlonConfig, InstallConfig, ProblemConfig, SimConfig
+from dlonid.config import INSTALL_MODELS, DlonConfig, InstallConfig, ProblemConfig, SimConfig
 from dlonid.control.constraints import (
     Clearance,
-    c_value,
     cable_lengths,
     d_beta,
+    free_mask,
     terminal_clearance,
     workspace_excess,
 )
@@ -46,7 +46,7 @@ from dlonid.sim.model import build_model
 from dlonid.sim.scene import problem_scene
 from dlonid.sim.simulator import DlonSim
 
-MODELS = ("rigid", "composite", "composite_residual", "composite_guarded")
+MODELS = INSTALL_MODELS
 PHASE_IDLE, PHASE_CONTROL = 0, 1
 
 
@@ -160,6 +160,8 @@ class _Recorder:
             tm: int, phase: int, shape: tuple[np.ndarray, np.ndarray],
             alpha: float = np.nan) -> int:
         ct = terminal_clearance(geom, y, held)
+        free = free_mask(self.n_t, held, mated)
+        c = float(ct[free].max()) if free.any() else -np.inf  # c(y), as c_value computes it
         ct[list(mated)] = np.nan
         r = self.rows
         r["t"].append(t)
@@ -169,7 +171,7 @@ class _Recorder:
         r["tm"].append(tm)
         r["phase"].append(phase)
         r["alpha"].append(alpha)
-        r["c"].append(float(c_value(geom, y, held, mated)))
+        r["c"].append(c)
         r["c_terminal"].append(ct)
         r["ws_excess"].append(workspace_excess(geom, y))
         r["solve_ms"].append(np.nan)
@@ -255,10 +257,11 @@ class _Loop:
         self.goals = {r.terminal: np.array(r.goal) for r in self.scene.receptacles}
         self.candidates = sorted(self.goals)
         N_e = max(1, round(cfg.n_e_s * cfg.control_rate_hz))
-        form = "residual" if model_name == "composite_residual" else "convex"
-        self.mpc = TmMpc(self.geom, self.n_t, self.dt, cfg.mpc, form=form,
-                         cable=cable_lengths(self.model), anchors=self.goals, **mpc_overrides)
         self.dyn = make_model(model_name, self.n_t, self.candidates[0], cfg, N_e)
+        # the MPC's prediction uses the model's own form (the rigid body has none: convex, alpha 1)
+        self.mpc = TmMpc(self.geom, self.n_t, self.dt, cfg.mpc,
+                         form=getattr(self.dyn, "form", "convex"),
+                         cable=cable_lengths(self.model), anchors=self.goals, **mpc_overrides)
         self.sim = DlonSim(self.model, sim_cfg, self.scene)
         self.rng = np.random.default_rng(seed)
         self.progress = progress
@@ -302,7 +305,8 @@ class _Loop:
                         finished, reason = True, "installed"
                         break
                     self.between_k.append(self.k)
-                    self.between_c.append(float(c_value(self.geom, y, None, self.mated)))
+                    # c(y) of the sample just recorded (nothing held, the same mated set)
+                    self.between_c.append(self.rec.rows["c"][self.k])
                     t_h = select(self.geom, y, self.mated, self.candidates)
                     if t_h is None:
                         reason = "no graspable terminal left"

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dlonid.models.base import free_terminals
 from dlonid.sindy.library import feature_index, theta
 
 ESTIMATES = ("input", "bilinear", "pattern", "projection")
@@ -119,9 +120,6 @@ def r2_per_output(target: np.ndarray, pred: np.ndarray) -> np.ndarray:
         return 1.0 - ss_res / ss_tot
 
 
-def free_terminals(n_terminals: int, held: int) -> list[int]:
-    """Every terminal but the held one."""
-    return [t for t in range(n_terminals) if t != held]
 
 
 def average_r2(r2: np.ndarray, n_terminals: int, held: int) -> tuple[float, float]:
