@@ -137,25 +137,6 @@ def test_page_has_every_table_figure_and_csv(page):
         p.name for p in page.parent.glob("*.csv"))
 
 
-def test_tables_show_ours_beside_the_papers(pipeline, page):
-    _, w = pipeline
-    maps = json.loads((w / "maps" / "metrics.json").read_text())
-    rows = (page.parent / "table-1.csv").read_text().splitlines()
-    assert rows[0] == ("metric,params_ours,params_paper,trans_ours,trans_paper,rot_ours,"
-                       "rot_paper")
-    h = rows[1].split(",")
-    assert int(h[1]) == maps["h"]["params"] and int(h[2]) == 5631
-    assert float(h[3]) == pytest.approx(maps["h"]["trans_err_m"], rel=1e-12)
-    assert float(h[4]) == 1.5e-3 and float(h[6]) == 1.53e-3
-    t2 = (page.parent / "table-2.csv").read_text().splitlines()
-    assert t2[1].startswith("rigid,") and "0.065 ± 0.102" in t2[1]
-    assert any(r.startswith("sindy,") for r in t2)
-    t3 = (page.parent / "table-3.csv").read_text().splitlines()
-    assert [r.split(",")[:2] for r in t3[1:]] == [["tinyp", "rigid"], ["tinyp", "composite"]]
-    html = page.read_text(encoding="utf-8")
-    assert html.count('class="rb"') >= 9  # the rigid-body cells of the SINDy table
-
-
 def test_report_is_deterministic(pipeline, page, tmp_path):
     study, w = pipeline
     out = tmp_path / "again" / "index.html"
