@@ -33,18 +33,37 @@ def _install(problem, dlon, model="composite", **cfg):
     return install_dlon(problem, dlon, SimConfig(), InstallConfig(**cfg), model)
 
 
+def _drift_from_events(run) -> np.ndarray:
+    """Post-release drift recomputed from the event list alone: for each release, the largest
+    planar displacement of a terminal not yet mated (the mate events say which) between the
+    release sample and the next 'settled' sample."""
+    mated, start, out = set(), None, []
+    for e in run.events:
+        if e.kind == "mate":
+            mated.add(e.terminal)
+        elif e.kind == "release":
+            start = e.k
+        elif e.kind == "settled" and start is not None:
+            free = [t for t in range(run.n_terminals) if t not in mated]
+            out.append(max((float(np.linalg.norm(run.y[e.k, t, :2] - run.y[start, t, :2]))
+                            for t in free), default=0.0))
+            start = None
+    return np.array(out)
+
+
 @pytest.mark.parametrize("model", ["rigid", "composite", "composite_guarded"])
 def test_smoke_problem_is_installed(tiny, model):
     run = _install(*tiny, model=model)
     m = run.metrics()
     assert run.finished and m["n_mated"] == 3 and m["n_tms"] == 3, run.reason
     assert m["max_c_all"] < 0 and m["solver_failures"] == 0
-    assert m["solve_ms_median"] < 20  # loose: the machine is shared
     kinds = [e.kind for e in run.events]
     assert kinds.count("grasp") == kinds.count("mate") == kinds.count("release") == 3
     drift = run.release_drift()  # one per release; none free after the last
-    assert drift.shape == (3,) and np.all(drift[:2] >= 0) and drift[2] == 0
-    assert m["max_release_drift_m"] == pytest.approx(drift.max(), abs=1e-6)
+    want = _drift_from_events(run)
+    assert drift.shape == (3,) and drift[2] == 0
+    np.testing.assert_allclose(drift, want, rtol=0, atol=1e-12)
+    assert m["max_release_drift_m"] == pytest.approx(want.max(), abs=1e-6)  # rounded to 1 um
     # the recording: alpha is 1 at each grasp and decays only for the composite model
     starts = [e.k for e in run.events if e.kind == "grasp"]
     assert np.all(run.alpha[starts] == 1.0)

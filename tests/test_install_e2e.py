@@ -2,9 +2,13 @@
 
 import json
 
+import h5py
+import numpy as np
 from click.testing import CliRunner
 
 from dlonid.cli import cli
+from dlonid.config import InstallConfig
+from dlonid.control.constraints import d_beta
 
 
 def test_smoke_installation_completes(tmp_path):
@@ -18,6 +22,12 @@ def test_smoke_installation_completes(tmp_path):
         for model in ("rigid", "composite"):
             run = metrics[p][model]
             assert run["finished"] is True, (p, model, run)
-            assert run["n_tms"] >= 1 and run["solver_failures"] == 0
+            # one TM per receptacle (3): no terminal needed a second attempt
+            assert run["n_tms"] == run["n_mated"] == 3 and run["solver_failures"] == 0
+            with h5py.File(tmp_path / "install" / f"{p}.{model}.h5") as f:
+                y_end = f["y"][-1]
+                goals = {int(t): g for t, g in json.loads(f.attrs["goals"]).items()}
+            cfg = InstallConfig()
+            for t, g in goals.items():  # every terminal sits at its goal (the mate test)
+                assert d_beta(y_end[t], np.array(g), cfg.mpc.beta) < cfg.eps_g, (p, model, t)
         assert metrics[p]["composite"]["max_c_all"] < 0  # no violation at any step
-    assert list((tmp_path / "install").glob("*.h5"))

@@ -42,6 +42,17 @@ log = Path(os.environ["FAKE_LOG"])
 with open(log, "a") as f:
     f.write(f"start {{cmd}} {{time.monotonic():.6f}}\\n")
 time.sleep(float(os.environ.get("FAKE_SLEEP", "0")))
+barrier = os.environ.get("FAKE_BARRIER", "")
+if cmd in barrier.split(","):
+    # a rendezvous, not a timing: wait until another of these stages has started too
+    (work / f".started-{{cmd}}").parent.mkdir(parents=True, exist_ok=True)
+    (work / f".started-{{cmd}}").write_text("")
+    others = [work / f".started-{{c}}" for c in barrier.split(",") if c != cmd]
+    deadline = time.monotonic() + 120
+    while not any(o.exists() for o in others) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    with open(log, "a") as f:
+        f.write(f"met {{cmd}} {{int(any(o.exists() for o in others))}}\\n")
 out.parent.mkdir(parents=True, exist_ok=True)
 out.write_text(cmd)
 with open(log, "a") as f:
@@ -68,10 +79,10 @@ def env(tmp_path):
     return e
 
 
-def make(e, *args, sleep=0.0):
+def make(e, *args, sleep=0.0, barrier=()):
     e["log"].write_text("")
     env = {**os.environ, "FAKE_WORK": str(e["work"]), "FAKE_LOG": str(e["log"]),
-           "FAKE_SLEEP": str(sleep)}
+           "FAKE_SLEEP": str(sleep), "FAKE_BARRIER": ",".join(barrier)}
     r = subprocess.run([MAKE, "-C", str(ROOT), "all", f"STUDY={e['study']}",
                         f"WORK={e['work']}", f"REPORT={e['report']}", f"BIN={e['bin']}",
                         f"INSTALLED={e['installed']}", *args], env=env, capture_output=True,
@@ -116,16 +127,17 @@ def test_runs_once_then_only_what_a_change_affects(env):
 
 def test_parallel_make_respects_the_order(env):
     os.utime(env["installed"], None)
-    ran, events = make(env, "-j4", sleep=0.3)
+    # fit-maps, fit-sindy and run-install are independent: under -j each waits (up to 120 s)
+    # for another of them to start, which only a parallel make can satisfy (no timing)
+    indep = ("fit-maps", "fit-sindy", "run-install")
+    ran, events = make(env, "-j4", barrier=indep)
     assert sorted(ran) == sorted(ORDER)
-    t = {(kind, name): float(ts) for kind, name, ts in events}
-    for stage, needs in NEEDS.items():
+    t = {(kind, name): float(ts) for kind, name, ts in events if kind != "met"}
+    for stage, needs in NEEDS.items():  # order: a stage starts after what it reads ended
         for n in needs:
             assert t[("start", stage)] >= t[("end", n)], (stage, n)
-    # fit-maps, fit-sindy and run-install are independent: -j runs some of them together
-    starts = sorted((t[("start", s)], t[("end", s)]) for s in ("fit-maps", "fit-sindy",
-                                                               "run-install"))
-    assert any(b[0] < a[1] for a, b in zip(starts, starts[1:], strict=False))
+    met = {name: flag for kind, name, flag in events if kind == "met"}
+    assert sorted(met) == sorted(indep) and all(f == "1" for f in met.values()), met
     assert make(env, "-j4")[0] == []
 
 

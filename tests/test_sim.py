@@ -184,23 +184,77 @@ def test_full_hold_force_against_a_wall_is_stable(paper_dlon):
 @pytest.mark.parametrize("force", [20.0, 50.0, 100.0, 200.0])
 def test_pulling_a_taut_cable_from_a_mated_terminal(paper_dlon, force):
     """The gripper pulls terminal 1 away from mated terminal 0 far beyond the cable's reach.
-    Up to 50 N (run-install uses 20 N) the cable just stays taut for 20 s; from 100 N the two
-    constraints fight across the straightened chain and PyBullet diverges within 20 s --
-    detected and raised as DivergenceError, never NaN poses."""
+    Up to 50 N (run-install uses 20 N) the cable just stays taut for 20 s. At any force the
+    user gets finite poses or a DivergenceError, never NaN poses: whether PyBullet copes with
+    two constraints fighting across a straightened chain at 100-200 N is not what is tested
+    (a more stable simulation must pass too)."""
     with _sim(paper_dlon, SimConfig(hold_max_force=force)) as sim:
         sim.reset()
         sim.mate(0)
         sim.grasp(1)
-
-        def pull() -> np.ndarray:
+        try:
             for _ in range(20 * 30):
                 sim.step(np.array([0.05, 0.05, 0.0]), RATE // 30)
                 y = sim.observe()
-            return y
+        except DivergenceError as exc:
+            assert force > 50, f"diverged at {force} N: {exc}"
+            assert "diverged" in str(exc)
+            return
+        assert np.all(np.isfinite(y)) and np.hypot(*(y[1, :2] - y[0, :2])) > 0.5
 
-        if force > 50:
-            with pytest.raises(DivergenceError, match="diverged"):
-                pull()
-        else:
-            y = pull()
-            assert np.all(np.isfinite(y)) and np.hypot(*(y[1, :2] - y[0, :2])) > 0.5
+
+def _kick(sim: DlonSim, speed: float = 1e4) -> None:
+    """Set one joint of the real PyBullet body to an absurd speed (what a blown-up step
+    leaves), through PyBullet itself."""
+    sim._p.resetJointState(sim._body, sim._joints[2], 0.1, targetVelocity=speed)
+
+
+def test_a_real_divergence_is_detected_not_recorded(paper_dlon, sim_cfg):
+    """A joint moving at 10^4 rad/s in PyBullet is reported as DivergenceError by the next
+    step (and the links flying apart by observe), never returned as poses."""
+    with _sim(paper_dlon, sim_cfg) as sim:
+        sim.reset(hold=0)
+        sim.step(None, 10)
+        _kick(sim)
+        with pytest.raises(DivergenceError, match="diverged"):
+            sim.step(None, 1)
+    with _sim(paper_dlon, sim_cfg) as sim:  # links flown apart: caught by observe
+        sim.reset(hold=0)
+        sim._p.resetBasePositionAndOrientation(sim._body, [0.0, 0.0, 0.5], [0, 0, 0, 1])
+        with pytest.raises(DivergenceError, match="flew apart"):
+            sim.observe()
+
+
+def test_install_run_reports_a_divergence_as_did_not_finish(monkeypatch):
+    """A divergence in the middle of Install-DLON (induced in PyBullet 1 s into the first
+    terminal manipulation) ends the run as "did not finish" with the reason, and everything
+    recorded up to it is finite; Table III shows it as "did not finish"."""
+    from dlonid.config import InstallConfig
+    from dlonid.control.install import install_dlon
+    from dlonid.control.run import load_problem
+    from dlonid.report import tables as T
+    from dlonid.report.artifacts import Artifacts, InstallArtifacts
+
+    step = DlonSim.step
+
+    def step_then_kick(self, u=None, n=1):
+        step(self, u, n)
+        if self.held is not None and self.time >= 1.0 and not getattr(self, "_kicked", 0):
+            self._kicked = 1
+            _kick(self)
+
+    monkeypatch.setattr(DlonSim, "step", step_then_kick)
+    problem, dlon, _ = load_problem("tiny")
+    run = install_dlon(problem, dlon, SimConfig(), InstallConfig(N_bar=600, max_tms=6),
+                       "composite")
+    m = run.metrics()
+    assert not run.finished and m["finished"] is False
+    assert run.reason.startswith("simulation failed") and "diverged" in run.reason
+    assert [e.kind for e in run.events][-1] == "stop"
+    assert 1.0 <= run.t[-1] < 1.2  # recorded up to the divergence, not beyond
+    for name in ("t", "y", "u", "base_pose", "q"):
+        assert np.all(np.isfinite(getattr(run, name))), name
+    a = Artifacts(workdir=None, collect=None, maps=None, sindy=None, composite=None,
+                  install=InstallArtifacts(metrics={"tiny": {"composite": m}}))
+    row = T.table3(a).rows[0]
+    assert row[6].text == "did not finish" and "diverged" in row[6].title
