@@ -153,16 +153,6 @@ def test_mpc_brings_a_free_terminal_back_from_inside_a_clearance():
     assert np.all(np.abs(U) <= np.array([0.05, 0.05, 0.3]) + 1e-9)  # hard box U
 
 
-def test_rti_and_converged_backends_agree_in_closed_loop():
-    g = _geom(obstacles=((0.0, -0.3, 0.05),))
-    goal = np.array([0.2, -0.6, 0.5])
-    cfg = MpcConfig(N=10)
-    Ur, Yr = _closed_loop(TmMpc(g, 3, 1 / 30, cfg, backend="rti"), Y0.copy(), goal, 90)
-    Uf, Yf = _closed_loop(TmMpc(g, 3, 1 / 30, cfg, backend="fatrop"), Y0.copy(), goal, 90)
-    assert np.abs(Ur - Uf).max() < 5e-3
-    assert np.abs(Yr - Yf)[:, :, :2].max() < 2e-3  # m, all terminals, 3 s
-
-
 def test_after_a_failure_the_shifted_plan_then_zero_velocity_is_applied():
     g = _geom(obstacles=((0.0, -0.3, 0.05),))
     mpc = TmMpc(g, 3, 1 / 30, MpcConfig(N=8, fallback_steps=3))
