@@ -5,11 +5,13 @@ import shutil
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
 from dlonid.cli import cli
 from dlonid.dataset import read_dataset, write_dataset
+from dlonid.maps.fit import prepare
 from dlonid.maps.mlp import load_map
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -39,8 +41,8 @@ def test_fit_maps_cli(workdir):
     assert res.exit_code == 0, res.output
     m = json.loads((workdir / "maps" / "metrics.json").read_text())
     for key in SPEC_KEYS:
-        value = lookup(m, key)
-        assert isinstance(value, (int, float)) and value >= 0, key
+        assert isinstance(lookup(m, key), (int, float)), key
+    _check_results(workdir, m)
     assert m["n_trials"] == 4 and m["budget"]["n_trials_per_network"] == 2 and m["seed"] == 4
     assert m["provenance"]["config"]["maps"]["n_trials"] == 2
     assert load_map(workdir / "maps" / "h.pt").n_params == m["h"]["params"]
@@ -51,6 +53,40 @@ def test_fit_maps_cli(workdir):
     assert res.exit_code == 0, res.output
     m2 = json.loads((workdir / "maps" / "metrics.json").read_text())
     assert m2["n_trials"] == 6 and m2["h"]["study"] == m["h"]["study"]
+
+
+def _rel_errors(pred: np.ndarray, true: np.ndarray) -> tuple[float, float]:
+    """Mean position error (m) and mean absolute angle error (rad, from atan2 of sin, cos) of
+    y_rel rows [x, y, sin, cos] per free terminal."""
+    p, q = pred.reshape(len(pred), -1, 4), true.reshape(len(true), -1, 4)
+    trans = np.hypot(p[..., 0] - q[..., 0], p[..., 1] - q[..., 1]).mean()
+    d = np.arctan2(p[..., 2], p[..., 3]) - np.arctan2(q[..., 2], q[..., 3])
+    return float(trans), float(np.abs(np.angle(np.exp(1j * d))).mean())
+
+
+def _check_results(workdir: Path, m: dict) -> None:
+    """Table I's numbers recomputed from the saved networks on the test split, and ĥ against
+    the baselines computed here: the training mean and affine least squares q -> y_rel."""
+    data = prepare(read_dataset(workdir / "dataset.h5"))
+    q_tr, y_tr = data.rows(0)
+    q_te, y_te = data.rows(2)
+    h = load_map(workdir / "maps" / "h.pt")
+    H = load_map(workdir / "maps" / "H.pt")
+    trans, rot = _rel_errors(h.predict(q_te), y_te)
+    assert m["h"]["trans_err_m"] == pytest.approx(trans, rel=1e-6)  # float32 networks
+    assert m["h"]["rot_err_rad"] == pytest.approx(rot, rel=1e-6)
+    assert m["H"]["rot_err_rad"] == pytest.approx(np.abs(H.predict(y_te) - q_te).mean(),
+                                                  rel=1e-6)
+    A = np.c_[q_tr, np.ones(len(q_tr))]
+    W = np.linalg.lstsq(A, y_tr, rcond=None)[0]
+    aff_trans, _ = _rel_errors(np.c_[q_te, np.ones(len(q_te))] @ W, y_te)
+    mean_trans, mean_rot = _rel_errors(np.broadcast_to(y_tr.mean(0), y_te.shape), y_te)
+    assert m["baselines"]["affine"]["h"]["trans_err_m"] == pytest.approx(aff_trans, rel=1e-6)
+    # ĥ must beat the affine map translationally (measured 0.0127 vs 0.0198 m with this
+    # budget) and the mean map by far (0.073 m); at 2 trials of 15 epochs it does not beat the
+    # affine map's rotation (0.032 vs 0.010 rad), nor does Ĥ beat affine least squares.
+    assert trans < 0.9 * aff_trans and trans < mean_trans / 3 and rot < mean_rot / 3
+    assert m["H"]["rot_err_rad"] < m["baselines"]["mean"]["H"]["rot_err_rad"]
 
 
 def test_missing_dataset_names_collect(tmp_path):
