@@ -15,7 +15,7 @@ from click.testing import CliRunner
 
 from dlonid.cli import cli
 from dlonid.config import CompositeConfig
-from dlonid.dataset import Dataset, assign_splits, output_names, write_dataset
+from dlonid.dataset import Dataset, assign_splits, output_names, read_dataset, write_dataset
 from dlonid.errors import DataError
 from dlonid.evaluate.composite import (
     composite_fn,
@@ -188,7 +188,30 @@ def test_cli_on_smoke_dataset(tmp_path, smoke_dataset):
     m = json.loads((out / "metrics.json").read_text())
     for model in ("rigid", "least_squares", "composite"):
         assert set(m[model]) >= {"trans_mean_m", "trans_std_m", "rot_mean_rad", "rot_std_rad"}
-        assert all(np.isfinite(m[model][k]) for k in ("trans_mean_m", "rot_mean_rad"))
+    # The rigid body's row recomputed here: each window (trajectory, k0 from windows.csv)
+    # rolled out with B_rb and the recorded u; per window the max over the horizon of the
+    # worst free terminal's error; mean over windows.
+    ds = read_dataset(work / "dataset.h5")
+    wins = [r for r in csv.DictReader((out / "windows.csv").open()) if r["model"] == "rigid"]
+    free = [t for t in range(ds.n_terminals) if t != ds.held_terminal]
+    errs = []
+    for r in wins:
+        i, k0 = int(r["trajectory"]), int(r["k0"])
+        y = ds.y[i, k0].copy()
+        worst_t = worst_r = 0.0
+        for j in range(m["horizon_steps"]):
+            y = y + ds.dt * B_rb(y, ds.held_terminal) @ ds.u[i, k0 + j]
+            d = (y - ds.y[i, k0 + j + 1]).reshape(-1, 3)[free]
+            worst_t = max(worst_t, np.hypot(d[:, 0], d[:, 1]).max())
+            worst_r = max(worst_r, np.abs(np.angle(np.exp(1j * d[:, 2]))).max())
+        errs.append((worst_t, worst_r))
+    errs = np.array(errs)
+    assert m["rigid"]["trans_mean_m"] == pytest.approx(errs[:, 0].mean(), rel=1e-9)
+    assert m["rigid"]["rot_mean_rad"] == pytest.approx(errs[:, 1].mean(), rel=1e-9)
+    # On the deforming DLON the composite must beat the rigid body in both components (a
+    # baseline it must beat; measured 3.4x translational and 3.8x rotational): by 2x.
+    assert m["composite"]["trans_mean_m"] < m["rigid"]["trans_mean_m"] / 2
+    assert m["composite"]["rot_mean_rad"] < m["rigid"]["rot_mean_rad"] / 2
     assert {"gamma", "n_e", "horizon_steps", "n_windows"} <= set(m)
     assert m["n_e"] == 30 and m["horizon_steps"] == 75 and m["n_windows"] == 2
     assert "sindy" not in m and m["provenance"]["config_sha256"]
