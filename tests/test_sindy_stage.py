@@ -143,6 +143,23 @@ def test_same_seed_same_result_and_resume(tmp_path):
     assert [t["lam"] for t in resumed.trials[:3]] == [t["lam"] for t in first.trials]
 
 
+@pytest.mark.xfail(strict=True, reason="fit-sindy's resumed TPE sampler is re-seeded with the "
+                   "root seed, so trials after the interruption differ from an uninterrupted "
+                   "run (fit-maps derives a sampler seed per trial index); issue #17 resume "
+                   "work, not fixed here")
+def test_resumed_tuning_ends_where_the_uninterrupted_one_does(tmp_path):
+    ds, _ = synthetic_dataset(3, 1, np.full(9, 0.8), n_trajectories=40, seed=9)
+    once = fit_sindy(ds, SindyConfig(n_trials=5), seed=3)
+    storage = f"sqlite:///{tmp_path / 'optuna.db'}"
+    fit_sindy(ds, SindyConfig(n_trials=3), seed=3, storage=storage)
+    resumed = fit_sindy(ds, SindyConfig(n_trials=5), seed=3, storage=storage)
+    assert [(t["lam"], t["T"]) for t in resumed.trials] == [(t["lam"], t["T"])
+                                                           for t in once.trials]
+    assert (resumed.metrics["lambda"], resumed.metrics["threshold"]) == (
+        once.metrics["lambda"], once.metrics["threshold"])
+    assert np.array_equal(resumed.model.Xi, once.model.Xi)
+
+
 def test_rollout_clipped_to_trajectory():
     ds, _ = synthetic_dataset(3, 1, np.full(9, 0.8), n_trajectories=40, n_steps=45, seed=10)
     r = fit_sindy(ds, _cfg("stlsq", n_trials=2), seed=0)
