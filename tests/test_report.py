@@ -221,7 +221,8 @@ def test_install_start_shape_is_the_first_measurement(pipeline):
     model = build_model(dlon, 1 / 240)
     start = terminal_poses(model, np.array(problem.initial_pose), model.rest_q)
     y0 = run_.arrays["y"][0]
-    assert np.abs(start[:, :2] - y0[:, :2]).max() < 2e-3
+    # measured 9.5e-9 m (PyBullet's float32 link positions); ~10x that
+    assert np.abs(start[:, :2] - y0[:, :2]).max() < 1e-7
 
 
 # ----------------------------------------------------------------------------- table pieces

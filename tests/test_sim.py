@@ -47,7 +47,8 @@ def test_slow_translation_is_almost_rigid(paper_dlon, sim_cfg):
         sim.step(np.array([0.01, 0.005, 0.0]), 10 * RATE)
         y = sim.observe()
         moved = y - y0
-        np.testing.assert_allclose(moved[0, :2], [0.1, 0.05], atol=2e-4)
+        # the held terminal's constraint (led by hold_lead) tracks u: measured 6e-9 m; 1e-7
+        np.testing.assert_allclose(moved[0, :2], [0.1, 0.05], atol=1e-7)
         lag = np.hypot(*(moved[1:, :2] - moved[0, :2]).T)
         assert lag.max() < 0.1 * np.hypot(0.1, 0.05)
         sim.step(None, 30 * RATE)
@@ -64,8 +65,9 @@ def test_held_terminal_follows_u(paper_dlon, sim_cfg):
         sim.step(u, 3 * RATE)
         y = sim.observe()
         expected = y0[1] + 3.0 * u
-        np.testing.assert_allclose(y[1, :2], expected[:2], atol=1e-3)
-        assert abs(y[1, 2] - expected[2]) < 2e-3
+        # measured 2.6e-7 m and 3.5e-8 rad after 3 s; tolerances ~10x that
+        np.testing.assert_allclose(y[1, :2], expected[:2], atol=3e-6)
+        assert abs(y[1, 2] - expected[2]) < 5e-7
         np.testing.assert_allclose(sim.held_reference, expected, atol=1e-9)
 
 
@@ -75,8 +77,9 @@ def test_mated_terminal_stays_put(paper_dlon, sim_cfg):
         sim.mate(2)
         sim.step(np.array([0.02, 0.01, 0.1]), 2 * RATE)
         y = sim.observe()
-        assert np.hypot(*(y[2, :2] - y0[2, :2])) < 5e-4
-        assert abs(y[2, 2] - y0[2, 2]) < 2e-3
+        # measured 7.8e-8 m and 4e-16 rad while the cable is dragged for 2 s; ~10x that
+        assert np.hypot(*(y[2, :2] - y0[2, :2])) < 1e-6
+        assert abs(y[2, 2] - y0[2, 2]) < 1e-9
         assert sim.mated == (2,)
         with pytest.raises(Exception, match="mated"):
             sim.release()
