@@ -20,6 +20,7 @@ import csv
 import io
 import json
 import math
+import shutil
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -336,9 +337,52 @@ def _check_provenance(tables, out: Path, art) -> None:
 
 
 # ----------------------------------------------------------------------------- tests
+@pytest.fixture(scope="module")
+def smoke_report(smoke_dataset, tmp_path_factory) -> tuple[Path, Path]:
+    """(work directory, page folder) of the smoke study (configs/study/smoke.yaml) run stage by
+    stage by the CLI on the session's smoke dataset, as `make smoke` does but with one fit-maps
+    trial per network (~25 s): its runs
+    finish, its windows differ (std > 0) and its C estimates are not all zero, which the tiny
+    study of tests/test_report.py does not show."""
+    from click.testing import CliRunner
+
+    from dlonid.cli import cli
+
+    w = tmp_path_factory.mktemp("smoke-report")
+    (w / "dataset.h5").write_bytes(smoke_dataset.read_bytes())
+    (w / "collect.json").write_bytes((smoke_dataset.parent / "collect.json").read_bytes())
+    for cmd, extra in (("fit-maps", ["--trials", "1"]), ("fit-sindy", []),
+                       ("eval-composite", []), ("run-install", [])):
+        r = CliRunner().invoke(cli, ["-q", cmd, "--study", "smoke", "--workdir", str(w), *extra])
+        assert r.exit_code == 0, f"{cmd}: {r.output}"
+    out = w / "report"
+    r = CliRunner().invoke(cli, ["-q", "report", "--study", "smoke", "--workdir", str(w),
+                                 "--out", str(out / "index.html")])
+    assert r.exit_code == 0, r.output
+    return w, out
+
+
 def test_every_cell_matches_its_artifact(pipeline, page):  # noqa: F811
     _, w = pipeline
     check_report(page.parent, stage_files(w))
+
+
+def test_every_cell_of_the_smoke_report_matches_its_artifact(smoke_report):
+    w, out = smoke_report
+    art = stage_files(w)
+    assert all(art["install"]["tiny"][k]["finished"] for k in ("rigid", "composite"))
+    check_report(out, art)
+    # the swap of two installed runs' rows, or of a mean and its std, is caught too
+    html = (out / "index.html").read_text(encoding="utf-8")
+    bad = out.parent / "bad"
+    for table, a, b in (("table-2", (0, 1), (1, 1)), ("table-sindy-c", (2, 1), (2, 4)),
+                        ("table-3", (0, 7), (0, 4))):
+        if bad.exists():
+            shutil.rmtree(bad)
+        _copy_page(out / "index.html", bad)
+        (bad / "index.html").write_text(_swap_html_cells(html, table, a, b), encoding="utf-8")
+        with pytest.raises(AssertionError):
+            check_report(bad, art)
 
 
 def _copy_page(src: Path, dst: Path) -> Path:
