@@ -33,10 +33,11 @@ def test_process_recording_analytic():
     ts = 1.5 + np.arange(ys.shape[0]) / 30
     assert ys.shape == (int(3.5 * 30), 3)
     expected = np.stack([0.02 * ts + 0.1, 0.3 * np.sin(0.5 * ts), -0.05 * ts**2], axis=1)
-    np.testing.assert_allclose(ys, expected, atol=2e-6)
+    # measured: 2.7e-8 (filtered y), 5.2e-7 (its central difference), 9e-10 (x); ~10x that
+    np.testing.assert_allclose(ys, expected, atol=3e-7)
     dexp = np.stack([np.full_like(ts, 0.02), 0.15 * np.cos(0.5 * ts), -0.1 * ts], axis=1)
-    np.testing.assert_allclose(ydots, dexp, atol=2e-5)
-    np.testing.assert_allclose(xs[:, 0], expected[:, 0], atol=2e-6)
+    np.testing.assert_allclose(ydots, dexp, atol=5e-6)
+    np.testing.assert_allclose(xs[:, 0], expected[:, 0], atol=1e-8)
 
 
 def test_filter_removes_high_frequency():

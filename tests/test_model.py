@@ -65,6 +65,8 @@ def test_fk_matches_pybullet(request, dlon, sim_cfg):
     with DlonSim(m, sim_cfg) as sim:
         y = sim.reset(base_pose=base, q=q)
         frames = forward_kinematics(m, base, q)
-        np.testing.assert_allclose(y[:, :2], frames[list(m.terminal_links), :2], atol=1e-6)
+        # measured (paper3 / tree4): 4.8e-9 / 1.1e-8 m and 4.0e-8 / 5.9e-8 rad, PyBullet's
+        # float32 link states; tolerances ~10x the larger
+        np.testing.assert_allclose(y[:, :2], frames[list(m.terminal_links), :2], atol=1e-7)
         d = (y[:, 2] - frames[list(m.terminal_links), 2] + np.pi) % (2 * np.pi) - np.pi
-        np.testing.assert_allclose(d, 0, atol=1e-5)
+        np.testing.assert_allclose(d, 0, atol=5e-7)
