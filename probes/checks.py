@@ -45,8 +45,7 @@ def expect(p: Proc, codes: int | Iterable[int], sb: Sandbox | None = None,
     if p.timed_out:
         return failed(f"timed out after {p.seconds:.0f} s")
     if "Traceback (most recent call last)" in p.stderr:
-        last = [ln for ln in p.stderr.splitlines() if ln.strip()][-1][:160]
-        return failed(f"exit {p.rc} with a traceback: {last}")
+        return failed(f"exit {p.rc} with a traceback: {p.error_line()}")
     if p.rc not in codes:
         out = sb.outside() if sb is not None else []
         where = f"; wrote outside: {', '.join(out[:2])}" if out else ""

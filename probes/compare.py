@@ -17,10 +17,12 @@ from typing import Any
 
 import numpy as np
 
-#: JSON keys that record time, provenance or how many tries a resumed study needed.
+#: JSON keys that record time, provenance (the dataset path, the jobs, the config hash, which
+#: includes the jobs) or how many tries a resumed study needed.
 IGNORED = re.compile(r"^(provenance|wall_time_s|wall_s|created_utc|trial_seconds_median|"
                      r"tuning_seconds|s_per_trial|validation_cache_s|new_trials|n_failed|"
-                     r"best_trial|solve_ms\w*|dataset)$")
+                     r"best_trial|solve_ms\w*|dataset|jobs|config_sha256|"
+                     r"dataset_config_sha256)$")
 #: Files that are state, not results.
 SKIP = re.compile(r"(^|/)(optuna\.db|\.lock|[^/]*\.lock|\.stamps/.*|trials/.*)$")
 

@@ -98,6 +98,13 @@ class Proc:
     timed_out: bool = False
     signalled: str = ""
 
+    def error_line(self) -> str:
+        """The exception line of the last traceback on stderr (or the last line)."""
+        lines = [ln for ln in self.stderr.splitlines() if ln.strip()]
+        hits = [ln for ln in lines if re.match(r"^[A-Za-z_][\w.]*(Error|Exception|Interrupt|"
+                                               r"Exit)\b", ln)]
+        return (hits or lines or [""])[-1][:160]
+
     def tail(self, n: int = 1) -> str:
         """The last ``n`` non-empty lines of stderr (or stdout), for reasons."""
         lines = [ln for ln in (self.stderr or self.stdout).splitlines() if ln.strip()]

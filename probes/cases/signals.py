@@ -26,7 +26,8 @@ from probes.harness import (
 )
 from probes.refs import Refs, seed
 
-CODES = {signal.SIGINT: {130}, signal.SIGTERM: {143, -15}, signal.SIGKILL: {-9}}
+#: Exit codes: 130 / 143, or death by that signal (what a shell also shows as 130 / 143).
+CODES = {signal.SIGINT: {130, -2}, signal.SIGTERM: {143, -15}, signal.SIGKILL: {-9}}
 #: stage -> (args, reference, output to compare, inputs, when to signal (a factory), final
 #: artifact).
 STAGES: dict[str, tuple] = {
@@ -71,7 +72,7 @@ def judge_interrupted(sb: Sandbox, p: Proc, sig: int, final: str) -> Result | No
     if sig == signal.SIGKILL:
         return None
     if "Traceback (most recent call last)" in p.stderr:
-        return failed(f"{p.signalled}: a traceback on stderr: {p.tail()[:160]}")
+        return failed(f"{p.signalled} (exit {p.rc}): a traceback on stderr: {p.error_line()}")
     tmp = [str(x.relative_to(sb.work)) for x in sb.work.rglob("*.tmp-*")]
     if tmp:
         return failed(f"{p.signalled} left temp files: {', '.join(tmp[:3])}")
