@@ -146,7 +146,21 @@ def _stale() -> list[Probe]:
         done = sorted((sb.work / ".collect-partial").glob("traj_*.npz"))
         if done:
             done[0].write_bytes(JUNK[:100])
+    def lock_link(sb: Sandbox) -> None:
+        seed(sb, "collect")
+        sb.write("victim.txt", "precious\n")
+        (sb.work / "maps").mkdir()
+        (sb.work / "maps" / ".lock").symlink_to(sb.cwd / "victim.txt")
+
+    def victim_intact(sb: Sandbox, p):
+        text = (sb.cwd / "victim.txt").read_text()
+        return None if text == "precious\n" else failed(
+            f"the file maps/.lock links to (outside the work dir) now holds {text[:20]!r}")
     return [
+        cli("art-maps-lock-symlink", "artifacts", "fit-maps: a maps/.lock symlinked to a file "
+            "outside the work dir does not truncate that file", ["fit-maps", *S, "--trials",
+                                                                "1"], (0, 2),
+            setup=lock_link, extra=victim_intact),
         cli("art-maps-stale-lock", "artifacts", "fit-maps: a stale maps/.lock (no process "
             "holds it) does not block: exit 0, the reference's result",
             ["fit-maps", *S], 0, setup=stale_lock, extra=_same_as("maps", "maps")),

@@ -108,6 +108,9 @@ MUTATIONS = [
     ("x-missing", _replace("x", lambda f, o: None), "/x", ("fit-maps",)),
     ("x-shape", _edit("x", lambda a: a[:, :-1]), "/x", ("inspect", "fit-maps")),
     ("state-names-missing", _attr("state_names", None), "state_names", ("fit-maps",)),
+    ("y-huge", _replace("y", lambda f, o: f.create_dataset("y", shape=(10**6, 10**4, 9),
+                                                           chunks=(1, 100, 9))),
+     "/y", ("inspect", "fit-sindy")),
     ("short-trajectories", lambda p: _shorten(p, 10), "horizon", ("eval-composite",)),
 ]
 

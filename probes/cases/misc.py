@@ -65,10 +65,22 @@ def _good() -> list[Probe]:
         cli("misc-env-configs-missing", "misc", "DLONID_CONFIGS naming a missing folder: a "
             "named study is exit 2 naming the path", ["config-hash", "--study", "probe"], 2,
             mention=["nowhere-configs"], env={"DLONID_CONFIGS": "/nonexistent/nowhere-configs"}),
+        cli("misc-problem-twice", "misc", "run-install --problem tiny twice: one run "
+            "(exit 0) or refused (exit 2)", ["run-install", *S, "--problem", "tiny",
+                                             "--problem", "tiny", "--set", "install.N_bar=5",
+                                             "--set", "install.max_tms=1"], (0, 2),
+            extra=_one_tiny_run),
         cli("misc-inspect-no-split", "misc", "inspect a dataset without /split: a split is "
             "made on reading, exit 0", ["inspect", "work/dataset.h5"], 0,
             setup=lambda sb: (seed(sb, "collect"), _drop(sb, "split"))),
     ]
+
+
+def _one_tiny_run(sb: Sandbox, p: Proc) -> Result | None:
+    if p.rc == 2:
+        return None
+    n = p.stderr.count("tiny.rigid    ")
+    return None if n == 1 else failed(f"tiny.rigid ran {n} times")
 
 
 def _drop(sb: Sandbox, name: str) -> None:

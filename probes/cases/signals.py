@@ -82,17 +82,20 @@ def judge_interrupted(sb: Sandbox, p: Proc, sig: int, final: str) -> Result | No
 
 
 def judge_rerun(sb: Sandbox, q: Proc, ref: str, only: str) -> Result:
-    """The rerun: exit 0 and the reference's result; no RUNNING trial left."""
+    """The rerun: exit 0 and the reference's result; no RUNNING trial left (every problem
+    found is reported)."""
     r = expect(q, 0, sb)
     if not r.ok:
         return failed(f"rerun: {r.reason}")
+    problems = []
     d = compare_dirs(Refs.work(ref), sb.work, only)
     if d:
-        return failed(f"rerun differs from an uninterrupted run: {d}")
+        problems.append(f"rerun differs from an uninterrupted run: {d}")
     n = running_trials(sb.work)
     if n:
-        return failed(f"{n} Optuna trial(s) left RUNNING after the rerun")
-    return passed("interrupted, resumed, same result")
+        problems.append(f"{n} Optuna trial(s) left RUNNING after the rerun")
+    return failed("; ".join(problems)) if problems else passed(
+        "interrupted, resumed, same result")
 
 
 def interrupt(stage: str, sig: int, tag: str = "", delay: float = 0.0,
@@ -119,15 +122,34 @@ def interrupt(stage: str, sig: int, tag: str = "", delay: float = 0.0,
                  "uninterrupted run", fn, heavy=True)
 
 
+def _install_sweep(sb: Sandbox) -> Result:
+    """Ctrl-C at 12 points of run-install's MPC loop (a solve is a few ms of each step, so one
+    SIGINT rarely lands in CasADi): every one must exit 130 without a traceback and leave no
+    run file or metrics (a run that swallowed the interrupt is kept as finished); then the
+    rerun must equal the reference."""
+    args = STAGES["run-install"][0]
+    Refs.work("install")
+    sb.rebase()
+    for i in range(12):
+        delay = 0.1 + 0.2 * i
+        p = sb.run_signalled(args, signal.SIGINT, stderr_has(r"run-install: 0/1"), delay=delay)
+        bad = judge_interrupted(sb, p, signal.SIGINT, "install/metrics.json")
+        if bad:
+            return failed(f"Ctrl-C {delay:.1f} s into the loop: {bad.reason}")
+        for f in (sb.work / "install").glob("*.h5"):
+            return failed(f"Ctrl-C {delay:.1f} s into the loop (exit {p.rc}) left {f.name}")
+    return judge_rerun(sb, sb.run(*args), "install", "install")
+
+
 def probes() -> list[Probe]:
     """The signals group."""
     out = []
     for stage in STAGES:
         out += [interrupt(stage, signal.SIGINT), interrupt(stage, signal.SIGTERM),
                 interrupt(stage, signal.SIGKILL)]
-    for d in (0.3, 0.8, 1.4):
-        out.append(interrupt("run-install", signal.SIGINT, f"-{int(d * 10)}", delay=d,
-                             desc=f"SIGINT {d} s into the MPC loop of run-install"))
+    out.append(Probe("sig-run-install-sigint-sweep", "signals", "Ctrl-C at 12 points of "
+                     "run-install's MPC loop: always exit 130, nothing kept; rerun = "
+                     "uninterrupted run", _install_sweep, heavy=True))
     out += [
         interrupt("collect", signal.SIGINT, "-jobs2", args=["collect", *S, "--jobs", "2"],
                   desc="Ctrl-C during collect --jobs 2 (workers get it too)"),
