@@ -9,13 +9,28 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from dlonid.errors import InputError
+from dlonid.paths import make_dir
+
 
 @contextmanager
 def atomic_path(path: Path | str) -> Iterator[Path]:
     """Yield a temporary path to write ``path``'s new contents to (by any library: h5py, torch,
-    ...); on success it replaces ``path``, on an error it is deleted. Creates the folder."""
+    ...); on success it replaces ``path``, on an error it is deleted. Creates the folder.
+
+    Raises
+    ------
+    InputError : the folder cannot be made or written, or ``path`` is a folder (the message
+        names the path; nothing is written).
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_dir(path.parent)
+    if not os.access(path.parent, os.W_OK | os.X_OK):
+        raise InputError(f"{path}: cannot write into {path.parent} (permission denied); give "
+                         "a writable folder")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder where a file is to be written; remove it or "
+                         "give another path")
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         yield tmp

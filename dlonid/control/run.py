@@ -33,6 +33,7 @@ from dlonid.config import (
 )
 from dlonid.control.install import MODELS, InstallRun, install_dlon
 from dlonid.errors import ConfigError
+from dlonid.paths import safe_child
 from dlonid.sim.model import build_model
 from dlonid.sim.scene import check_problem
 
@@ -62,6 +63,11 @@ class InstallJob:
     @property
     def key(self) -> str:
         return f"{self.problem.name}.{self.model}"
+
+
+def run_file(out: Path, key: str) -> Path:
+    """``out/<problem>.<model>.h5``, refused (InputError) if it would leave ``out``."""
+    return safe_child(out, f"{key}.h5")
 
 
 def load_problem(name_or_path: str, base: Path | None = None
@@ -178,7 +184,7 @@ def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict
     redo. Unreadable or other-configuration files are simply redone."""
     done: dict[str, dict] = {}
     for job in jobs:
-        path = out / f"{job.key}.h5"
+        path = run_file(out, job.key)
         if not path.is_file():
             continue
         try:

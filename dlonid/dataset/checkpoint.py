@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from dlonid.atomic import atomic_path, write_text
+from dlonid.paths import make_dir
 
 log = logging.getLogger(__name__)
 
@@ -38,7 +39,7 @@ class TrajectoryStore:
             if old != self.key:
                 log.warning("discarding %s: it belongs to another config", self.folder)
                 shutil.rmtree(self.folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
+        make_dir(self.folder)
         if not key_file.exists():
             write_text(key_file, json.dumps({"key": self.key}))
         return self

@@ -29,6 +29,7 @@ from torch import nn
 
 from dlonid.atomic import atomic_path
 from dlonid.errors import DataError, MissingArtifactError
+from dlonid.paths import make_dir
 
 FORMAT = "dlonid.maps.mlp"
 FORMAT_VERSION = 1
@@ -219,7 +220,7 @@ class MLPRegressor:
 def save_map(path: Path, net: MapNet, meta: dict[str, Any] | None = None) -> None:
     """Write ``net`` in the format of this module's docstring, atomically."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_dir(path.parent)
     obj = {
         "format": FORMAT, "format_version": FORMAT_VERSION,
         "architecture": dict(net.architecture),

@@ -31,6 +31,7 @@ from dlonid.config import (
     resolve_config_path,
 )
 from dlonid.errors import DlonidError
+from dlonid.paths import make_dir
 
 
 @dataclass(frozen=True)
@@ -173,7 +174,7 @@ def write_stamps(study: Study, workdir: Path, stamp_dir: Path | None = None
     hash, but the stage's artifact already matches it, so the stamp is dated to the epoch)."""
     workdir = Path(workdir)
     stamp_dir = Path(stamp_dir) if stamp_dir is not None else workdir / ".stamps"
-    stamp_dir.mkdir(parents=True, exist_ok=True)
+    make_dir(stamp_dir)
     status = {}
     for s in STAGES:
         h = part_sha256(study, s.name)

@@ -1,0 +1,119 @@
+"""Output paths: names that become file names, and folders that must stay where they were given.
+
+Every name a config gives that becomes a file name or a metrics key (a study's, a DLON's, a
+problem's) matches :data:`NAME_PATTERN`: a letter or digit, then up to 63 letters, digits,
+``_`` or ``-`` (no ``.``, which would split ``<problem>.<model>`` keys; no ``/``). Every output
+path built from such a name goes through :func:`safe_child`, which refuses one that would leave
+its folder, and every work directory or ``--out`` through :func:`check_output_dir`, which turns
+what the file system would refuse later (a folder under a file, an unwritable folder) into an
+:class:`~dlonid.errors.InputError` naming the path before anything is written.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sqlite3
+from pathlib import Path
+
+from dlonid.errors import DataError, InputError
+
+#: The documented safe pattern of a config ``name`` (README, "Adding a DLON, a problem or a study").
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
+NAME_RULE = ("a letter or digit followed by at most 63 letters, digits, '_' or '-' (no '.', "
+             "'/' or spaces: it becomes a file name and a metrics key)")
+_NAME = re.compile(NAME_PATTERN)
+
+
+def check_name(name: str) -> str:
+    """Return ``name`` if it matches :data:`NAME_PATTERN`; raise ValueError (for pydantic,
+    which names the file and field) otherwise."""
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise ValueError(f"{name!r} is not a valid name: use {NAME_RULE}")
+    return name
+
+
+def inside(base: Path | str, path: Path | str) -> bool:
+    """Whether ``path`` (resolved, symlinks followed) is ``base`` or lies under it."""
+    base_r, path_r = Path(base).resolve(), Path(path).resolve()
+    return path_r == base_r or base_r in path_r.parents
+
+
+def safe_child(base: Path | str, name: str) -> Path:
+    """``base / name``, refused (InputError) when it would not stay inside ``base``: ``name``
+    must be one plain file name, not empty, ``.``, ``..`` or a path."""
+    base = Path(base)
+    child = base / name
+    if (not name or name in {".", ".."} or Path(name).name != name or "/" in name
+            or os.sep in name or "\0" in name or not inside(base, child)):
+        raise InputError(f"{child}: the output file name {name!r} would not stay inside "
+                         f"{base}; rename it ({NAME_RULE})")
+    return child
+
+
+def _first_existing(path: Path) -> Path:
+    """``path`` or its nearest ancestor that exists (the folder a mkdir would start in)."""
+    p = Path(os.path.abspath(path))
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def check_output_dir(path: Path | str, what: str = "work directory") -> Path:
+    """Refuse (InputError naming ``path``) a folder that cannot hold outputs: one that is a
+    file, lies under a file, or whose nearest existing ancestor is not writable. Creates
+    nothing; returns ``path``."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{path}: the {what} is a file, not a folder; give another path")
+    top = _first_existing(path)
+    if not top.is_dir():
+        raise InputError(f"{path}: the {what} lies under {top}, which is a file; give a "
+                         "path under a folder")
+    if not os.access(top, os.W_OK | os.X_OK):
+        raise InputError(f"{path}: the {what} is not writable ({top} does not allow it); "
+                         "give a writable folder or change its permissions")
+    return path
+
+
+def make_dir(path: Path | str, what: str = "output folder") -> Path:
+    """``mkdir -p path``, with what the file system refuses as an InputError naming it."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError) as exc:
+        raise InputError(f"{path}: cannot make the {what}: {exc.strerror or exc} (a file is "
+                         "in the way); give a path under a folder") from exc
+    except PermissionError as exc:
+        raise InputError(f"{path}: cannot make the {what}: permission denied; give a "
+                         "writable folder") from exc
+    except OSError as exc:
+        raise InputError(f"{path}: cannot make the {what}: {exc.strerror or exc}; give "
+                         "another path") from exc
+    return path
+
+
+def sqlite_url(path: Path | str) -> str:
+    """The SQLAlchemy URL of the SQLite file ``path`` (absolute), built with the library's URL
+    constructor so any legal path works (``?``, ``%``, ``#``, spaces, non-ASCII)."""
+    from sqlalchemy.engine import URL
+
+    url = URL.create("sqlite", database=str(Path(path).resolve()))
+    return url.render_as_string(hide_password=False)
+
+
+def check_sqlite(path: Path | str, command: str) -> None:
+    """Refuse (DataError) an existing ``path`` that is not a readable SQLite database (an
+    Optuna storage); the message says to delete it. A missing file is fine (it is created)."""
+    path = Path(path)
+    if not path.exists():
+        return
+    try:
+        con = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+        try:
+            con.execute("SELECT name FROM sqlite_master").fetchall()
+        finally:
+            con.close()
+    except sqlite3.Error as exc:
+        raise DataError(f"{path}: not a readable Optuna database ({exc}); delete it and run "
+                        f"`{command}` again (its tuning starts afresh)") from exc
