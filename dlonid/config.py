@@ -14,14 +14,25 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar, get_args
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from dlonid.errors import ConfigError
+from dlonid.paths import check_name
 
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 Pose = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+#: A name that becomes a file name or a metrics key (:data:`dlonid.paths.NAME_PATTERN`).
+SafeName = Annotated[str, AfterValidator(check_name)]
 
 
 class Strict(BaseModel):
@@ -100,7 +111,7 @@ class DlonConfig(Strict):
 
     Terminal ``i`` is at the end of branch ``i`` (the order of ``branches``)."""
 
-    name: str
+    name: SafeName
     description: str = ""
     junction: Junction
     terminal: Terminal
@@ -356,7 +367,7 @@ class ReceptacleConfig(Strict):
 class ProblemConfig(Strict):
     """An installation problem (SPEC S7): a DLON, where it starts, and what surrounds it."""
 
-    name: str
+    name: SafeName
     description: str = ""
     dlon: str
     initial_pose: Pose = Field(description="junction pose at the start [x, y, theta]")
@@ -479,7 +490,7 @@ class InstallConfig(Strict):
 class StudyConfig(Strict):
     """A study: the DLON, the simulation and every stage's settings, in one file."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    name: SafeName
     description: str = ""
     seed: Annotated[int, Field(ge=0, lt=2**32)] = 0
     dlon: str = Field(description="DLON name (configs/dlon/NAME.yaml) or a path to a DLON file")
@@ -556,7 +567,14 @@ def read_yaml(path: Path) -> Any:
     if not path.is_file():
         raise ConfigError(f"{path}: config file not found")
     try:
-        return yaml.safe_load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a text (UTF-8) file, so not a YAML config ({exc}); "
+                          "give the study, DLON or problem YAML file") from exc
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the config file: {exc.strerror or exc}") from exc
+    try:
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
 
@@ -583,23 +601,48 @@ def load_dlon(
     return load_model(path, DlonConfig), path
 
 
+def _set_dotted(data: dict[str, Any], dotted: str, value: Any, path: Path) -> None:
+    """``data[a][b][c] = value`` for ``'a.b.c'``, making missing sections; ConfigError naming
+    the key when a part is empty or a parent is not a section (``seed.x``)."""
+    parts = dotted.split(".")
+    if not all(p.strip() for p in parts):
+        raise ConfigError(f"{path}: setting {dotted!r}: every part of a dotted key needs a "
+                          "name (e.g. install.gamma)")
+    node = data
+    for i, key in enumerate(parts[:-1]):
+        child = node.get(key)
+        if child is None:
+            child = node[key] = {}
+        elif not isinstance(child, dict):
+            where = ".".join(parts[:i + 1])
+            raise ConfigError(f"{path}: setting {dotted!r}: {where} is a value "
+                              f"({child!r}), not a section with keys; set {where} itself")
+        node = child
+    node[parts[-1]] = value
+
+
 def load_study(
-    name_or_path: str | os.PathLike[str], overrides: dict[str, Any] | None = None
+    name_or_path: str | os.PathLike[str], overrides: dict[str, Any] | None = None, *,
+    sets: dict[str, Any] | None = None,
 ) -> Study:
-    """Load a study config and its DLON. ``overrides`` maps dotted keys (``collect.jobs``) to
-    values given on the command line; they win over the file and are validated like it."""
+    """Load a study config and its DLON.
+
+    Parameters
+    ----------
+    name_or_path : ``NAME`` (``configs/study/NAME.yaml``) or a path.
+    overrides : dotted keys (``collect.jobs``) to values of the command's own options; a None
+        value means "not given" and is skipped. They win over ``sets`` and the file.
+    sets : dotted keys to values of ``--set KEY=VALUE``, applied verbatim (None sets None).
+
+    Everything is validated like the file; errors name the file and the field.
+    """
     path = resolve_config_path(name_or_path, "study")
     data = read_yaml(path)
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of keys at the top level")
-    for dotted, value in (overrides or {}).items():
-        if value is None:
-            continue
-        node = data
-        *parents, leaf = dotted.split(".")
-        for key in parents:
-            node = node.setdefault(key, {})
-        node[leaf] = value
+    given = {k: v for k, v in (overrides or {}).items() if v is not None}
+    for dotted, value in {**(sets or {}), **given}.items():
+        _set_dotted(data, dotted, value, path)
     cfg = load_model(path, StudyConfig, data)
     dlon, dlon_path = load_dlon(cfg.dlon, base=path.parent)
     if cfg.collect.held_terminal >= dlon.n_terminals:
