@@ -3,6 +3,7 @@
 from dlonid.dataset.checkpoint import TrajectoryStore
 from dlonid.dataset.schema import (
     INPUT_NAMES,
+    MAX_DATASET_BYTES,
     SCHEMA,
     SCHEMA_VERSION,
     SPLIT_NAMES,
@@ -14,6 +15,6 @@ from dlonid.dataset.schema import (
 )
 
 __all__ = [
-    "INPUT_NAMES", "SCHEMA", "SCHEMA_VERSION", "SPLIT_NAMES", "Dataset", "TrajectoryStore",
-    "assign_splits", "output_names", "read_dataset", "write_dataset",
+    "INPUT_NAMES", "MAX_DATASET_BYTES", "SCHEMA", "SCHEMA_VERSION", "SPLIT_NAMES", "Dataset",
+    "TrajectoryStore", "assign_splits", "output_names", "read_dataset", "write_dataset",
 ]

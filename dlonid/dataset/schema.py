@@ -140,7 +140,7 @@ class Dataset:
             elif self.state_names is None or len(self.state_names) != self.x.shape[2]:
                 problems.append("state_names must name every column of /x")
         if not problems:
-            for name in ("y", "ydot", "u", "x"):
+            for name in ("y", "ydot", "u", "x", "t"):
                 arr = getattr(self, name)
                 if arr is not None and not np.all(np.isfinite(arr)):
                     problems.append(f"/{name} holds non-finite values")
@@ -189,11 +189,124 @@ def write_dataset(path: Path, ds: Dataset) -> None:
 
 
 def _names(a: Any) -> tuple[str, ...]:
-    return tuple(x.decode() if isinstance(x, bytes) else str(x) for x in np.atleast_1d(a))
+    return tuple(x.decode(errors="replace") if isinstance(x, bytes) else str(x)
+                 for x in np.atleast_1d(a))
+
+
+#: The largest dataset read into memory (bytes of its arrays); a bigger file is refused before
+#: anything is allocated (every stage holds the whole dataset in memory as float64).
+MAX_DATASET_BYTES = 8 * 2**30
+#: The arrays of the file and the dtype kinds each may have (f float, i/u integer).
+_ARRAYS = {"y": "f", "ydot": "f", "u": "f", "x": "f", "t": "fiu", "split": "iu",
+           "traj_seed": "iu", "trim_s": "fiu"}
+_NDIM = {"y": 3, "ydot": 3, "u": 3, "x": 3}  # the others are 1-D
+
+
+def _text(v: Any) -> str | None:
+    """A scalar string attribute as str, anything else None."""
+    if isinstance(v, bytes):
+        return v.decode(errors="replace")
+    return v if isinstance(v, str) else None
+
+
+def _integer(v: Any) -> int | None:
+    """An integer attribute (an int, or a real number with an integral value), else None."""
+    if isinstance(v, np.ndarray) and v.shape in {(), (1,)}:
+        v = v.reshape(()).item()
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
+                                                             np.floating)):
+        return None
+    return int(v) if np.isfinite(v) and float(v) == int(v) else None
+
+
+def _check_attrs(attrs: dict[str, Any]) -> list[str]:
+    """What is wrong with the required root attributes' types and values (SPEC S3)."""
+    problems = []
+    n_t = _integer(attrs["n_terminals"])
+    if n_t is None or n_t < 1:
+        problems.append(f"attribute n_terminals is {attrs['n_terminals']!r}, expected a "
+                        "positive integer")
+    held = _integer(attrs["held_terminal"])
+    if held is None or (n_t is not None and not 0 <= held < n_t):
+        problems.append(f"attribute held_terminal is {attrs['held_terminal']!r}, expected an "
+                        f"integer terminal index (0..{(n_t or 1) - 1})")
+    rate = attrs["sample_rate_hz"]
+    ok = (isinstance(rate, (int, float, np.integer, np.floating))
+          and not isinstance(rate, (bool, np.bool_)) and np.isfinite(rate) and rate > 0)
+    if not ok:
+        problems.append(f"attribute sample_rate_hz is {rate!r}, expected a finite number > 0")
+    for key in ("output_names", "input_names", "state_names"):
+        v = attrs.get(key, [])
+        if not (isinstance(v, (str, bytes)) or (isinstance(v, (np.ndarray, list, tuple))
+                and all(isinstance(x, (str, bytes)) for x in np.ravel(v)))):
+            problems.append(f"attribute {key} is {v!r}, expected a list of strings")
+    return problems
+
+
+def _check_arrays(f: h5py.File) -> list[str]:
+    """What is wrong with the arrays' kinds (datasets, of numbers) and total size, before
+    any of them is read."""
+    problems, total = [], 0
+    for name, kinds in _ARRAYS.items():
+        if name not in f:
+            continue
+        obj = f.get(name, getlink=False)
+        if not isinstance(obj, h5py.Dataset):
+            problems.append(f"/{name} is a {type(obj).__name__}, expected a dataset (array)")
+            continue
+        if obj.dtype.kind not in kinds:
+            want = "floats" if kinds == "f" else "integers" if kinds == "iu" else "numbers"
+            problems.append(f"/{name} holds {obj.dtype} values, expected {want}")
+        if obj.ndim != _NDIM.get(name, 1):
+            problems.append(f"/{name} has shape {obj.shape}, expected {_NDIM.get(name, 1)} "
+                            "dimension(s)")
+        total += int(np.prod(obj.shape, dtype=np.float64)) * 8
+    if total > MAX_DATASET_BYTES:
+        problems.append(f"its arrays would take {total / 2**30:.3g} GiB in memory, above the "
+                        f"limit of {MAX_DATASET_BYTES / 2**30:.3g} GiB")
+    return problems
+
+
+def _read_file(f: h5py.File, path: Path, made_by: str) -> tuple[dict[str, Any], dict]:
+    """The root attributes and arrays of an open file, after checking the schema, the required
+    parts and their types (DataError naming the file, what is wrong and what to do)."""
+    try:
+        attrs = dict(f.attrs)
+    except (OSError, TypeError, ValueError) as exc:
+        raise DataError(f"{path}: could not read its attributes (corrupt?): {exc}; re-create "
+                        f"it with `{made_by}`") from exc
+    schema = _text(attrs.get("schema"))
+    if schema != SCHEMA:
+        raise DataError(f"{path}: not a {SCHEMA} file (schema attribute: "
+                        f"{attrs.get('schema')!r})")
+    version = _text(attrs.get("schema_version")) or str(attrs.get("schema_version"))
+    if version.split(".")[0] != SCHEMA_VERSION.split(".")[0]:
+        raise DataError(f"{path}: schema version {version}, but this dlonid reads version "
+                        f"{SCHEMA_VERSION.split('.')[0]}.x; convert the file or use a "
+                        "matching dlonid")
+    missing = [k for k in _REQUIRED_ATTRS if k not in attrs]
+    missing += [f"/{k}" for k in ("y", "ydot", "u", "t") if k not in f]
+    if missing:
+        raise DataError(f"{path}: incomplete {SCHEMA} v1 file, missing {', '.join(missing)}")
+    problems = _check_attrs(attrs) + _check_arrays(f)
+    if problems:
+        raise DataError(f"{path}: not a valid {SCHEMA} v1 dataset: " + "; ".join(problems)
+                        + f"; re-create it with `{made_by}`")
+    try:
+        arrays = {k: f[k][()] for k in _ARRAYS if k in f}
+    except (OSError, KeyError, ValueError, TypeError) as exc:
+        raise DataError(f"{path}: could not read its arrays (truncated or corrupt?): {exc}; "
+                        f"re-create it with `{made_by}`") from exc
+    return attrs, arrays
 
 
 def read_dataset(path: Path, *, made_by: str = "dlonid collect") -> Dataset:
     """Read and validate a schema-v1 dataset.
+
+    Every required part is checked before anything is computed from it: the attributes'
+    types and values (``held_terminal`` an integer terminal index, ``sample_rate_hz`` finite
+    and > 0, ...), the arrays' kinds (datasets of floats; ``/t`` numeric) and shapes, and the
+    arrays' total size (at most :data:`MAX_DATASET_BYTES`).
 
     Raises
     ------
@@ -203,49 +316,40 @@ def read_dataset(path: Path, *, made_by: str = "dlonid collect") -> Dataset:
     path = Path(path)
     if not path.exists():
         raise MissingArtifactError(f"{path}: dataset not found; make it with `{made_by}`")
+    if path.is_dir():
+        raise DataError(f"{path}: is a folder, not a dataset file; remove it and make the "
+                        f"dataset with `{made_by}`")
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
         raise DataError(f"{path}: not a readable HDF5 file (truncated or corrupt?): {exc}; "
                         f"re-create it with `{made_by}`") from exc
     with f:
-        attrs = dict(f.attrs)
-        schema = attrs.get("schema")
-        schema = schema.decode() if isinstance(schema, bytes) else schema
-        if schema != SCHEMA:
-            raise DataError(f"{path}: not a {SCHEMA} file (schema attribute: {schema!r})")
-        version = str(attrs.get("schema_version"))
-        if version.split(".")[0] != SCHEMA_VERSION.split(".")[0]:
-            raise DataError(f"{path}: schema version {version}, but this dlonid reads version "
-                            f"{SCHEMA_VERSION.split('.')[0]}.x; convert the file or use a "
-                            "matching dlonid")
-        missing = [k for k in _REQUIRED_ATTRS if k not in attrs]
-        missing += [f"/{k}" for k in ("y", "ydot", "u", "t") if k not in f]
-        if missing:
-            raise DataError(f"{path}: incomplete {SCHEMA} v1 file, missing {', '.join(missing)}")
-        try:
-            arrays = {k: f[k][()] for k in ("y", "ydot", "u", "t", "split", "x", "traj_seed",
-                                            "trim_s") if k in f}
-        except (OSError, KeyError) as exc:
-            raise DataError(f"{path}: could not read its arrays (truncated or corrupt?): {exc}; "
-                            f"re-create it with `{made_by}`") from exc
-    n_t = int(attrs.pop("n_terminals"))
-    extra = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()
-             if k not in _REQUIRED_ATTRS and k != "state_names"}
+        attrs, arrays = _read_file(f, path, made_by)
+    n_t = _integer(attrs.pop("n_terminals"))
+    extra = {k: (v.decode(errors="replace") if isinstance(v, bytes) else v)
+             for k, v in attrs.items() if k not in _REQUIRED_ATTRS and k != "state_names"}
     extra = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in extra.items()}
     extra = {k: (list(_names(v)) if isinstance(v, np.ndarray) else v) for k, v in extra.items()}
     split = arrays.get("split")
+    if split is not None and not np.isin(split, (0, 1, 2)).all():
+        raise DataError(f"{path}: /split holds values other than 0, 1, 2 (train, validation, "
+                        f"test); re-create it with `{made_by}`")
     if split is None:
         split = assign_splits(arrays["y"].shape[0], (0.7, 0.15, 0.15), seed=0)
         extra["split_note"] = "no /split in the file: seeded 70/15/15 split made on reading"
     ds = Dataset(
         y=arrays["y"], ydot=arrays["ydot"], u=arrays["u"], t=arrays["t"],
         split=np.asarray(split, dtype=np.int8), n_terminals=n_t,
-        held_terminal=int(attrs["held_terminal"]), sample_rate_hz=float(attrs["sample_rate_hz"]),
+        held_terminal=_integer(attrs["held_terminal"]),
+        sample_rate_hz=float(attrs["sample_rate_hz"]),
         output_names=_names(attrs["output_names"]), input_names=_names(attrs["input_names"]),
         x=arrays.get("x"),
         state_names=_names(attrs["state_names"]) if "state_names" in attrs else None,
         traj_seed=arrays.get("traj_seed"), trim_s=arrays.get("trim_s"), attrs=extra,
     )
-    ds.validate(str(path))
+    try:
+        ds.validate(str(path))
+    except DataError as exc:
+        raise DataError(f"{exc}; re-create it with `{made_by}`") from exc
     return ds
