@@ -28,6 +28,7 @@ from scipy.signal import butter, sosfiltfilt
 from dlonid.config import CollectConfig, DlonConfig, SimConfig, Study, config_sha256
 from dlonid.dataset import (
     INPUT_NAMES,
+    MAX_DATASET_BYTES,
     Dataset,
     TrajectoryStore,
     assign_splits,
@@ -73,6 +74,42 @@ def decimation(sim_rate_hz: int, sample_rate_hz: int) -> int:
 
 def n_stored_steps(collect: CollectConfig) -> int:
     return int(math.floor(collect.stored_duration_s * collect.sample_rate_hz + 1e-9))
+
+
+#: The most memory a collection may need (bytes): its dataset, twice (stacked, then written),
+#: plus each worker's recording at the simulation rate with its filtered copies. It equals the
+#: dataset reader's limit (:data:`dlonid.dataset.schema.MAX_DATASET_BYTES`).
+MAX_COLLECT_BYTES = MAX_DATASET_BYTES
+#: Cost of one simulation step of the default DLON, s (README: 1.6 s per 15 s trajectory at
+#: 240 Hz, bench/bench_collect.py); only for the time stated in messages.
+STEP_COST_S = 4.5e-4
+
+
+def estimate(job: CollectJob, jobs: int = 1) -> tuple[float, float]:
+    """(bytes of memory, seconds of one core) a collection needs, from its sizes alone."""
+    model = build_model(job.dlon, 1.0 / job.sim.rate_hz)
+    c = job.collect
+    n_sim = c.duration_s * job.sim.rate_hz + 1
+    n_t, n_x = model.n_terminals, 3 + model.n_joints
+    per_traj = n_sim * (3 * n_t + n_x) * 8 * 5  # y, x, their filtered copies, ydot
+    stored = c.n_trajectories * max(c.stored_duration_s * c.sample_rate_hz, 0)
+    dataset = stored * (6 * n_t + 3 + n_x) * 8
+    return 2 * dataset + min(jobs, c.n_trajectories) * per_traj, \
+        c.n_trajectories * n_sim * STEP_COST_S
+
+
+def check_size(job: CollectJob, jobs: int = 1, where: str = "collect") -> None:
+    """Refuse (ConfigError, before anything is allocated) a collection whose memory estimate
+    exceeds :data:`MAX_COLLECT_BYTES`; the message states the estimate."""
+    need, seconds = estimate(job, jobs)
+    if need > MAX_COLLECT_BYTES:
+        c = job.collect
+        raise ConfigError(
+            f"{where}: collect.n_trajectories ({c.n_trajectories}) x collect.duration_s "
+            f"({c.duration_s:g} s) at sim.rate_hz ({job.sim.rate_hz}) would need about "
+            f"{need / 2**30:.3g} GiB of memory (and {seconds / 3600:.3g} core-hours), above "
+            f"the limit of {MAX_COLLECT_BYTES / 2**30:.3g} GiB; collect fewer or shorter "
+            "trajectories")
 
 
 def process_recording(y: np.ndarray, x: np.ndarray, trim_s: float, collect: CollectConfig,
@@ -255,6 +292,7 @@ def collect(study: Study, store: TrajectoryStore, *, jobs: int = 1,
     cfg = study.config
     job = CollectJob(dlon=study.dlon, sim=cfg.sim, collect=cfg.collect, seed=cfg.seed)
     decimation(cfg.sim.rate_hz, cfg.collect.sample_rate_hz)
+    check_size(job, jobs, str(study.path))
     n = cfg.collect.n_trajectories
     results: dict[int, dict[str, np.ndarray]] = {}
     for i in sorted(store.done()):
