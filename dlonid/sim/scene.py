@@ -75,24 +75,48 @@ def problem_scene(problem: ProblemConfig) -> Scene:
                  receptacles=tuple(recs))
 
 
+def circle_rect_distance(cx: float, cy: float, centre: tuple[float, float], heading: float,
+                         half: tuple[float, float]) -> float:
+    """Distance from the point (cx, cy) to a rectangle (0 inside it): centre (m), heading
+    (rad) of its first axis, half extents along its axes (m). A circle of radius r around the
+    point overlaps the rectangle exactly when the distance is below r."""
+    c, s = np.cos(heading), np.sin(heading)
+    dx, dy = cx - centre[0], cy - centre[1]
+    u, v = c * dx + s * dy, -s * dx + c * dy  # the point in the rectangle's frame
+    return float(np.hypot(max(abs(u) - half[0], 0.0), max(abs(v) - half[1], 0.0)))
+
+
+def link_footprints(model: DlonModel, base_pose: np.ndarray, q: np.ndarray
+                    ) -> list[tuple[str, tuple[float, float], float, tuple[float, float]]]:
+    """Every link seen from above as a rectangle (name, centre, heading, half extents): a
+    cable segment its length by its diameter, a terminal its cube's true square."""
+    frames = forward_kinematics(model, np.asarray(base_pose, dtype=float), q)
+    out = []
+    for ln, f in zip(model.links, frames, strict=True):
+        c, s = np.cos(f[2]), np.sin(f[2])
+        centre = (f[0] + c * ln.com[0] - s * ln.com[1], f[1] + s * ln.com[0] + c * ln.com[1])
+        half = ((ln.length / 2, ln.length / 2) if ln.kind == "terminal"
+                else (ln.length / 2, ln.radius))
+        out.append((ln.name, centre, float(f[2]), half))
+    return out
+
+
 def check_problem(problem: ProblemConfig, model: DlonModel, path: str) -> None:
     """Refuse a problem whose receptacles name missing terminals or whose start pose puts the
-    DLON inside an obstacle or receptacle (ConfigError naming the file and field)."""
+    DLON inside an obstacle or receptacle (ConfigError naming the file and field). Each link is
+    its true footprint from above (:func:`link_footprints`: a terminal cube's square turned
+    by its heading, not a circle inscribed in it)."""
     nt = model.n_terminals
     for i, r in enumerate(problem.receptacles):
         if r.terminal >= nt:
             raise ConfigError(f"{path}: receptacles.{i}.terminal: {r.terminal}, but DLON "
                               f"{model.name!r} has terminals 0..{nt - 1}")
-    frames = forward_kinematics(model, np.array(problem.initial_pose), model.rest_q)
-    pts = []
-    for ln, f in zip(model.links, frames, strict=True):
-        c, s = np.cos(f[2]), np.sin(f[2])
-        pts.append((f[0] + c * ln.com[0], f[1] + s * ln.com[0], ln.radius, ln.name))
+    feet = link_footprints(model, np.array(problem.initial_pose), model.rest_q)
     scene = problem_scene(problem)
     named = [(f"obstacles.{i}", c) for i, c in enumerate(scene.obstacles)]
     named += [(f"receptacles.{i}", r.circle) for i, r in enumerate(scene.receptacles)]
     for field_name, c in named:
-        for x, y, rad, name in pts:
-            if np.hypot(x - c.x, y - c.y) < c.r + rad:
+        for name, centre, heading, half in feet:
+            if circle_rect_distance(c.x, c.y, centre, heading, half) < c.r:
                 raise ConfigError(f"{path}: {field_name}: overlaps the DLON's {name} at the "
                                   "start pose (initial_pose); move one of them")
