@@ -128,9 +128,8 @@ def _load_study(study_name: str, overrides: dict[str, Any] | None = None) -> Any
     from dlonid.errors import ConfigError
 
     sets = click.get_current_context().meta.get("dlonid.sets", {})
-    given = {k: v for k, v in (overrides or {}).items() if v is not None}
     try:
-        return load_study(study_name, {**sets, **given})
+        return load_study(study_name, overrides, sets=sets)
     except ConfigError as exc:
         culprits = [k for k in sets if k in str(exc)]
         if not culprits:
@@ -145,8 +144,13 @@ jobs_option = click.option("--jobs", "-j", type=click.IntRange(1, 256),
                            help="Worker processes [default: the study's].")
 
 
-def _workdir(study_name: str, workdir: Path | None) -> Path:
-    return workdir if workdir is not None else Path("data") / study_name
+def _workdir(study_name: str, workdir: Path | None, check: bool = True) -> Path:
+    """The work directory: ``--workdir``, else ``data/<study name>``; with ``check``, refused
+    (InputError naming it) when it cannot hold outputs (a file, under a file, unwritable)."""
+    from dlonid.paths import check_output_dir, safe_child
+
+    wd = workdir if workdir is not None else safe_child(Path("data"), study_name)
+    return check_output_dir(wd) if check else wd
 
 
 def _write_json(path: Path, obj: Any) -> None:
@@ -160,11 +164,22 @@ def _dataset_stage(study_name: str, workdir: Path | None, overrides: dict[str, A
     """What fit-maps, fit-sindy and eval-composite start from: the study (with the command
     line's overrides), the work directory, and its dataset (path and contents)."""
     from dlonid.dataset import read_dataset
+    from dlonid.errors import command_hint
 
     study = _load_study(study_name, overrides)
     out = _workdir(study.config.name, workdir)
     path = out / "dataset.h5"
-    return study, out, path, read_dataset(path)
+    return study, out, path, read_dataset(path, made_by=command_hint("collect", study_name,
+                                                                       workdir))
+
+
+def _check_storage(db: Path, stage: str, study_name: str, workdir: Path | None) -> None:
+    """Refuse a corrupt Optuna database of ``stage`` before it is opened (exit 2, saying to
+    delete it and re-run the stage's command)."""
+    from dlonid.errors import command_hint
+    from dlonid.paths import check_sqlite
+
+    check_sqlite(db, command_hint(stage, study_name, workdir))
 
 
 def _dataset_provenance(study: Any, path: Path, ds: Any, **extra: Any) -> dict:
@@ -202,7 +217,7 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     """
     if scheduler is not None and executor != "dask":
         raise click.UsageError("--scheduler needs --executor dask")
-    from dlonid.collect import CollectJob
+    from dlonid.collect import CollectJob, check_size, decimation
     from dlonid.collect import collect as run_collect
     from dlonid.dataset import TrajectoryStore, write_dataset
     from dlonid.progress import progress
@@ -213,6 +228,8 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     cfg = study.config
     out = _workdir(cfg.name, workdir)
     job = CollectJob(study.dlon, cfg.sim, cfg.collect, cfg.seed)
+    decimation(cfg.sim.rate_hz, cfg.collect.sample_rate_hz)
+    check_size(job, cfg.collect.jobs, str(study.path))
     store = TrajectoryStore(out / ".collect-partial", job.key()).open()
     where = (f"{cfg.collect.jobs} process(es)" if executor == "local" else
              f"Dask at {scheduler}" if scheduler else
@@ -265,6 +282,7 @@ def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: in
     study, out, path, ds = _dataset_stage(study_name, workdir, {
         "seed": seed, "maps.jobs": jobs, "maps.n_trials": trials, "maps.timeout_s": timeout})
     cfg = study.config
+    _check_storage(out / "maps" / "optuna.db", "fit-maps", study_name, workdir)
     with progress("fit-maps trials", quiet=ctx.obj["quiet"]) as update:
         result = run_fit_maps(ds, cfg.maps, cfg.seed, out / "maps", progress=update,
                               where=str(path))
@@ -299,6 +317,7 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
     coefficients.csv, residual_coefficients.csv, rigid_body.csv, equations.txt, rollout.csv
     (one test trajectory, 11 s or the trajectory's length if shorter) and trials.csv.
     """
+    from dlonid.paths import make_dir, sqlite_url
     from dlonid.progress import progress
     from dlonid.sindy.fit import fit_sindy as run_fit_sindy
     from dlonid.sindy.io import write_artifacts
@@ -308,9 +327,10 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
         "sindy.n_trials": trials})
     cfg = study.config
     sdir = out / "sindy"
-    sdir.mkdir(parents=True, exist_ok=True)
+    _check_storage(sdir / "optuna.db", "fit-sindy", study_name, workdir)
+    make_dir(sdir)
     with progress("fit-sindy trials", quiet=ctx.obj["quiet"]) as update:
-        result = run_fit_sindy(ds, cfg.sindy, cfg.seed, f"sqlite:///{sdir / 'optuna.db'}",
+        result = run_fit_sindy(ds, cfg.sindy, cfg.seed, sqlite_url(sdir / "optuna.db"),
                                progress=update, where=str(path))
     write_artifacts(result, sdir, {"provenance": _dataset_provenance(study, path, ds)})
     m = result.metrics
@@ -340,6 +360,7 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
     split (composite.gamma_rule). Writes metrics.json, windows.csv, error_vs_time.csv and
     gamma_sweep.csv.
     """
+    from dlonid.errors import command_hint
     from dlonid.evaluate.composite import evaluate_composite
     from dlonid.evaluate.io import load_sindy, write_composite
     from dlonid.progress import progress
@@ -348,7 +369,9 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
                                           "composite.gamma_rule": "fixed"}
     study, out, path, ds = _dataset_stage(study_name, workdir, overrides)
     cfg = study.config
-    sindy = load_sindy(out / "sindy", ds) if cfg.composite.include_sindy else None
+    sindy = (load_sindy(out / "sindy", ds, made_by=command_hint("fit-sindy", study_name,
+                                                                workdir))
+             if cfg.composite.include_sindy else None)
     t0 = time.monotonic()
     with progress("eval-composite", quiet=ctx.obj["quiet"]) as update:
         result = evaluate_composite(ds, cfg.composite, sindy=sindy, progress=update)
@@ -401,6 +424,7 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
         install_key,
         merge_metrics,
         plan_jobs,
+        run_file,
         run_jobs,
         write_run,
     )
@@ -423,7 +447,7 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
              ", ".join(j.key for j in job_list), cfg.install.jobs, out)
 
     def done(job, run) -> None:  # noqa: ANN001
-        write_run(out / f"{job.key}.h5", run, {"provenance": prov,
+        write_run(run_file(out, job.key), run, {"provenance": prov,
                                                 "problem_config": job.problem.model_dump()})
         m = run.metrics()
         log.info("  %-28s %s in %.1f s sim (%d TMs, %d failures): max c between %s, final "
@@ -458,15 +482,17 @@ def report(study_name: str, workdir: Path | None, out: Path | None, no_gifs: boo
     and provenance. Reads only what the stages wrote (it never re-fits); a stage that has not
     run gets a "not run yet" section. Same artifacts, same bytes.
     """
+    from dlonid.paths import check_output_dir, safe_child
     from dlonid.report.build import build_report, write_report
 
     study = _load_study(study_name)
     cfg = study.config
-    wd = _workdir(cfg.name, workdir)
+    wd = _workdir(cfg.name, workdir, check=False)
     rep = build_report(wd, study_name, cfg.description, study.resolved(), study.path.parent,
                        workdir_option=str(workdir) if workdir else None, gifs=not no_gifs,
                        title=cfg.name)
-    out = out or Path("reports") / cfg.name / "index.html"
+    out = out or safe_child(Path("reports") / cfg.name, "index.html")
+    check_output_dir(out.parent, "folder of --out")
     written = write_report(rep, out)
     log.info("wrote %s and %d CSV file(s) beside it", out, len(written) - 1)
 
@@ -492,7 +518,7 @@ def config_hash(study_name: str, workdir: Path | None, stages: tuple[str, ...],
     from dlonid.report.pipeline import write_stamps as run_write_stamps
 
     study = _load_study(study_name)
-    wd = _workdir(study.config.name, workdir)
+    wd = _workdir(study.config.name, workdir, check=write_stamps)
     if write_stamps:
         for name, status in run_write_stamps(study, wd).items():
             log.debug("stamp %s: %s", name, status)
@@ -523,6 +549,7 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
         load_model,
         resolve_config_path,
     )
+    from dlonid.paths import check_output_dir, safe_child
     from dlonid.report.draw import save_png, top_view
     from dlonid.sim.model import build_model
     from dlonid.sim.scene import check_problem, problem_scene
@@ -542,14 +569,16 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
         title = f"problem {problem.name} ({dlon.name})"
     elif study_name:
         study = _load_study(study_name)
-        dlon, pose, name = study.dlon, np.array(study.config.collect.initial_pose), study_name
+        dlon, pose = study.dlon, np.array(study.config.collect.initial_pose)
+        name = study.config.name
         model = build_model(dlon, 1 / study.config.sim.rate_hz)
         title = f"study {study.config.name}: DLON {dlon.name}"
     else:
         dlon, _ = load_dlon(dlon_name)
         model, pose, name = build_model(dlon, 1 / 240), np.zeros(3), dlon.name
         title = f"DLON {dlon.name}"
-    out = out or Path("reports") / "show" / f"{name}.png"
+    out = out or safe_child(Path("reports") / "show", f"{name}.png")
+    check_output_dir(out.parent, "folder of --out")
     fig = top_view(model, pose, scene=scene, title=f"{title}: {model.n_terminals} terminals, "
                    f"{model.n_joints} joints", r_clear=r_clear)
     save_png(fig, out)

@@ -42,3 +42,13 @@ class SimulationError(RunError):
 
 class DivergenceError(SimulationError):
     """The simulation produced non-finite values, capped joint speeds or links flying apart."""
+
+
+def command_hint(stage: str, study: str, workdir: object = None) -> str:
+    """The command line that (re)makes a stage's outputs, for "make it with ..." messages:
+    ``dlonid STAGE --study STUDY [--workdir WORKDIR]`` (shell-quoted), with the ``--workdir``
+    that was given so the command writes where the reader looks."""
+    import shlex
+
+    line = f"dlonid {stage} --study {shlex.quote(str(study))}"
+    return line + (f" --workdir {shlex.quote(str(workdir))}" if workdir is not None else "")

@@ -66,7 +66,8 @@ def write_composite(result: Any, out_dir: Path, provenance: dict[str, Any]) -> P
     return path
 
 
-def load_sindy(sindy_dir: Path, ds: Any = None) -> Any | None:
+def load_sindy(sindy_dir: Path, ds: Any = None, made_by: str = "dlonid fit-sindy"
+               ) -> Any | None:
     """The fitted SINDy model of ``fit-sindy`` (an object with ``predict_ydot(y, u)``), or None
     with a log line when ``sindy_dir`` has no finished fit (``metrics.json`` is written last).
 
@@ -87,11 +88,11 @@ def load_sindy(sindy_dir: Path, ds: Any = None) -> Any | None:
         return None
     from dlonid.sindy import load_model
 
-    model = load_model(sindy_dir)
+    model = load_model(sindy_dir, made_by=made_by)
     if ds is not None and (tuple(model.output_names) != tuple(ds.output_names)
                            or int(model.held_terminal) != int(ds.held_terminal)):
         raise DataError(f"{sindy_dir}: the SINDy model was fitted on outputs "
                         f"{list(model.output_names)} with terminal {model.held_terminal} held, "
                         f"the dataset has {list(ds.output_names)} with {ds.held_terminal} held; "
-                        "re-fit it with `dlonid fit-sindy`")
+                        f"re-fit it with `{made_by}`")
     return model

@@ -33,6 +33,7 @@ from dlonid.maps import encoding
 from dlonid.maps.metrics import joint_error_summary, pose_error_summary, pose_errors
 from dlonid.maps.mlp import MapNet, save_map
 from dlonid.maps.tune import TuneResult, TuneTask, collect_result, prepare_study, run_trials
+from dlonid.paths import make_dir, sqlite_url
 from dlonid.se2 import wrap_angle
 
 log = logging.getLogger("dlonid")
@@ -118,7 +119,7 @@ def _tasks(data: MapsData, cfg: MapsConfig, seed: int, maps_dir: Path) -> dict[s
     q_tr, y_tr = data.rows(0)
     q_va, y_va = data.rows(1)
     key = study_key(cfg, seed, data.sha256())
-    url = f"sqlite:///{(maps_dir / 'optuna.db').resolve()}"
+    url = sqlite_url(maps_dir / "optuna.db")
     common = {"storage_url": url, "trial_dir": maps_dir / "trials", "cfg": cfg, "seed": seed}
     return {
         "h": TuneTask(role="h", study_name=f"h-{key}", X=q_tr, Y=y_tr, X_val=q_va, Y_val=y_va,
@@ -251,7 +252,7 @@ def fit_maps(ds: Dataset, cfg: MapsConfig, seed: int, maps_dir: Path, *, jobs: i
     data = prepare(ds, where)
     jobs = cfg.jobs if jobs is None else jobs
     maps_dir = Path(maps_dir)
-    maps_dir.mkdir(parents=True, exist_ok=True)
+    make_dir(maps_dir)
     with _exclusive(maps_dir):
         return _fit_maps(data, cfg, seed, maps_dir, jobs, progress, t0)
 
@@ -292,7 +293,7 @@ def write_maps(result: MapsResult, maps_dir: Path, provenance: dict[str, Any]) -
     """Write ``h.pt``, ``H.pt``, ``trajectory.csv`` and ``metrics.json`` (last, so its presence
     means the rest is there) into ``maps_dir``, each atomically."""
     maps_dir = Path(maps_dir)
-    maps_dir.mkdir(parents=True, exist_ok=True)
+    make_dir(maps_dir)
     m = result.metrics
     for role, net in (("h", result.h), ("H", result.H)):
         save_map(maps_dir / f"{role}.pt", net, meta={

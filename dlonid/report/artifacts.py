@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from dlonid.errors import DataError
+from dlonid.errors import DataError, command_hint
+from dlonid.paths import safe_child
 
 INSTALL_SCHEMA = "dlonid.install"
 
@@ -281,7 +282,7 @@ def load_install(workdir: Path, command: str) -> InstallArtifacts | None:
     runs: dict[str, InstallRecord] = {}
     missing: list[str] = []
     for p, m, _ in install_entries(metrics):
-        path = d / f"{p}.{m}.h5"
+        path = safe_child(d, f"{p}.{m}.h5")
         if path.is_file():
             runs[f"{p}.{m}"] = read_install_run(path, command)
         else:
@@ -289,12 +290,13 @@ def load_install(workdir: Path, command: str) -> InstallArtifacts | None:
     return InstallArtifacts(metrics=metrics, runs=runs, missing_runs=missing)
 
 
-def load_artifacts(workdir: Path, study: str) -> Artifacts:
-    """Read every stage's artifacts in ``workdir`` (``study`` names the commands in messages)."""
+def load_artifacts(workdir: Path, study: str, workdir_option: str | None = None) -> Artifacts:
+    """Read every stage's artifacts in ``workdir`` (``study`` and the ``--workdir`` given,
+    ``workdir_option``, name the commands in messages)."""
     workdir = Path(workdir)
 
     def cmd(c: str) -> str:
-        return f"dlonid {c} --study {study}"
+        return command_hint(c, study, workdir_option)
 
     return Artifacts(workdir=workdir,
                      collect=load_collect(workdir, cmd("collect")),

@@ -18,6 +18,7 @@ import numpy as np
 
 from dlonid import __version__
 from dlonid.atomic import write_bytes
+from dlonid.errors import command_hint
 from dlonid.report import tables as T
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
 from dlonid.report.pipeline import STAGES, config_part, normalise_resolved, recorded_config
@@ -74,7 +75,7 @@ class Report:
 
 # ----------------------------------------------------------------------------- helpers
 def _cmd(stage: str, study: str, workdir: str | None) -> str:
-    return f"dlonid {stage} --study {study}" + (f" --workdir {workdir}" if workdir else "")
+    return command_hint(stage, study, workdir or None)
 
 
 def _sindy_frame_rollout(a: Artifacts, index: int, terminal: int
@@ -343,7 +344,7 @@ def build_report(workdir: Path, study_name: str, description: str = "",
     """
     from dlonid.report.install import install_section
 
-    a = load_artifacts(Path(workdir), study_name)
+    a = load_artifacts(Path(workdir), study_name, workdir_option)
     wd = workdir_option
     sections = [collect_section(a, study_name, wd)]
     t1 = Section("table-1", "Table I: output map, its inverse and the SINDy model "

@@ -120,14 +120,16 @@ def _stack(y: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return (np.broadcast_to(y, (*shape, y.shape[-1])), np.broadcast_to(u, (*shape, u.shape[-1])))
 
 
-def model_from_dict(d: dict[str, Any], where: str = "model") -> SindyModel:
-    """Rebuild a :class:`SindyModel` from :meth:`SindyModel.to_dict`'s output."""
+def model_from_dict(d: dict[str, Any], where: str = "model", *,
+                    made_by: str = "dlonid fit-sindy") -> SindyModel:
+    """Rebuild a :class:`SindyModel` from :meth:`SindyModel.to_dict`'s output (``made_by``: the
+    command named in messages)."""
     if d.get("schema") != MODEL_SCHEMA:
         raise DataError(f"{where}: not a {MODEL_SCHEMA} file (schema: {d.get('schema')!r})")
     version = str(d.get("schema_version"))
     if version.split(".")[0] != MODEL_VERSION.split(".")[0]:
         raise DataError(f"{where}: model schema version {version}, this dlonid reads "
-                        f"{MODEL_VERSION.split('.')[0]}.x; re-fit it with `dlonid fit-sindy`")
+                        f"{MODEL_VERSION.split('.')[0]}.x; re-fit it with `{made_by}`")
     try:
         return SindyModel(Xi=np.asarray(d["Xi"], dtype=float),
                           powers=np.asarray(d["powers"], dtype=np.int64),
@@ -137,21 +139,24 @@ def model_from_dict(d: dict[str, Any], where: str = "model") -> SindyModel:
                           info=dict(d.get("info", {})))
     except (KeyError, TypeError, ValueError) as exc:
         raise DataError(f"{where}: malformed SINDy model ({exc}); re-fit it with "
-                        "`dlonid fit-sindy`") from exc
+                        f"`{made_by}`") from exc
 
 
-def load_model(path: Path) -> SindyModel:
+def load_model(path: Path, *, made_by: str = "dlonid fit-sindy") -> SindyModel:
     """Load a model saved by ``dlonid fit-sindy``: ``WORKDIR/sindy/model.json``, or the
-    ``WORKDIR/sindy`` folder itself."""
+    ``WORKDIR/sindy`` folder itself (``made_by``: the command named in messages)."""
     path = Path(path)
     if path.is_dir():
         path = path / "model.json"
     if not path.is_file():
         raise MissingArtifactError(f"{path}: SINDy model not found; make it with "
-                                   "`dlonid fit-sindy`")
+                                   f"`{made_by}`")
     try:
         d = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise DataError(f"{path}: not a readable model file ({exc}); re-fit it with "
-                        "`dlonid fit-sindy`") from exc
-    return model_from_dict(d, str(path))
+                        f"`{made_by}`") from exc
+    if not isinstance(d, dict):
+        raise DataError(f"{path}: not a SINDy model (a JSON object); re-fit it with "
+                        f"`{made_by}`")
+    return model_from_dict(d, str(path), made_by=made_by)
