@@ -1,0 +1,344 @@
+"""Issue #17, the input and path half: one focused test per fixed case.
+
+Names that become file names are validated where configs are loaded; output paths stay inside
+their folder; SQLite URLs survive any legal work directory; bad dataset attributes, file-system
+problems, binary configs, absurd sizes and bad ``--set`` keys are exit 2 with one message; an
+obstacle over a terminal cube's corner is refused; "re-create it with" names the --workdir.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from dlonid.cli import cli
+from dlonid.config import (
+    DlonConfig,
+    ProblemConfig,
+    StudyConfig,
+    load_dlon,
+    load_model,
+    load_study,
+)
+from dlonid.dataset import read_dataset
+from dlonid.errors import ConfigError, DataError, InputError
+from dlonid.paths import check_output_dir, check_sqlite, safe_child, sqlite_url
+from dlonid.sim.model import build_model, forward_kinematics
+from dlonid.sim.scene import check_problem, circle_rect_distance
+
+from .conftest import CONFIGS, write_study
+
+BAD_NAMES = ["../evil", "a/b", "ny.rigid", ".", "..", "", " x", "x y", "é", "-x", "a" * 65]
+SPECIAL_DIRS = ["w?x", "w%x", "w%3Fx", "w#x", "w x", "wü日"]
+
+
+def run(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args])
+
+
+def refused(r, *needles: str) -> str:
+    """Exit 2, one message (no traceback) naming every needle."""
+    assert r.exit_code == 2, (r.exit_code, r.output, r.exception)
+    assert r.exception is None or isinstance(r.exception, SystemExit), r.exception
+    assert "Traceback" not in r.output and r.output.count("dlonid: error") == 1, r.output
+    for n in needles:
+        assert n in r.output, (n, r.output)
+    return r.output
+
+
+def files(folder: Path) -> set[Path]:
+    return {p for p in folder.rglob("*")}
+
+
+# ----------------------------------------------------------------------------- item 1: names
+@pytest.mark.parametrize("name", BAD_NAMES)
+@pytest.mark.parametrize("model,src", [(StudyConfig, "study/smoke.yaml"),
+                                       (DlonConfig, "dlon/paper3.yaml"),
+                                       (ProblemConfig, "problems/tiny.yaml")])
+def test_config_names_are_validated_naming_file_and_field(tmp_path, model, src, name):
+    data = yaml.safe_load((CONFIGS / src).read_text())
+    data["name"] = name
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError) as e:
+        load_model(p, model)
+    assert str(p) in str(e.value) and "  name:" in str(e.value)
+
+
+def test_safe_child_and_output_dir(tmp_path):
+    assert safe_child(tmp_path, "a.h5") == tmp_path / "a.h5"
+    for bad in ("../a.h5", "a/b.h5", "..", ".", "", "/etc/x"):
+        with pytest.raises(InputError, match="would not stay inside"):
+            safe_child(tmp_path, bad)
+    (tmp_path / "f").write_text("x")
+    for bad in (tmp_path / "f", tmp_path / "f" / "sub" / "deeper"):
+        with pytest.raises(InputError, match="file"):
+            check_output_dir(bad)
+    assert check_output_dir(tmp_path / "new" / "dir") == tmp_path / "new" / "dir"
+    assert not (tmp_path / "new").exists()
+
+
+def test_run_install_refuses_a_problem_name_that_leaves_the_workdir(tmp_path):
+    problem = yaml.safe_load((CONFIGS / "problems" / "tiny.yaml").read_text())
+    problem["name"] = "../../escaped"
+    (tmp_path / "evil.yaml").write_text(yaml.safe_dump(problem))
+    study = write_study(tmp_path, name="ev")
+    sandbox = files(tmp_path)
+    r = run("run-install", "--study", study, "--workdir", tmp_path / "w", "--problem",
+            tmp_path / "evil.yaml")
+    refused(r, "evil.yaml", "name")
+    assert files(tmp_path) == sandbox
+
+
+def test_show_default_output_is_built_from_the_config_name(tmp_path, monkeypatch):
+    dlon = yaml.safe_load((CONFIGS / "dlon" / "paper3.yaml").read_text())
+    dlon["name"] = "../../outside"
+    (tmp_path / "d.yaml").write_text(yaml.safe_dump(dlon))
+    monkeypatch.chdir(tmp_path)
+    refused(run("show", "--dlon", tmp_path / "d.yaml"), "d.yaml", "name")
+    assert files(tmp_path) == {tmp_path / "d.yaml"}
+    r = run("show", "--study", CONFIGS / "study" / "smoke.yaml")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "reports" / "show" / "smoke.png").is_file()
+
+
+# ----------------------------------------------------------------------------- item 2: SQLite
+@pytest.mark.parametrize("sub", SPECIAL_DIRS)
+def test_sqlite_url_keeps_the_database_in_its_folder(tmp_path, sub):
+    import optuna
+
+    folder = tmp_path / sub
+    folder.mkdir()
+    st = optuna.storages.RDBStorage(sqlite_url(folder / "optuna.db"))
+    optuna.create_study(storage=st, study_name="s")
+    assert (folder / "optuna.db").is_file()
+    assert files(tmp_path) == {folder, folder / "optuna.db"}
+    check_sqlite(folder / "optuna.db", "x")
+
+
+@pytest.mark.parametrize("sub", ["w?%# ü"])
+def test_fit_sindy_and_fit_maps_in_a_workdir_with_special_characters(tmp_path, smoke_dataset,
+                                                                       sub):
+    w = tmp_path / sub
+    w.mkdir()
+    shutil.copy(smoke_dataset, w / "dataset.h5")
+    smoke = CONFIGS / "study" / "smoke.yaml"
+    r = run("-q", "fit-sindy", "--study", smoke, "--workdir", w, "--trials", 2)
+    assert r.exit_code == 0, r.output
+    r = run("-q", "fit-maps", "--study", smoke, "--workdir", w, "--trials", 1,
+            "--set", "maps.max_epochs=2")
+    assert r.exit_code == 0, r.output
+    assert (w / "sindy" / "optuna.db").is_file() and (w / "maps" / "optuna.db").is_file()
+    assert {p.name for p in tmp_path.iterdir()} == {sub}
+
+
+@pytest.mark.parametrize("stage", ["fit-sindy", "fit-maps"])
+def test_a_corrupt_optuna_db_is_exit_2_saying_to_delete_it(tmp_path, smoke_dataset, stage):
+    w = tmp_path / "w"
+    sub = w / ("sindy" if stage == "fit-sindy" else "maps")
+    sub.mkdir(parents=True)
+    shutil.copy(smoke_dataset, w / "dataset.h5")
+    (sub / "optuna.db").write_bytes(b"this is not a database" * 100)
+    before = files(w)
+    out = refused(run(stage, "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w),
+                  str(sub / "optuna.db"), "delete it", f"--workdir {w}")
+    assert stage in out
+    assert files(w) == before
+
+
+# ----------------------------------------------------------------------------- item 5: datasets
+def _corrupt(src: Path, dst: Path, how: str) -> Path:
+    shutil.copy(src, dst)
+    with h5py.File(dst, "r+") as f:
+        if how.startswith("attr:"):
+            key, value = how[5:].split("=", 1)
+            f.attrs[key] = yaml.safe_load(value)
+        elif how == "y-group":
+            del f["y"]
+            f.create_group("y")
+        elif how == "t-strings":
+            n = f["t"].shape[0]
+            del f["t"]
+            f.create_dataset("t", data=np.array([b"s"] * n))
+        elif how == "y-int":
+            y = f["y"][()]
+            del f["y"]
+            f.create_dataset("y", data=y.astype(np.int64))
+        elif how == "u-2d":
+            u = f["u"][()]
+            del f["u"]
+            f.create_dataset("u", data=u[:, :, 0])
+        elif how == "split-7":
+            f["split"][0] = 7
+    return dst
+
+
+BAD_DATASETS = {
+    "attr:held_terminal=a": "held_terminal", "attr:held_terminal=1.5": "held_terminal",
+    "attr:held_terminal=9": "held_terminal", "attr:sample_rate_hz=0": "sample_rate_hz",
+    "attr:sample_rate_hz=.inf": "sample_rate_hz", "attr:sample_rate_hz=fast": "sample_rate_hz",
+    "attr:n_terminals=[1, 2]": "n_terminals", "attr:schema=[a, b]": "schema",
+    "attr:output_names=7": "output_names", "y-group": "/y", "t-strings": "/t",
+    "y-int": "/y", "u-2d": "/u", "split-7": "/split",
+}
+
+
+@pytest.mark.parametrize("how", sorted(BAD_DATASETS))
+def test_bad_dataset_attributes_and_arrays_are_data_errors(tmp_path, smoke_dataset, how):
+    path = _corrupt(smoke_dataset, tmp_path / "d.h5", how)
+    with pytest.raises(DataError) as e:
+        read_dataset(path)
+    assert str(path) in str(e.value) and BAD_DATASETS[how] in str(e.value)
+
+
+@pytest.mark.parametrize("stage", ["fit-maps", "fit-sindy", "eval-composite"])
+def test_a_bad_dataset_is_refused_before_any_stage_writes(tmp_path, smoke_dataset, stage):
+    w = tmp_path / "w"
+    w.mkdir()
+    _corrupt(smoke_dataset, w / "dataset.h5", "attr:sample_rate_hz=0")
+    before = files(w)
+    refused(run(stage, "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w),
+            "sample_rate_hz", f"dlonid collect --study {CONFIGS / 'study' / 'smoke.yaml'} "
+            f"--workdir {w}")
+    assert files(w) == before
+
+
+# ----------------------------------------------------------------------------- item 5: files
+@pytest.mark.parametrize("stage", ["collect", "fit-maps", "fit-sindy", "eval-composite",
+                                   "run-install", "config-hash --write-stamps"])
+def test_a_workdir_under_a_file_is_exit_2(tmp_path, stage):
+    (tmp_path / "file").write_text("x")
+    w = tmp_path / "file" / "w"
+    refused(run(*stage.split(), "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w),
+            str(w), "file")
+    r = run(*stage.split(), "--study", CONFIGS / "study" / "smoke.yaml", "--workdir",
+            tmp_path / "file")  # click's own check (a usage error), or ours
+    assert r.exit_code == 2 and "Traceback" not in r.output and "is a file" in r.output
+
+
+@pytest.mark.parametrize("cmd", [["report", "--study"], ["show", "--study"]])
+def test_out_under_a_file_is_exit_2(tmp_path, cmd):
+    (tmp_path / "file").write_text("x")
+    out = tmp_path / "file" / "index.html"
+    refused(run(*cmd, CONFIGS / "study" / "smoke.yaml", "--workdir", tmp_path / "w", "--out",
+                out) if cmd[0] == "report" else
+            run(*cmd, CONFIGS / "study" / "smoke.yaml", "--out", out), str(tmp_path / "file"))
+    assert (tmp_path / "file").read_text() == "x"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
+def test_an_unwritable_workdir_is_exit_2(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        refused(run("collect", "--study", CONFIGS / "study" / "smoke.yaml", "--workdir",
+                    ro / "w"), "not writable")
+    finally:
+        ro.chmod(0o700)
+
+
+def test_a_binary_study_file_is_exit_2(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_bytes(bytes(range(256)) * 4)
+    refused(run("collect", "--study", p, "--workdir", tmp_path / "w"), str(p), "UTF-8")
+    assert not (tmp_path / "w").exists()
+
+
+def test_absurd_sizes_are_refused_with_the_estimate_before_allocating(tmp_path):
+    study = write_study(tmp_path, name="big", duration_s=1e12)
+    out = refused(run("collect", "--study", study, "--workdir", tmp_path / "w"),
+                  str(study), "collect.duration_s", "GiB")
+    assert "limit" in out
+    assert not (tmp_path / "w").exists()
+
+
+# ----------------------------------------------------------------------------- item 5: --set
+def test_set_on_a_scalar_parent_is_exit_2_naming_the_key(tmp_path, tiny_study):
+    refused(run("collect", "--study", tiny_study, "--workdir", tmp_path / "w", "--set",
+                "seed.x=1"), "seed.x", "--set seed.x")
+    refused(run("collect", "--study", tiny_study, "--workdir", tmp_path / "w", "--set",
+                "collect..jobs=1"), "collect..jobs")
+    assert not (tmp_path / "w").exists()
+
+
+def test_set_null_sets_none(tmp_path, tiny_study):
+    d = yaml.safe_load(tiny_study.read_text())
+    d["maps"] = {"timeout_s": 30.0}
+    tiny_study.write_text(yaml.safe_dump(d))
+    assert load_study(tiny_study).config.maps.timeout_s == 30.0
+    assert load_study(tiny_study, sets={"maps.timeout_s": None}).config.maps.timeout_s is None
+    # a None from a command's own option means "not given"
+    assert load_study(tiny_study, {"maps.timeout_s": None}).config.maps.timeout_s == 30.0
+    r = run("config-hash", "--study", tiny_study, "--set", "maps.timeout_s=null")
+    assert r.exit_code == 0, r.output
+    refused(run("config-hash", "--study", tiny_study, "--set", "seed=null"), "seed",
+            "--set seed=...")
+
+
+# ----------------------------------------------------------------------------- item 6
+def test_circle_rect_distance_is_exact():
+    half = (0.5, 0.25)
+    assert circle_rect_distance(0.2, 0.1, (0, 0), 0.0, half) == 0.0
+    assert circle_rect_distance(1.5, 0.0, (0, 0), 0.0, half) == pytest.approx(1.0)
+    assert circle_rect_distance(0.8, 0.65, (0, 0), 0.0, half) == pytest.approx(0.5)
+    # the same rectangle turned by 90 degrees about (1, 1)
+    assert circle_rect_distance(1.0, 2.0, (1, 1), math.pi / 2, half) == pytest.approx(0.5)
+    assert circle_rect_distance(1.3, 1.0, (1, 1), math.pi / 2, half) == pytest.approx(0.05)
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.4, 1.0])
+def test_an_obstacle_over_a_terminal_cubes_corner_is_refused(tmp_path, heading):
+    problem = yaml.safe_load((CONFIGS / "problems" / "tiny.yaml").read_text())
+    problem["initial_pose"] = [0.0, 0.0, heading]
+    problem["receptacles"] = [{"terminal": 0, "pose": [5.0, 5.0, 0.0], "r": 0.02,
+                               "offset": [0.0, 0.05, 0.0]}]
+    dlon, _ = load_dlon("paper3")
+    model = build_model(dlon, 1 / 240)
+    pose = forward_kinematics(model, np.array(problem["initial_pose"]),
+                              model.rest_q)[model.terminal_links[1]]
+    s = model.terminal_size
+    c, sn = math.cos(pose[2]), math.sin(pose[2])
+    # a small obstacle just inside the corner (+s/2, +s/2) of the cube: outside the inscribed
+    # circle (radius s/2), inside the square
+    r = 0.004
+    d = (s / 2 - 0.001) + r / math.sqrt(2)
+    ox, oy = pose[0] + (c - sn) * d, pose[1] + (sn + c) * d
+    assert math.hypot(ox - pose[0], oy - pose[1]) > s / 2 + r
+    problem["obstacles"] = [{"x": float(ox), "y": float(oy), "r": r}]
+    cfg = ProblemConfig.model_validate(problem)
+    with pytest.raises(ConfigError, match="obstacles.0: overlaps the DLON's terminal_1"):
+        check_problem(cfg, model, "p.yaml")
+    d = (s / 2 + 0.001) * math.sqrt(2) + r  # just clear of the corner, along the diagonal
+    problem["obstacles"] = [{"x": float(pose[0] + (c - sn) * d / math.sqrt(2)),
+                             "y": float(pose[1] + (sn + c) * d / math.sqrt(2)), "r": r}]
+    check_problem(ProblemConfig.model_validate(problem), model, "p.yaml")
+
+
+def test_recreate_messages_name_the_workdir_given(tmp_path):
+    w = tmp_path / "my work"
+    w.mkdir()
+    (w / "dataset.h5").write_bytes(b"\x89HDF\r\n\x1a\n truncated")
+    study = CONFIGS / "study" / "smoke.yaml"
+    refused(run("fit-sindy", "--study", study, "--workdir", w), "re-create it with",
+            f"--workdir '{w}'")
+    (w / "dataset.h5").unlink()
+    refused(run("fit-sindy", "--study", study, "--workdir", w), f"--workdir '{w}'")
+
+
+def test_an_unwritable_workdir_is_exit_2_even_as_root(tmp_path, monkeypatch):
+    """The permission check itself (root passes every os.access, so it is simulated)."""
+    import dlonid.paths
+
+    monkeypatch.setattr(dlonid.paths.os, "access", lambda *a, **k: False)
+    refused(run("collect", "--study", CONFIGS / "study" / "smoke.yaml", "--workdir",
+                tmp_path / "w"), str(tmp_path / "w"), "not writable")
+    assert not (tmp_path / "w").exists()
