@@ -31,6 +31,8 @@ PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 Pose = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+#: Worker processes: the same bound as the commands' --jobs.
+Jobs = Annotated[int, Field(ge=1, le=256)]
 #: A name that becomes a file name or a metrics key (:data:`dlonid.paths.NAME_PATTERN`).
 SafeName = Annotated[str, AfterValidator(check_name)]
 
@@ -203,7 +205,7 @@ class CollectConfig(Strict):
     filter: FilterConfig = FilterConfig()
     noise: NoiseConfig = NoiseConfig()
     splits: tuple[PosFloat, PosFloat, PosFloat] = (0.70, 0.15, 0.15)
-    jobs: Annotated[int, Field(ge=1)] = 1
+    jobs: Jobs = 1
 
     @model_validator(mode="after")
     def _check(self) -> CollectConfig:
@@ -225,19 +227,23 @@ class CollectConfig(Strict):
 
 
 # ----------------------------------------------------------------------------- fit-maps
-IntRange = tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]]
+# Bounds on the network sizes (far above any useful value): a width of 10^9 would allocate
+# exabytes of weights before the first epoch.
+LayersRange = tuple[Annotated[int, Field(ge=1, le=32)], Annotated[int, Field(ge=1, le=32)]]
+WidthRange = tuple[Annotated[int, Field(ge=1, le=8192)], Annotated[int, Field(ge=1, le=8192)]]
 PosRange = tuple[PosFloat, PosFloat]
 
 
 class MapsSearchSpace(Strict):
     """Optuna search space of each output-map MLP (ĥ and Ĥ); [low, high] ranges."""
 
-    n_layers: IntRange = Field((1, 4), description="hidden layers")
-    width: IntRange = Field((16, 128), description="units per hidden layer (log-uniform)")
+    n_layers: LayersRange = Field((1, 4), description="hidden layers")
+    width: WidthRange = Field((16, 128), description="units per hidden layer (log-uniform)")
     activations: list[Literal["tanh", "silu", "relu"]] = Field(["tanh", "silu"], min_length=1)
     lr: PosRange = Field((1e-3, 2e-2), description="AdamW learning rate (log-uniform)")
     weight_decay: PosRange = Field((1e-8, 1e-3), description="AdamW weight decay (log-uniform)")
-    batch_sizes: list[Annotated[int, Field(ge=1)]] = Field([256, 512, 1024], min_length=1)
+    batch_sizes: list[Annotated[int, Field(ge=1, le=2**20)]] = Field([256, 512, 1024],
+                                                                     min_length=1)
 
     @model_validator(mode="after")
     def _check(self) -> MapsSearchSpace:
@@ -266,7 +272,7 @@ class MapsConfig(Strict):
     pruner_warmup_epochs: Annotated[int, Field(ge=0)] = Field(
         10, description="epochs of a trial before it may be pruned")
     search: MapsSearchSpace = MapsSearchSpace()
-    jobs: Annotated[int, Field(ge=1)] = Field(1, description="worker processes (>= 2: ĥ and Ĥ "
+    jobs: Jobs = Field(1, description="worker processes (>= 2: ĥ and Ĥ "
                                               "in parallel; more: parallel trials)")
 
 
@@ -482,7 +488,7 @@ class InstallConfig(Strict):
         "(tests/test_sim.py); 20 N yields instead")
     noise: NoiseConfig = NoiseConfig()
     mpc: MpcConfig = MpcConfig()
-    jobs: Annotated[int, Field(ge=1)] = Field(1, description="runs in parallel processes "
+    jobs: Jobs = Field(1, description="runs in parallel processes "
                                               "(solve times are measured under that load)")
 
 
