@@ -127,6 +127,10 @@ class Dataset:
             problems.append(f"/t has shape {self.t.shape}, expected ({k},)")
         if self.split.shape != (n,) or not np.isin(self.split, (0, 1, 2)).all():
             problems.append("/split must be (n_traj,) with values 0, 1, 2")
+        for name in ("traj_seed", "trim_s"):
+            arr = getattr(self, name)
+            if arr is not None and arr.shape != (n,):
+                problems.append(f"/{name} has shape {arr.shape}, expected ({n},)")
         if len(self.output_names) != 3 * nt:
             problems.append(f"output_names has {len(self.output_names)} names, "
                             f"expected {3 * nt}")
