@@ -30,7 +30,10 @@ from dlonid.paths import check_name
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-Pose = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+#: A coordinate in the plane, m, or an angle, rad: finite and within 1 km (or 1000 rad) of
+#: the origin, far beyond any robot's reach (PyBullet diverges on poses near 1e308).
+Coord = Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)]
+Pose = tuple[Coord, Coord, Coord]
 #: Worker processes: the same bound as the commands' --jobs.
 Jobs = Annotated[int, Field(ge=1, le=256)]
 #: A name that becomes a file name or a metrics key (:data:`dlonid.paths.NAME_PATTERN`).
@@ -344,10 +347,10 @@ class CompositeConfig(Strict):
 
 # ----------------------------------------------------------------------------- problems
 class WorkspaceConfig(Strict):
-    x_min: FiniteFloat
-    x_max: FiniteFloat
-    y_min: FiniteFloat
-    y_max: FiniteFloat
+    x_min: Coord
+    x_max: Coord
+    y_min: Coord
+    y_max: Coord
 
     @model_validator(mode="after")
     def _check(self) -> WorkspaceConfig:
@@ -357,8 +360,8 @@ class WorkspaceConfig(Strict):
 
 
 class ObstacleConfig(Strict):
-    x: FiniteFloat
-    y: FiniteFloat
+    x: Coord
+    y: Coord
     r: PosFloat = Field(description="radius, m")
 
 
