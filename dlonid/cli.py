@@ -488,11 +488,11 @@ def report(study_name: str, workdir: Path | None, out: Path | None, no_gifs: boo
     study = _load_study(study_name)
     cfg = study.config
     wd = _workdir(cfg.name, workdir, check=False)
+    out = out or safe_child(Path("reports") / cfg.name, "index.html")
+    check_output_dir(out.parent, "folder of --out")
     rep = build_report(wd, study_name, cfg.description, study.resolved(), study.path.parent,
                        workdir_option=str(workdir) if workdir else None, gifs=not no_gifs,
                        title=cfg.name)
-    out = out or safe_child(Path("reports") / cfg.name, "index.html")
-    check_output_dir(out.parent, "folder of --out")
     written = write_report(rep, out)
     log.info("wrote %s and %d CSV file(s) beside it", out, len(written) - 1)
 
