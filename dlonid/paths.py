@@ -111,9 +111,11 @@ def check_sqlite(path: Path | str, command: str) -> None:
     try:
         con = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
         try:
-            con.execute("SELECT name FROM sqlite_master").fetchall()
+            check = con.execute("PRAGMA quick_check").fetchall()
         finally:
             con.close()
-    except sqlite3.Error as exc:
-        raise DataError(f"{path}: not a readable Optuna database ({exc}); delete it and run "
-                        f"`{command}` again (its tuning starts afresh)") from exc
+    except (sqlite3.Error, UnicodeDecodeError) as exc:  # the check's text can be garbage too
+        check = [(str(exc),)]
+    if check != [("ok",)]:
+        raise DataError(f"{path}: not a readable Optuna database ({check[0][0]}); delete it "
+                        f"and run `{command}` again (its tuning starts afresh)")
