@@ -213,14 +213,21 @@ def _text(v: Any) -> str | None:
     return v if isinstance(v, str) else None
 
 
-def _integer(v: Any) -> int | None:
-    """An integer attribute (an int, or a real number with an integral value), else None."""
-    if isinstance(v, np.ndarray) and v.shape in {(), (1,)}:
+def _real(v: Any) -> float | None:
+    """A real-number attribute (a scalar, or an array of one number as some tools write it)
+    as float, anything else (text, bool, several values) None."""
+    if isinstance(v, np.ndarray) and v.size == 1:
         v = v.reshape(()).item()
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
                                                              np.floating)):
         return None
-    return int(v) if np.isfinite(v) and float(v) == int(v) else None
+    return float(v)
+
+
+def _integer(v: Any) -> int | None:
+    """An integer attribute (an int, or a real number with an integral value), else None."""
+    x = _real(v)
+    return int(x) if x is not None and np.isfinite(x) and x == int(x) else None
 
 
 def _check_attrs(attrs: dict[str, Any]) -> list[str]:
@@ -234,11 +241,10 @@ def _check_attrs(attrs: dict[str, Any]) -> list[str]:
     if held is None or (n_t is not None and not 0 <= held < n_t):
         problems.append(f"attribute held_terminal is {attrs['held_terminal']!r}, expected an "
                         f"integer terminal index (0..{(n_t or 1) - 1})")
-    rate = attrs["sample_rate_hz"]
-    ok = (isinstance(rate, (int, float, np.integer, np.floating))
-          and not isinstance(rate, (bool, np.bool_)) and np.isfinite(rate) and rate > 0)
-    if not ok:
-        problems.append(f"attribute sample_rate_hz is {rate!r}, expected a finite number > 0")
+    rate = _real(attrs["sample_rate_hz"])
+    if rate is None or not np.isfinite(rate) or rate <= 0:
+        problems.append(f"attribute sample_rate_hz is {attrs['sample_rate_hz']!r}, expected a "
+                        "finite number > 0")
     for key in ("output_names", "input_names", "state_names"):
         v = attrs.get(key, [])
         if not (isinstance(v, (str, bytes)) or (isinstance(v, (np.ndarray, list, tuple))
@@ -346,7 +352,7 @@ def read_dataset(path: Path, *, made_by: str = "dlonid collect") -> Dataset:
         y=arrays["y"], ydot=arrays["ydot"], u=arrays["u"], t=arrays["t"],
         split=np.asarray(split, dtype=np.int8), n_terminals=n_t,
         held_terminal=_integer(attrs["held_terminal"]),
-        sample_rate_hz=float(attrs["sample_rate_hz"]),
+        sample_rate_hz=_real(attrs["sample_rate_hz"]),
         output_names=_names(attrs["output_names"]), input_names=_names(attrs["input_names"]),
         x=arrays.get("x"),
         state_names=_names(attrs["state_names"]) if "state_names" in attrs else None,
