@@ -7,7 +7,8 @@ Each case runs the real CLI (click's CliRunner) in a fresh sandbox: ``ROOT/a/b/c
 current directory, so a path escaping the box by up to four levels still lands in ``ROOT``,
 which is snapshotted before and after. The commands are the fast ones (config-hash, show,
 inspect, eval-composite, fit-sindy with one trial); ``max_examples`` is small to keep
-``make test`` quick (``DLONID_HOSTILE_EXAMPLES=300`` runs a longer hunt).
+``make test`` quick (``DLONID_HOSTILE_EXAMPLES=300 pytest --timeout=0 tests/test_hostile.py``
+runs a longer hunt; pytest-timeout would stop a long property at 300 s).
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from dlonid.paths import NAME_PATTERN
 from .conftest import CONFIGS
 
 SMOKE = CONFIGS / "study" / "smoke.yaml"
-#: Examples per property; DLONID_HOSTILE_EXAMPLES=300 for a longer hunt by hand.
+#: Examples per property; DLONID_HOSTILE_EXAMPLES=300 (with --timeout=0) for a longer hunt.
 HOSTILE = settings(max_examples=int(os.environ.get("DLONID_HOSTILE_EXAMPLES", "12")),
                    deadline=None, database=None,
                    suppress_health_check=[HealthCheck.too_slow,
