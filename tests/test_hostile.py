@@ -35,8 +35,10 @@ from dlonid.paths import NAME_PATTERN
 from .conftest import CONFIGS
 
 SMOKE = CONFIGS / "study" / "smoke.yaml"
-#: Examples per property; DLONID_HOSTILE_EXAMPLES=300 (with --timeout=0) for a longer hunt.
-HOSTILE = settings(max_examples=int(os.environ.get("DLONID_HOSTILE_EXAMPLES", "12")),
+#: Examples per property; DLONID_HOSTILE_EXAMPLES=300 (with --timeout=0) for a longer, random
+#: hunt. Without it the examples are derandomized: ``make test`` runs the same cases each time.
+_HUNT = os.environ.get("DLONID_HOSTILE_EXAMPLES")
+HOSTILE = settings(max_examples=int(_HUNT or 12), derandomize=_HUNT is None,
                    deadline=None, database=None,
                    suppress_health_check=[HealthCheck.too_slow,
                                           HealthCheck.function_scoped_fixture])
@@ -214,7 +216,7 @@ def test_hostile_names(name, kind):
 
 
 # ----------------------------------------------------------------------------- work directories
-@HOSTILE
+@settings(HOSTILE, max_examples=int(_HUNT or 6))  # each example fits SINDy (~1 s)
 @given(name=WORKDIR_NAMES)
 def test_hostile_workdirs_work(name, smoke_dataset):
     """Any legal folder name works as a work directory, and the Optuna storage stays in it."""
