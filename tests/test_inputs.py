@@ -178,6 +178,10 @@ def _corrupt(src: Path, dst: Path, how: str) -> Path:
             f.create_dataset("u", data=u[:, :, 0])
         elif how == "split-7":
             f["split"][0] = 7
+        elif how == "t-int":  # 0, 0, ..., 1, 1, ...: not increasing
+            t = f["t"][()]
+            del f["t"]
+            f.create_dataset("t", data=t.astype(np.int64))
     return dst
 
 
@@ -187,7 +191,7 @@ BAD_DATASETS = {
     "attr:sample_rate_hz=.inf": "sample_rate_hz", "attr:sample_rate_hz=fast": "sample_rate_hz",
     "attr:n_terminals=[1, 2]": "n_terminals", "attr:schema=[a, b]": "schema",
     "attr:output_names=7": "output_names", "y-group": "/y", "t-strings": "/t",
-    "y-int": "/y", "u-2d": "/u", "split-7": "/split",
+    "y-int": "/y", "u-2d": "/u", "split-7": "/split", "t-int": "/t is not strictly increasing",
 }
 
 

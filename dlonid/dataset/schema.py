@@ -148,6 +148,8 @@ class Dataset:
                 arr = getattr(self, name)
                 if arr is not None and not np.all(np.isfinite(arr)):
                     problems.append(f"/{name} holds non-finite values")
+            if self.t.size > 1 and not np.all(np.diff(self.t) > 0):
+                problems.append("/t is not strictly increasing")
         if problems:
             raise DataError(f"{where}: not a valid {SCHEMA} v1 dataset: " + "; ".join(problems))
 
