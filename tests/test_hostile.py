@@ -252,6 +252,8 @@ OPS = st.one_of(
               st.sampled_from(["int64", "bool", "complex128", "S4", "float32", "uint8"])),
     st.tuples(st.just("shape"), st.sampled_from(ARRAYS),
               st.sampled_from(["flat", "drop-last", "extra-axis", "empty", "group"])),
+    st.tuples(st.just("scale"), st.sampled_from(ARRAYS),
+              st.sampled_from([0.0, -1.0, 1e-300, 1e8, 1e300])),
 )
 
 
@@ -280,6 +282,8 @@ def corrupt(path: Path, op: tuple) -> None:
             del f[op[1]]
             if kind == "dtype":
                 f.create_dataset(op[1], data=a.astype(op[2]))
+            elif kind == "scale":
+                f.create_dataset(op[1], data=a * op[2])
             elif op[2] == "group":
                 f.create_group(op[1])
             else:

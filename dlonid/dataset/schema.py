@@ -24,6 +24,9 @@ from dlonid.errors import DataError, MissingArtifactError
 SCHEMA = "dlonid.dataset"
 SCHEMA_VERSION = "1.0"
 SPLIT_NAMES = ("train", "validation", "test")
+#: The largest magnitude a value of /y, /ydot, /u, /x or /t may have (m, rad, m/s, rad/s, s):
+#: far beyond any DLON, it keeps the fits' polynomials and squares finite.
+MAX_ABS_VALUE = 1e6
 _REQUIRED_ATTRS = ("schema", "schema_version", "n_terminals", "held_terminal", "sample_rate_hz",
                    "output_names", "input_names")
 
@@ -148,6 +151,9 @@ class Dataset:
                 arr = getattr(self, name)
                 if arr is not None and not np.all(np.isfinite(arr)):
                     problems.append(f"/{name} holds non-finite values")
+                elif arr is not None and arr.size and np.abs(arr).max() > MAX_ABS_VALUE:
+                    problems.append(f"/{name} holds values beyond ±{MAX_ABS_VALUE:g} (not "
+                                    "poses in m and rad, velocities or times in s)")
             if self.t.size > 1 and not np.all(np.diff(self.t) > 0):
                 problems.append("/t is not strictly increasing")
         if problems:
