@@ -346,3 +346,15 @@ def test_an_unwritable_workdir_is_exit_2_even_as_root(tmp_path, monkeypatch):
     refused(run("collect", "--study", CONFIGS / "study" / "smoke.yaml", "--workdir",
                 tmp_path / "w"), str(tmp_path / "w"), "not writable")
     assert not (tmp_path / "w").exists()
+
+
+def test_fit_sindy_refuses_terminals_that_never_move(tmp_path, smoke_dataset):
+    w = tmp_path / "w"
+    w.mkdir()
+    shutil.copy(smoke_dataset, w / "dataset.h5")
+    with h5py.File(w / "dataset.h5", "r+") as f:
+        f["y"][...] = 0.0
+    before = files(w)
+    refused(run("fit-sindy", "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w),
+            "never move", "persistence")
+    assert files(w) == before

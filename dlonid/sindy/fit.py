@@ -67,6 +67,12 @@ def check_dataset(ds: Dataset, where: str = "dataset") -> None:
     if ds.n_steps < 2:
         raise DataError(f"{where}: trajectories have {ds.n_steps} sample(s); one-step errors "
                         "need at least 2: collect longer trajectories")
+    va = ds.subset("validation")
+    e0 = one_step_errors(va.y, np.zeros_like(va.y), ds.dt, ds.n_terminals, ds.held_terminal)
+    if not min(e0) > 0:
+        raise DataError(f"{where}: the free terminals of the validation split never move "
+                        f"(persistence one-step error {e0[0]:g} m, {e0[1]:g} rad), so "
+                        "fit-sindy's skill score is undefined: check /y, or collect again")
 
 
 def library_inputs(ds: Dataset) -> np.ndarray:
