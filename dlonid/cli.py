@@ -319,6 +319,7 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
     """
     from dlonid.paths import make_dir, sqlite_url
     from dlonid.progress import progress
+    from dlonid.sindy.fit import check_dataset
     from dlonid.sindy.fit import fit_sindy as run_fit_sindy
     from dlonid.sindy.io import write_artifacts
 
@@ -328,6 +329,7 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
     cfg = study.config
     sdir = out / "sindy"
     _check_storage(sdir / "optuna.db", "fit-sindy", study_name, workdir)
+    check_dataset(ds, str(path))  # before sindy/ is made
     make_dir(sdir)
     with progress("fit-sindy trials", quiet=ctx.obj["quiet"]) as update:
         result = run_fit_sindy(ds, cfg.sindy, cfg.seed, sqlite_url(sdir / "optuna.db"),
