@@ -14,14 +14,30 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar, get_args
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from dlonid.errors import ConfigError
+from dlonid.paths import check_name
 
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-Pose = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+#: A coordinate in the plane, m, or an angle, rad: finite and within 1 km (or 1000 rad) of
+#: the origin, far beyond any robot's reach (PyBullet diverges on poses near 1e308).
+Coord = Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)]
+Pose = tuple[Coord, Coord, Coord]
+#: Worker processes: the same bound as the commands' --jobs.
+Jobs = Annotated[int, Field(ge=1, le=256)]
+#: A name that becomes a file name or a metrics key (:data:`dlonid.paths.NAME_PATTERN`).
+SafeName = Annotated[str, AfterValidator(check_name)]
 
 
 class Strict(BaseModel):
@@ -100,7 +116,7 @@ class DlonConfig(Strict):
 
     Terminal ``i`` is at the end of branch ``i`` (the order of ``branches``)."""
 
-    name: str
+    name: SafeName
     description: str = ""
     junction: Junction
     terminal: Terminal
@@ -192,7 +208,7 @@ class CollectConfig(Strict):
     filter: FilterConfig = FilterConfig()
     noise: NoiseConfig = NoiseConfig()
     splits: tuple[PosFloat, PosFloat, PosFloat] = (0.70, 0.15, 0.15)
-    jobs: Annotated[int, Field(ge=1)] = 1
+    jobs: Jobs = 1
 
     @model_validator(mode="after")
     def _check(self) -> CollectConfig:
@@ -214,19 +230,23 @@ class CollectConfig(Strict):
 
 
 # ----------------------------------------------------------------------------- fit-maps
-IntRange = tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]]
+# Bounds on the network sizes (far above any useful value): a width of 10^9 would allocate
+# exabytes of weights before the first epoch.
+LayersRange = tuple[Annotated[int, Field(ge=1, le=32)], Annotated[int, Field(ge=1, le=32)]]
+WidthRange = tuple[Annotated[int, Field(ge=1, le=8192)], Annotated[int, Field(ge=1, le=8192)]]
 PosRange = tuple[PosFloat, PosFloat]
 
 
 class MapsSearchSpace(Strict):
     """Optuna search space of each output-map MLP (ĥ and Ĥ); [low, high] ranges."""
 
-    n_layers: IntRange = Field((1, 4), description="hidden layers")
-    width: IntRange = Field((16, 128), description="units per hidden layer (log-uniform)")
+    n_layers: LayersRange = Field((1, 4), description="hidden layers")
+    width: WidthRange = Field((16, 128), description="units per hidden layer (log-uniform)")
     activations: list[Literal["tanh", "silu", "relu"]] = Field(["tanh", "silu"], min_length=1)
     lr: PosRange = Field((1e-3, 2e-2), description="AdamW learning rate (log-uniform)")
     weight_decay: PosRange = Field((1e-8, 1e-3), description="AdamW weight decay (log-uniform)")
-    batch_sizes: list[Annotated[int, Field(ge=1)]] = Field([256, 512, 1024], min_length=1)
+    batch_sizes: list[Annotated[int, Field(ge=1, le=2**20)]] = Field([256, 512, 1024],
+                                                                     min_length=1)
 
     @model_validator(mode="after")
     def _check(self) -> MapsSearchSpace:
@@ -255,7 +275,7 @@ class MapsConfig(Strict):
     pruner_warmup_epochs: Annotated[int, Field(ge=0)] = Field(
         10, description="epochs of a trial before it may be pruned")
     search: MapsSearchSpace = MapsSearchSpace()
-    jobs: Annotated[int, Field(ge=1)] = Field(1, description="worker processes (>= 2: ĥ and Ĥ "
+    jobs: Jobs = Field(1, description="worker processes (>= 2: ĥ and Ĥ "
                                               "in parallel; more: parallel trials)")
 
 
@@ -327,10 +347,10 @@ class CompositeConfig(Strict):
 
 # ----------------------------------------------------------------------------- problems
 class WorkspaceConfig(Strict):
-    x_min: FiniteFloat
-    x_max: FiniteFloat
-    y_min: FiniteFloat
-    y_max: FiniteFloat
+    x_min: Coord
+    x_max: Coord
+    y_min: Coord
+    y_max: Coord
 
     @model_validator(mode="after")
     def _check(self) -> WorkspaceConfig:
@@ -340,8 +360,8 @@ class WorkspaceConfig(Strict):
 
 
 class ObstacleConfig(Strict):
-    x: FiniteFloat
-    y: FiniteFloat
+    x: Coord
+    y: Coord
     r: PosFloat = Field(description="radius, m")
 
 
@@ -356,7 +376,7 @@ class ReceptacleConfig(Strict):
 class ProblemConfig(Strict):
     """An installation problem (SPEC S7): a DLON, where it starts, and what surrounds it."""
 
-    name: str
+    name: SafeName
     description: str = ""
     dlon: str
     initial_pose: Pose = Field(description="junction pose at the start [x, y, theta]")
@@ -471,7 +491,7 @@ class InstallConfig(Strict):
         "(tests/test_sim.py); 20 N yields instead")
     noise: NoiseConfig = NoiseConfig()
     mpc: MpcConfig = MpcConfig()
-    jobs: Annotated[int, Field(ge=1)] = Field(1, description="runs in parallel processes "
+    jobs: Jobs = Field(1, description="runs in parallel processes "
                                               "(solve times are measured under that load)")
 
 
@@ -479,7 +499,7 @@ class InstallConfig(Strict):
 class StudyConfig(Strict):
     """A study: the DLON, the simulation and every stage's settings, in one file."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    name: SafeName
     description: str = ""
     seed: Annotated[int, Field(ge=0, lt=2**32)] = 0
     dlon: str = Field(description="DLON name (configs/dlon/NAME.yaml) or a path to a DLON file")
@@ -556,7 +576,14 @@ def read_yaml(path: Path) -> Any:
     if not path.is_file():
         raise ConfigError(f"{path}: config file not found")
     try:
-        return yaml.safe_load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a text (UTF-8) file, so not a YAML config ({exc}); "
+                          "give the study, DLON or problem YAML file") from exc
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the config file: {exc.strerror or exc}") from exc
+    try:
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
 
@@ -583,23 +610,48 @@ def load_dlon(
     return load_model(path, DlonConfig), path
 
 
+def _set_dotted(data: dict[str, Any], dotted: str, value: Any, path: Path) -> None:
+    """``data[a][b][c] = value`` for ``'a.b.c'``, making missing sections; ConfigError naming
+    the key when a part is empty or a parent is not a section (``seed.x``)."""
+    parts = dotted.split(".")
+    if not all(p.strip() for p in parts):
+        raise ConfigError(f"{path}: setting {dotted!r}: every part of a dotted key needs a "
+                          "name (e.g. install.gamma)")
+    node = data
+    for i, key in enumerate(parts[:-1]):
+        child = node.get(key)
+        if child is None:
+            child = node[key] = {}
+        elif not isinstance(child, dict):
+            where = ".".join(parts[:i + 1])
+            raise ConfigError(f"{path}: setting {dotted!r}: {where} is a value "
+                              f"({child!r}), not a section with keys; set {where} itself")
+        node = child
+    node[parts[-1]] = value
+
+
 def load_study(
-    name_or_path: str | os.PathLike[str], overrides: dict[str, Any] | None = None
+    name_or_path: str | os.PathLike[str], overrides: dict[str, Any] | None = None, *,
+    sets: dict[str, Any] | None = None,
 ) -> Study:
-    """Load a study config and its DLON. ``overrides`` maps dotted keys (``collect.jobs``) to
-    values given on the command line; they win over the file and are validated like it."""
+    """Load a study config and its DLON.
+
+    Parameters
+    ----------
+    name_or_path : ``NAME`` (``configs/study/NAME.yaml``) or a path.
+    overrides : dotted keys (``collect.jobs``) to values of the command's own options; a None
+        value means "not given" and is skipped. They win over ``sets`` and the file.
+    sets : dotted keys to values of ``--set KEY=VALUE``, applied verbatim (None sets None).
+
+    Everything is validated like the file; errors name the file and the field.
+    """
     path = resolve_config_path(name_or_path, "study")
     data = read_yaml(path)
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of keys at the top level")
-    for dotted, value in (overrides or {}).items():
-        if value is None:
-            continue
-        node = data
-        *parents, leaf = dotted.split(".")
-        for key in parents:
-            node = node.setdefault(key, {})
-        node[leaf] = value
+    given = {k: v for k, v in (overrides or {}).items() if v is not None}
+    for dotted, value in {**(sets or {}), **given}.items():
+        _set_dotted(data, dotted, value, path)
     cfg = load_model(path, StudyConfig, data)
     dlon, dlon_path = load_dlon(cfg.dlon, base=path.parent)
     if cfg.collect.held_terminal >= dlon.n_terminals:
