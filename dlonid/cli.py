@@ -1,6 +1,7 @@
 """The ``dlonid`` command line: each command parses, calls one library function and writes.
 
-Exit codes: 0 success, 1 a failure while running, 2 bad usage or bad input, 130 interrupted.
+Exit codes: 0 success, 1 a failure while running, 2 bad usage or bad input, 130 interrupted
+(SIGINT, Ctrl-C), 143 terminated (SIGTERM); an interrupted stage resumes when re-run.
 """
 
 from __future__ import annotations
@@ -41,11 +42,15 @@ def _configure_logging(verbose: int, quiet: bool) -> None:
 
 
 class DlonidGroup(click.Group):
-    """Maps dlonid's errors to one clear message and an exit code (traceback with ``-v``)."""
+    """Maps dlonid's errors to one clear message and an exit code (traceback with ``-v``), and
+    SIGINT / SIGTERM to an interrupt (:mod:`dlonid.interrupts`): exit 130 / 143."""
 
     def invoke(self, ctx: click.Context) -> Any:
+        from dlonid.interrupts import Terminated, handling_signals
+
         try:
-            return super().invoke(ctx)
+            with handling_signals():
+                return super().invoke(ctx)
         except DlonidError as exc:
             verbose = bool(ctx.obj and ctx.obj.get("verbose"))
             if verbose:
@@ -53,9 +58,11 @@ class DlonidGroup(click.Group):
             kind = "error" if isinstance(exc, InputError) else "failed"
             click.echo(f"dlonid: {kind}: {exc}", err=True)
             ctx.exit(exc.exit_code)
-        except KeyboardInterrupt:
-            click.echo("dlonid: interrupted; re-run the same command to resume", err=True)
-            ctx.exit(130)
+        except KeyboardInterrupt as exc:
+            term = isinstance(exc, Terminated)
+            click.echo(f"dlonid: interrupted{' (SIGTERM)' if term else ''}; re-run the same "
+                       "command to resume", err=True)
+            ctx.exit(143 if term else 130)
 
 
 @click.group(cls=DlonidGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -293,8 +300,9 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
     """Sparse polynomial output dynamics and their rigid-body term; write WORKDIR/sindy/.
 
     Fits ydot = Theta(y, u) Xi with PySINDy on the training split of WORKDIR/dataset.h5;
-    Optuna (seeded TPE, stored in WORKDIR/sindy/optuna.db, resumed when re-run) chooses lambda
-    and T on the validation one-step error of y_k+1 = y_k + dt f(y_k, u_k). Writes
+    Optuna (TPE seeded per trial, stored in WORKDIR/sindy/optuna.db, resumed when re-run to
+    the result of an uninterrupted run; one run per folder) chooses lambda and T on the
+    validation one-step error of y_k+1 = y_k + dt f(y_k, u_k). Writes
     metrics.json (test-split one-step errors, rigid-body C and R^2), model.json,
     coefficients.csv, residual_coefficients.csv, rigid_body.csv, equations.txt, rollout.csv
     (one test trajectory, 11 s or the trajectory's length if shorter) and trials.csv.
@@ -311,7 +319,7 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
     sdir.mkdir(parents=True, exist_ok=True)
     with progress("fit-sindy trials", quiet=ctx.obj["quiet"]) as update:
         result = run_fit_sindy(ds, cfg.sindy, cfg.seed, f"sqlite:///{sdir / 'optuna.db'}",
-                               progress=update, where=str(path))
+                               progress=update, where=str(path), lock=sdir / ".lock")
     write_artifacts(result, sdir, {"provenance": _dataset_provenance(study, path, ds)})
     m = result.metrics
     log.info("wrote %s: %s degree %d, lambda %.3g, T %.3g, %d terms; one-step (test) %.3g m / "
@@ -399,9 +407,9 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     from dlonid.control.run import (
         finished_runs,
         install_key,
-        merge_metrics,
         plan_jobs,
         run_jobs,
+        update_metrics,
         write_run,
     )
     from dlonid.progress import progress
@@ -436,9 +444,8 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     t0 = time.monotonic()
     with progress("run-install", quiet=ctx.obj["quiet"]) as update:
         runs = run_jobs(job_list, cfg.install.jobs, progress=update, on_result=done)
-    metrics = merge_metrics(out / "metrics.json", key, {**kept, **runs}, only=listed)
-    metrics["provenance"] = {**prov, "wall_time_s": round(time.monotonic() - t0, 2)}
-    _write_json(out / "metrics.json", metrics)
+    update_metrics(out / "metrics.json", key, {**kept, **runs}, listed,
+                   {**prov, "wall_time_s": round(time.monotonic() - t0, 2)})
     log.info("wrote %s (%.0f s)", out / "metrics.json", time.monotonic() - t0)
 
 

@@ -16,9 +16,8 @@ from __future__ import annotations
 
 import logging
 import math
-import multiprocessing as mp
 from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -34,6 +33,7 @@ from dlonid.dataset import (
     output_names,
 )
 from dlonid.errors import ConfigError, RunError
+from dlonid.interrupts import process_pool
 from dlonid.sim.model import build_model
 from dlonid.sim.simulator import DlonSim
 
@@ -152,11 +152,12 @@ def open_executor(executor: str, jobs: int, scheduler: str | None = None
     """A ``concurrent.futures`` executor and how many tasks it runs at once.
 
     ``local``: ``jobs`` spawned processes (workers start clean: no inherited physics client
-    or BLAS threads). ``dask``: the Dask cluster at ``scheduler`` (``tcp://HOST:PORT``; its
-    workers must have dlonid installed), or without one a local cluster of ``jobs``
-    single-threaded worker processes (``Client()``)."""
+    or BLAS threads; they ignore SIGINT, the parent stops them). ``dask``: the Dask cluster
+    at ``scheduler`` (``tcp://HOST:PORT``; its workers must have dlonid installed), or
+    without one a local cluster of ``jobs`` single-threaded worker processes
+    (``Client()``)."""
     if executor == "local":
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        with process_pool(jobs) as pool:  # interrupted: its workers are terminated
             yield pool, jobs
         return
     if executor != "dask":

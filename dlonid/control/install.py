@@ -41,6 +41,7 @@ from dlonid.control.constraints import (
 from dlonid.control.mpc import TmMpc
 from dlonid.control.select import select
 from dlonid.errors import ConfigError, SimulationError
+from dlonid.interrupts import raise_if_interrupted
 from dlonid.models import CompositeModel, RigidBodyModel
 from dlonid.sim.model import build_model
 from dlonid.sim.scene import problem_scene
@@ -322,6 +323,8 @@ class _Loop:
             except SimulationError as exc:  # a failed simulation ends this run, not the study
                 reason = f"simulation failed: {exc}"
                 self.event("stop", detail=reason)
+        # A run that saw a signal is not a result, whatever caught it on the way.
+        raise_if_interrupted()
         arrays = self.rec.arrays()
         return InstallRun(
             problem=self.problem.name, model=self.model_name, n_terminals=self.n_t, **arrays,

@@ -43,6 +43,7 @@ import numpy as np
 
 from dlonid.config import MpcConfig
 from dlonid.control.constraints import Clearance
+from dlonid.interrupts import deferred, is_interrupt, raise_if_interrupted
 from dlonid.models.composite import composite_B
 from dlonid.models.rigid import B_rb_casadi
 
@@ -313,8 +314,13 @@ class TmMpcProblem:
         """Solve from guess ``w0``. Returns (w or None, ok, status, wall time s, iterations).
 
         For rti, ``iterations`` SQP iterations are run (one per call of the one-iteration
-        solver, full steps). Any exception, non-finite solution or unsuccessful status is a
-        failure (ok False); a failed solver's iterate is still returned for diagnostics."""
+        solver, full steps). A solver's exception, non-finite solution or unsuccessful status
+        is a failure (ok False); a failed solver's iterate is still returned for diagnostics.
+
+        An interrupt is never a failure: a SIGINT / SIGTERM during a solve is held until the
+        solver returns (:func:`~dlonid.interrupts.deferred`) and then raised, and an exception
+        that carries a KeyboardInterrupt (Python's own handler ran inside CasADi) is raised as
+        one."""
         t0 = time.perf_counter()
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(w0))):
             # a NaN measurement or model parameter never reaches a solver (fatrop can hang)
@@ -322,7 +328,8 @@ class TmMpcProblem:
         w, status, iters, ok = w0, "", 0, True
         try:
             for _ in range(iterations if self.backend == "rti" else 1):
-                sol = self.solver(x0=w, p=p, **self._bounds)
+                with deferred():
+                    sol = self.solver(x0=w, p=p, **self._bounds)
                 st = self.solver.stats()
                 w = np.asarray(sol["x"], float).ravel()
                 status = str(st.get("return_status", ""))
@@ -334,7 +341,13 @@ class TmMpcProblem:
                 gap = float(np.abs(np.asarray(sol["g"], float).ravel()[self._eq]).max())
                 if not gap <= _GAP_TOL:
                     ok, status = False, f"{status}; QP step rejected (gap {gap:.2g})"
-        except RuntimeError as exc:  # casadi raises on a failed QP inside sqpmethod
+        except (RuntimeError, SystemError) as exc:
+            if is_interrupt(exc):
+                raise_if_interrupted()  # SIGTERM stays Terminated
+                raise KeyboardInterrupt from exc
+            if isinstance(exc, SystemError):
+                raise  # a broken call, not the solver's failure
+            # casadi raises on a failed QP inside sqpmethod
             return None, False, f"exception: {str(exc).splitlines()[0][:200]}", \
                 time.perf_counter() - t0, iters
         dt = time.perf_counter() - t0

@@ -9,17 +9,16 @@ install configuration; entries of another configuration are dropped.
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
 import numpy as np
 
-from dlonid.atomic import atomic_path
+from dlonid.atomic import atomic_path, write_text
 from dlonid.config import (
     DlonConfig,
     InstallConfig,
@@ -33,6 +32,8 @@ from dlonid.config import (
 )
 from dlonid.control.install import MODELS, InstallRun, install_dlon
 from dlonid.errors import ConfigError
+from dlonid.interrupts import process_pool
+from dlonid.locks import exclusive
 from dlonid.sim.model import build_model
 from dlonid.sim.scene import check_problem
 
@@ -127,8 +128,7 @@ def run_jobs(jobs: list[InstallJob], n_jobs: int = 1,
             if progress:
                 progress(i + 1, total)
         return out
-    with ProcessPoolExecutor(max_workers=min(n_jobs, total),
-                             mp_context=mp.get_context("spawn")) as pool:
+    with process_pool(min(n_jobs, total)) as pool:
         futures = {pool.submit(_run_job, job): job for job in jobs}
         for i, fut in enumerate(as_completed(futures)):
             job = futures[fut]
@@ -156,6 +156,7 @@ def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
         f.attrs["finished"] = run.finished
         f.attrs["reason"] = run.reason
         f.attrs["metrics"] = json.dumps(run.metrics(), sort_keys=True)
+        f.attrs["complete"] = True  # the run ended on its own (installed or stopped)
         f.attrs["goals"] = json.dumps({str(k): v for k, v in run.goals.items()})
         for k, v in attrs.items():
             f.attrs[k] = v if isinstance(v, (str, int, float, bool)) else json.dumps(v)
@@ -173,9 +174,10 @@ def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
 
 
 def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict]:
-    """Metrics of the jobs whose run file in ``out`` is complete and was made with the same
-    install configuration ``key`` and problem: what an interrupted ``run-install`` need not
-    redo. Unreadable or other-configuration files are simply redone."""
+    """Metrics of the jobs whose run file in ``out`` is complete (it records that the run
+    ended on its own; an interrupted run never writes one) and was made with the same install
+    configuration ``key`` and problem: what an interrupted ``run-install`` need not redo.
+    Unreadable, incomplete or other-configuration files are simply redone."""
     done: dict[str, dict] = {}
     for job in jobs:
         path = out / f"{job.key}.h5"
@@ -184,7 +186,7 @@ def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict
         try:
             with h5py.File(path, "r") as f:
                 prov = json.loads(f.attrs["provenance"])
-                same = (f.attrs.get("schema") == SCHEMA
+                same = (f.attrs.get("schema") == SCHEMA and bool(f.attrs.get("complete"))
                         and all(name in f for name in RUN_ARRAYS)
                         and f.attrs.get("schema_version") == SCHEMA_VERSION
                         and prov.get("install_config_sha256") == key
@@ -229,3 +231,15 @@ def merge_metrics(path: Path, key: str, runs: dict[str, InstallRun | dict],
                 {"finished": True, "max_c_between": v[0], "final_c": v[1]})
             for m, v in d.items()} for p, d in PAPER_TABLE3.items()}
     return out
+
+
+def update_metrics(path: Path, key: str, runs: dict[str, InstallRun | dict],
+                   only: set[str] | None, provenance: dict) -> dict:
+    """Read, merge (:func:`merge_metrics`) and atomically rewrite ``metrics.json`` at ``path``
+    under the lock ``.metrics.lock`` beside it, so two run-installs on one folder (say, of
+    different problems) never lose each other's entries. Returns what was written."""
+    with exclusive(path.with_name(".metrics.lock"), "run-install", wait=True):
+        metrics = merge_metrics(path, key, runs, only=only)
+        metrics["provenance"] = provenance
+        write_text(path, json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    return metrics

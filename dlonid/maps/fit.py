@@ -9,16 +9,12 @@ The held pose is not an input of ĥ: y_rel does not depend on it.
 from __future__ import annotations
 
 import csv
-import fcntl
 import hashlib
 import io
 import json
 import logging
-import multiprocessing as mp
 import time
-from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +24,9 @@ import numpy as np
 from dlonid.atomic import write_text
 from dlonid.config import MapsConfig
 from dlonid.dataset import Dataset
-from dlonid.errors import DataError, InputError
+from dlonid.errors import DataError
+from dlonid.interrupts import process_pool
+from dlonid.locks import exclusive
 from dlonid.maps import encoding
 from dlonid.maps.metrics import joint_error_summary, pose_error_summary, pose_errors
 from dlonid.maps.mlp import MapNet, save_map
@@ -154,8 +152,7 @@ def tune_both(tasks: dict[str, TuneTask], cfg: MapsConfig, jobs: int = 1,
             run_trials(tasks[role], half, update)
     else:
         roles = [("h", "H")[i % 2] for i in range(jobs)]
-        # spawn: a fresh interpreter per worker (no forked torch thread pools)
-        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn")) as pool:
+        with process_pool(jobs) as pool:
             futures = [pool.submit(_worker, tasks[r], deadline) for r in roles]
             for f in futures:
                 f.result()
@@ -219,19 +216,6 @@ def representative_trajectory(h: MapNet, H: MapNet, data: MapsData) -> dict[str,
     return {"arrays": out, "dataset_index": i, "terminal": t}
 
 
-@contextmanager
-def _exclusive(maps_dir: Path) -> Iterator[None]:
-    """Hold ``maps_dir/.lock``: a second fit-maps on the same folder would mark this one's
-    running trials as interrupted."""
-    with open(maps_dir / ".lock", "w") as f:
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            raise InputError(f"{maps_dir}: another fit-maps is running on this folder; wait for "
-                             "it or give another --workdir") from exc
-        yield
-
-
 def fit_maps(ds: Dataset, cfg: MapsConfig, seed: int, maps_dir: Path, *, jobs: int | None = None,
              progress: Callable[[int, int], None] | None = None,
              where: str = "dataset") -> MapsResult:
@@ -252,7 +236,8 @@ def fit_maps(ds: Dataset, cfg: MapsConfig, seed: int, maps_dir: Path, *, jobs: i
     jobs = cfg.jobs if jobs is None else jobs
     maps_dir = Path(maps_dir)
     maps_dir.mkdir(parents=True, exist_ok=True)
-    with _exclusive(maps_dir):
+    # A second fit-maps on the same folder would mark this one's running trials as failed.
+    with exclusive(maps_dir / ".lock", "fit-maps"):
         return _fit_maps(data, cfg, seed, maps_dir, jobs, progress, t0)
 
 

@@ -2,16 +2,16 @@
 
 Every trial k (k = the number of trials already finished or running when it starts) gets its
 own sampler seed and training seed, both derived from (root seed, network, k), and a fresh TPE
-sampler seeded with it. The suggestions therefore depend only on the seed and on the trials in
-the storage, not on the process: an interrupted study, re-run, continues exactly as it would
-have gone on (a trial cut short is marked FAIL and redone with the same k), and several worker
-processes can share one storage. With one worker per network and a budget set by the trial
-count, the study is reproducible; a wall-time budget stops it wherever the clock says.
+sampler seeded with it (:mod:`dlonid.tuning`, shared with fit-sindy). The suggestions
+therefore depend only on the seed and on the trials in the storage, not on the process: an
+interrupted study, re-run, continues exactly as it would have gone on (a trial cut short is
+marked FAIL and redone with the same k), and several worker processes can share one storage.
+With one worker per network and a budget set by the trial count, the study is reproducible; a
+wall-time budget stops it wherever the clock says.
 """
 
 from __future__ import annotations
 
-import functools
 import logging
 import time
 from collections.abc import Callable
@@ -25,13 +25,10 @@ from optuna.trial import TrialState
 
 from dlonid.config import MapsConfig
 from dlonid.maps.mlp import MapNet, MLPRegressor, load_map, save_map, torch_runtime
+from dlonid.tuning import FINISHED as _FINISHED
+from dlonid.tuning import fail_orphans, storage, trial_index, trial_seeds
 
 log = logging.getLogger("dlonid")
-
-#: Stable per-network codes for seed derivation (never ``hash()``, which is salted).
-ROLE_CODES = {"h": 1, "H": 2}
-_FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
-_ACTIVE = (TrialState.RUNNING, TrialState.WAITING)
 
 
 @dataclass(frozen=True)
@@ -75,19 +72,6 @@ class TuneResult:
         return self.n_complete + self.n_pruned
 
 
-def trial_seeds(seed: int, role: str, k: int) -> tuple[int, int]:
-    """(sampler seed, training seed) of trial index ``k`` of network ``role``."""
-    s = np.random.SeedSequence([seed, ROLE_CODES[role], k]).generate_state(2)
-    return int(s[0]), int(s[1] % 2**31)
-
-
-@functools.lru_cache(maxsize=8)
-def storage(url: str) -> optuna.storages.RDBStorage:
-    """The Optuna storage at ``url``, one per process and URL (opening one costs ~0.5 s)."""
-    # A generous lock timeout: several worker processes may write one SQLite file.
-    return optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": {"timeout": 120}})
-
-
 def _pruner(cfg: MapsConfig) -> optuna.pruners.MedianPruner:
     return optuna.pruners.MedianPruner(n_startup_trials=cfg.pruner_startup_trials,
                                        n_warmup_steps=cfg.pruner_warmup_epochs)
@@ -103,10 +87,7 @@ def prepare_study(task: TuneTask, attrs: dict[str, Any]) -> None:
                                 load_if_exists=True)
     for key, value in attrs.items():
         study.set_user_attr(key, value)
-    for t in study.get_trials(deepcopy=False, states=_ACTIVE):
-        st.set_trial_state_values(t._trial_id, TrialState.FAIL)
-        log.info("%s: trial %d was interrupted; marked FAIL, it will be redone", task.study_name,
-                 t.number)
+    fail_orphans(study)
 
 
 def suggest(trial: optuna.Trial, cfg: MapsConfig) -> dict[str, Any]:
@@ -147,8 +128,7 @@ def run_trials(task: TuneTask, deadline: float | None = None,
         while True:
             trials = st.get_all_trials(
                 st.get_study_id_from_name(task.study_name), deepcopy=False)
-            n_done = sum(t.state in _FINISHED for t in trials)
-            k = n_done + sum(t.state in _ACTIVE for t in trials)
+            n_done, k = trial_index(trials)
             if progress is not None:
                 progress(min(n_done, cfg.n_trials), cfg.n_trials)
             if k >= cfg.n_trials:

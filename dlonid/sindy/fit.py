@@ -26,7 +26,9 @@ import math
 import time
 import warnings
 from collections.abc import Callable
+from contextlib import nullcontext
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,6 +36,7 @@ import numpy as np
 from dlonid.config import SindyConfig
 from dlonid.dataset import Dataset
 from dlonid.errors import DataError, RunError
+from dlonid.locks import exclusive
 from dlonid.se2 import wrap_angle
 from dlonid.sindy.library import polynomial_powers, theta
 from dlonid.sindy.model import SindyModel
@@ -45,6 +48,8 @@ from dlonid.sindy.rigid import (
     free_terminals,
     r2_per_output,
 )
+from dlonid.tuning import fail_orphans, trial_index, trial_seeds
+from dlonid.tuning import storage as tuning_storage
 
 log = logging.getLogger("dlonid")
 
@@ -146,7 +151,9 @@ def study_key(ds: Dataset, cfg: SindyConfig, seed: int) -> str:
     h.update(repr(ds.dt).encode())
     settings = cfg.model_dump(mode="json", exclude={"n_trials", "rollout_s",
                                                     "rollout_trajectory"})
-    h.update(json.dumps({**settings, "seed": seed}, sort_keys=True).encode())
+    # "sampler": how trials are drawn (v2: a TPE sampler seeded per trial index); trials drawn
+    # another way are not resumed as if comparable.
+    h.update(json.dumps({**settings, "seed": seed, "sampler": 2}, sort_keys=True).encode())
     return f"fit-sindy-{cfg.optimizer}-d{cfg.degree}-{h.hexdigest()[:16]}"
 
 
@@ -164,21 +171,89 @@ def compressed_training_problem(ds: Dataset, degree: int) -> CompressedProblem:
         theta(library_inputs(tr), powers).reshape(-1, powers.shape[0]), tr.ydot.reshape(-1, m))
 
 
+def _objective(ds: Dataset, cfg: SindyConfig, problem: CompressedProblem,
+               Theta_val: np.ndarray, e0: tuple[float, float]
+               ) -> Callable[[Any], float]:
+    """A trial's objective: fit at its (λ, T), the validation one-step skill (dimensionless)."""
+    va = ds.subset("validation")
+
+    def objective(trial: Any) -> float:
+        lam = trial.suggest_float("lam", *cfg.lam_range, log=True)
+        T = trial.suggest_float("T", *cfg.threshold_range, log=True)
+        Xi = problem.fit(_optimizer(cfg, lam, T))
+        with np.errstate(over="ignore", invalid="ignore"):
+            trans, rot = one_step_errors(va.y, Theta_val @ Xi, ds.dt, ds.n_terminals,
+                                         ds.held_terminal)
+        trial.set_user_attr("n_terms", int(np.count_nonzero(Xi)))
+        trial.set_user_attr("trans_err_m", _finite_or_inf(trans))
+        trial.set_user_attr("rot_err_rad", _finite_or_inf(rot))
+        return _finite_or_inf(0.5 * (trans / e0[0] + rot / e0[1]))
+
+    return objective
+
+
+def _paper_trial(cfg: SindyConfig) -> bool:
+    lo_l, hi_l = cfg.lam_range
+    lo_t, hi_t = cfg.threshold_range
+    return (cfg.paper_trial and lo_l <= PAPER["lambda"] <= hi_l
+            and lo_t <= PAPER["threshold"] <= hi_t)
+
+
+def _run_trials(study: Any, cfg: SindyConfig, seed: int, objective: Callable[[Any], float],
+                progress: Callable[[int, int], None] | None) -> int:
+    """Ask and tell trials until ``cfg.n_trials`` are finished; returns how many ran here.
+
+    Trial k (:func:`~dlonid.tuning.trial_index`) is sampled by a TPE sampler seeded from
+    (seed, k) (:func:`~dlonid.tuning.trial_seeds`), and trial 0 is the paper's (λ, T) when it
+    is in range: the study goes on as if never interrupted. A trial that raises (an interrupt
+    too) is told FAIL and redone, with the same k, by the next run."""
+    import optuna
+
+    ran = 0
+    while True:
+        n_done, k = trial_index(study.get_trials(deepcopy=False))
+        if progress is not None:
+            progress(min(n_done, cfg.n_trials), cfg.n_trials)
+        if k >= cfg.n_trials:
+            return ran
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            study.sampler = optuna.samplers.TPESampler(
+                seed=trial_seeds(seed, "sindy", k)[0], multivariate=True)
+        if k == 0 and _paper_trial(cfg):
+            # The paper's (λ, T) first, so our choice is compared with it in the record.
+            study.enqueue_trial({"lam": PAPER["lambda"], "T": PAPER["threshold"]})
+        trial = study.ask()
+        trial.set_user_attr("k", k)
+        try:
+            value = objective(trial)
+        except BaseException:
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            raise
+        study.tell(trial, value)
+        ran += 1
+
+
 def tune(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None,
          progress: Callable[[int, int], None] | None = None,
          problem: CompressedProblem | None = None
          ) -> tuple[dict[str, float], list[dict[str, Any]], dict[str, Any]]:
-    """Choose λ and T with Optuna (seeded TPE) on the validation one-step skill.
+    """Choose λ and T with Optuna (TPE seeded per trial) on the validation one-step skill.
 
     Each trial fits the compressed training problem (:class:`CompressedProblem`, built once)
     and predicts the validation rates with a cached Θ_val: a trial costs milliseconds.
-    ``storage`` is an Optuna storage URL (SQLite in the stage); trials already in it count
-    towards ``cfg.n_trials``, so an interrupted run resumes. ``problem`` is the cache, if
-    already made (:func:`compressed_training_problem`).
+    ``storage`` is an Optuna storage URL (SQLite in the stage; None: in memory); trials already
+    in it count towards ``cfg.n_trials``, so an interrupted run resumes, to the same trials and
+    choice as an uninterrupted one (:func:`_run_trials`). Trials a killed run left RUNNING are
+    marked FAIL first: the caller must be the only run on the storage (the stage holds
+    ``sindy/.lock``). ``problem`` is the cache, if already made
+    (:func:`compressed_training_problem`).
 
     Returns
     -------
-    (best params {"lam", "T"}, all complete trials as dicts, tuning info).
+    (best params {"lam", "T"}, all complete trials as dicts, tuning info). A trial's
+    ``number`` is its index k, which an interruption does not shift (Optuna's own number
+    counts failed trials too).
     """
     import optuna
 
@@ -191,62 +266,36 @@ def tune(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None,
     e0 = one_step_errors(va.y, np.zeros_like(va.y), ds.dt, ds.n_terminals, ds.held_terminal)
     cache_s = time.perf_counter() - t0
 
-    def objective(trial: optuna.Trial) -> float:
-        lam = trial.suggest_float("lam", *cfg.lam_range, log=True)
-        T = trial.suggest_float("T", *cfg.threshold_range, log=True)
-        Xi = problem.fit(_optimizer(cfg, lam, T))
-        with np.errstate(over="ignore", invalid="ignore"):
-            trans, rot = one_step_errors(va.y, Theta_val @ Xi, ds.dt, ds.n_terminals,
-                                         ds.held_terminal)
-        trial.set_user_attr("n_terms", int(np.count_nonzero(Xi)))
-        trial.set_user_attr("trans_err_m", _finite_or_inf(trans))
-        trial.set_user_attr("rot_err_rad", _finite_or_inf(rot))
-        return _finite_or_inf(0.5 * (trans / e0[0] + rot / e0[1]))
-
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True)
-    study = optuna.create_study(study_name=study_key(ds, cfg, seed), storage=storage,
-                                sampler=sampler, direction="minimize", load_if_exists=True)
-    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    first = len(study.trials)
-    lo_l, hi_l = cfg.lam_range
-    lo_t, hi_t = cfg.threshold_range
-    if (cfg.paper_trial and not study.trials and lo_l <= PAPER["lambda"] <= hi_l
-            and lo_t <= PAPER["threshold"] <= hi_t):
-        # Evaluate the paper's (λ, T) first, so our choice is compared with it in the record.
-        study.enqueue_trial({"lam": PAPER["lambda"], "T": PAPER["threshold"]})
-    remaining = max(0, cfg.n_trials - len(done))
-    if done:
+    study = optuna.create_study(study_name=study_key(ds, cfg, seed),
+                                storage=None if storage is None else tuning_storage(storage),
+                                direction="minimize", load_if_exists=True)
+    fail_orphans(study)
+    n_done, _ = trial_index(study.get_trials(deepcopy=False))
+    if n_done:
         log.info("fit-sindy: resuming Optuna study %s: %d trial(s) done, %d to go",
-                 study.study_name, len(done), remaining)
+                 study.study_name, n_done, max(0, cfg.n_trials - n_done))
     t1 = time.perf_counter()
-
-    def report(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-        if progress is not None:
-            progress(len(done) + trial.number - first + 1, len(done) + remaining)
-
-    if remaining:
-        study.optimize(objective, n_trials=remaining, callbacks=[report])
+    ran = _run_trials(study, cfg, seed, _objective(ds, cfg, problem, Theta_val, e0), progress)
     tune_s = time.perf_counter() - t1
-    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    complete = sorted((t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE),
+                      key=lambda t: t.user_attrs.get("k", t.number))
     if not complete:
         raise RunError("fit-sindy: no Optuna trial completed; run with -v to see why")
-    best = min(complete, key=lambda t: (t.value, t.number))
-    trials = [{"number": t.number, "lam": t.params["lam"], "T": t.params["T"],
-               "value": t.value, **t.user_attrs} for t in complete]
-    info = {"study_name": study.study_name, "n_trials": len(complete), "best_trial": best.number,
-            "best_value": best.value, "new_trials": remaining,
+    trials = [{**t.user_attrs, "number": t.user_attrs.get("k", t.number), "lam": t.params["lam"],
+               "T": t.params["T"], "value": t.value} for t in complete]
+    best = min(trials, key=lambda t: (t["value"], t["number"]))
+    info = {"study_name": study.study_name, "n_trials": len(complete),
+            "best_trial": best["number"], "best_value": best["value"], "new_trials": ran,
             "validation_cache_s": round(cache_s, 3),
-            "s_per_trial": round(tune_s / remaining, 5) if remaining else None,
+            "s_per_trial": round(tune_s / ran, 5) if ran else None,
             "persistence_val": {"trans_err_m": e0[0], "rot_err_rad": e0[1]}}
-    return {"lam": best.params["lam"], "T": best.params["T"]}, trials, info
+    return {"lam": best["lam"], "T": best["T"]}, trials, info
 
 
 def fit_sindy(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None = None,
               progress: Callable[[int, int], None] | None = None,
-              where: str = "dataset") -> SindyResult:
+              where: str = "dataset", lock: Path | None = None) -> SindyResult:
     """The whole stage: tune, refit with pysindy, score on the test split, extract f_rb.
 
     Parameters
@@ -254,16 +303,20 @@ def fit_sindy(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None = No
     ds : any schema-v1 dataset (any n_t, any held terminal, any n_steps ≥ 2, each split
         non-empty).
     cfg : the study's ``sindy`` section.
-    seed : seed of Optuna's TPE sampler.
+    seed : root seed of the per-trial seeds of Optuna's TPE sampler.
     storage : Optuna storage URL (None: in memory, not resumable).
     progress : ``update(done, total)`` over the trials.
     where : the dataset's name in error messages (its path).
+    lock : a lock file held while tuning (the stage's ``sindy/.lock``): a second run on the
+        same storage is refused (InputError, exit 2) instead of adding trials beyond the
+        budget or marking this run's trials failed.
     """
     check_dataset(ds, where)
     t0 = time.perf_counter()
-    problem = compressed_training_problem(ds, cfg.degree)
-    compress_s = time.perf_counter() - t0
-    best, trials, tuning = tune(ds, cfg, seed, storage, progress, problem)
+    with exclusive(lock, "fit-sindy") if lock is not None else nullcontext():
+        problem = compressed_training_problem(ds, cfg.degree)
+        compress_s = time.perf_counter() - t0
+        best, trials, tuning = tune(ds, cfg, seed, storage, progress, problem)
     lam, T = best["lam"], best["T"]
 
     # The reported model is pysindy's own fit at the chosen (λ, T); the compressed problem's
