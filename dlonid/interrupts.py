@@ -62,7 +62,7 @@ def _handler(signum: int, frame: FrameType | None) -> None:
 def handling_signals() -> Iterator[None]:
     """SIGINT -> KeyboardInterrupt, SIGTERM -> Terminated, inside the block (main thread only;
     elsewhere the block runs with the handlers as they are). The previous handlers come back
-    afterwards."""
+    afterwards, and the record of a signal is cleared."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -73,18 +73,31 @@ def handling_signals() -> Iterator[None]:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+        _state.update(signum=None, defer=0)
 
 
 @contextmanager
 def deferred() -> Iterator[None]:
     """Record signals without raising inside the block; raise the interrupt on leaving it (also
-    when the block raised something else: an interrupt wins)."""
+    when the block raised something else: an interrupt wins).
+
+    Outside :func:`handling_signals` (dlonid used as a library), Python's own SIGINT handler
+    is replaced by the recording one for the block (main thread only): native code such as
+    fatrop or IPOPT inside CasADi was measured to swallow a KeyboardInterrupt raised in it."""
+    own = (threading.current_thread() is threading.main_thread()
+           and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+    old = signal.signal(signal.SIGINT, _handler) if own else None
     _state["defer"] += 1
     try:
         yield
     finally:
         _state["defer"] -= 1
-        if not _state["defer"]:
+        if own:
+            signal.signal(signal.SIGINT, old)
+            signum, _state["signum"] = _state["signum"], None
+            if signum is not None:
+                raise KeyboardInterrupt
+        elif not _state["defer"]:
             raise_if_interrupted()
 
 

@@ -327,16 +327,16 @@ class TmMpcProblem:
             return None, False, "non-finite measurement or parameter", 0.0, 0
         w, status, iters, ok = w0, "", 0, True
         try:
-            for _ in range(iterations if self.backend == "rti" else 1):
-                with deferred():
+            with deferred():  # casadi calls (the solve, its stats) end before a signal counts
+                for _ in range(iterations if self.backend == "rti" else 1):
                     sol = self.solver(x0=w, p=p, **self._bounds)
-                st = self.solver.stats()
-                w = np.asarray(sol["x"], float).ravel()
-                status = str(st.get("return_status", ""))
-                iters += int(st.get("iter_count", 0) or 0)
-                ok = (status in _RTI_OK) if self.backend == "rti" else bool(st.get("success"))
-                if not ok:
-                    break
+                    st = self.solver.stats()
+                    w = np.asarray(sol["x"], float).ravel()
+                    status = str(st.get("return_status", ""))
+                    iters += int(st.get("iter_count", 0) or 0)
+                    ok = (status in _RTI_OK) if self.backend == "rti" else bool(st.get("success"))
+                    if not ok:
+                        break
             if ok and self.backend == "rti":
                 gap = float(np.abs(np.asarray(sol["g"], float).ravel()[self._eq]).max())
                 if not gap <= _GAP_TOL:
