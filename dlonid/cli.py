@@ -470,6 +470,7 @@ def report(study_name: str, workdir: Path | None, out: Path | None, no_gifs: boo
     study = _load_study(study_name)
     cfg = study.config
     wd = _workdir(cfg.name, workdir)
+    log.debug("report: building the page from %s", wd)
     rep = build_report(wd, study_name, cfg.description, study.resolved(), study.path.parent,
                        workdir_option=str(workdir) if workdir else None, gifs=not no_gifs,
                        title=cfg.name)
