@@ -210,8 +210,9 @@ def test_collect_interrupted_resumes_to_the_same_dataset(tmp_path, collect_ref, 
 
 
 # ----------------------------------------------------------------------------- fit-maps
+# best_trial is Optuna's number, which counts failed trials too
 MAPS_TIMING = {"wall_time_s", "trial_seconds_median", "tuning_seconds", "n_failed",
-               "best_trial", "provenance"}  # best_trial: Optuna's number counts failed trials
+               "best_trial", "provenance", "jobs"}
 
 
 @pytest.fixture(scope="module")
@@ -512,3 +513,20 @@ def test_a_signal_during_a_solve_is_an_interrupt_not_a_failure(backend, ours):
             mpc.control(Y0, 1.0, np.zeros((9, 3)))
     timer.join()
     assert mpc.failures_ == 0
+
+
+@pytest.mark.slow
+def test_fit_maps_workers_stop_when_the_stage_is_killed(tmp_path, smoke_dataset, maps_ref):
+    """kill -9 of fit-maps -j 2: its orphaned workers start no further trial (they end within
+    the trial they were in), and the re-run ends with the uninterrupted maps."""
+    w = _workdir(tmp_path / "w", smoke_dataset)
+    args = ("fit-maps", "--study", SMOKE, "--workdir", w, "--trials", 2, "-j", 2)
+    stage = _Stage(*args)
+    stage.wait_for(lambda: _maps_trials(w / "maps") >= 1)
+    kids = stage.signal(KILL)
+    deadline = time.monotonic() + 120
+    while any(_alive(k) for k in kids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert kids and not any(_alive(k) for k in kids)
+    _run(*args)
+    _same_maps(w / "maps", maps_ref)
