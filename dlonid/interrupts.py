@@ -18,8 +18,10 @@ whole process group) reaches the parent alone: the parent decides, and terminate
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import signal
 import threading
+import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
@@ -110,9 +112,19 @@ def is_interrupt(exc: BaseException) -> bool:
             or isinstance(exc.__cause__, KeyboardInterrupt))
 
 
-def ignore_sigint() -> None:
-    """A worker's initializer: Ctrl-C is the parent's to handle."""
+def _exit_with(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(1)  # the stage is gone (kill -9): nothing this worker computes has a reader
+
+
+def init_worker() -> None:
+    """A worker's initializer: Ctrl-C is the parent's to handle (SIGINT ignored), and the
+    worker ends within a second of its parent's death (a killed stage would otherwise leave
+    workers blocked on the pool's queue forever, or still writing an Optuna storage that a
+    re-run resumes)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with, args=(os.getppid(),), daemon=True).start()
 
 
 def stop_pool(pool: ProcessPoolExecutor) -> None:
@@ -130,11 +142,12 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
 @contextmanager
 def process_pool(max_workers: int) -> Iterator[ProcessPoolExecutor]:
     """A pool of ``max_workers`` spawned processes (fresh interpreters: no forked physics
-    client, BLAS or torch threads) that ignore SIGINT. On any exception, an interrupt above
+    client, BLAS or torch threads) that ignore SIGINT and end with their parent
+    (:func:`init_worker`). On any exception, an interrupt above
     all, the workers are terminated (:func:`stop_pool`) before it propagates; on success the
     pool is shut down normally."""
     pool = ProcessPoolExecutor(max_workers=max_workers, mp_context=mp.get_context("spawn"),
-                               initializer=ignore_sigint)
+                               initializer=init_worker)
     try:
         yield pool
     except BaseException:

@@ -517,14 +517,15 @@ def test_a_signal_during_a_solve_is_an_interrupt_not_a_failure(backend, ours):
 
 @pytest.mark.slow
 def test_fit_maps_workers_stop_when_the_stage_is_killed(tmp_path, smoke_dataset, maps_ref):
-    """kill -9 of fit-maps -j 2: its orphaned workers start no further trial (they end within
-    the trial they were in), and the re-run ends with the uninterrupted maps."""
+    """kill -9 of fit-maps -j 2: its orphaned workers end within a second or so (mid-trial:
+    the re-run marks that trial FAIL and redoes it), and the re-run ends with the
+    uninterrupted maps."""
     w = _workdir(tmp_path / "w", smoke_dataset)
     args = ("fit-maps", "--study", SMOKE, "--workdir", w, "--trials", 2, "-j", 2)
     stage = _Stage(*args)
     stage.wait_for(lambda: _maps_trials(w / "maps") >= 1)
     kids = stage.signal(KILL)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 20
     while any(_alive(k) for k in kids) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert kids and not any(_alive(k) for k in kids)

@@ -13,7 +13,6 @@ import hashlib
 import io
 import json
 import logging
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -127,8 +126,8 @@ def _tasks(data: MapsData, cfg: MapsConfig, seed: int, maps_dir: Path) -> dict[s
     }
 
 
-def _worker(task: TuneTask, deadline: float | None, parent: int) -> int:
-    return run_trials(task, deadline, parent=parent)
+def _worker(task: TuneTask, deadline: float | None) -> int:
+    return run_trials(task, deadline)
 
 
 def tune_both(tasks: dict[str, TuneTask], cfg: MapsConfig, jobs: int = 1,
@@ -154,7 +153,7 @@ def tune_both(tasks: dict[str, TuneTask], cfg: MapsConfig, jobs: int = 1,
     else:
         roles = [("h", "H")[i % 2] for i in range(jobs)]
         with process_pool(jobs) as pool:
-            futures = [pool.submit(_worker, tasks[r], deadline, os.getpid()) for r in roles]
+            futures = [pool.submit(_worker, tasks[r], deadline) for r in roles]
             for f in futures:
                 f.result()
     return {role: collect_result(task) for role, task in tasks.items()}

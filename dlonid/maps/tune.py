@@ -13,7 +13,6 @@ wall-time budget stops it wherever the clock says.
 from __future__ import annotations
 
 import logging
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -118,18 +117,15 @@ def trial_path(task: TuneTask, number: int) -> Path:
 
 
 def run_trials(task: TuneTask, deadline: float | None = None,
-               progress: Callable[[int, int], None] | None = None, threads: int = 1,
-               parent: int | None = None) -> int:
+               progress: Callable[[int, int], None] | None = None, threads: int = 1) -> int:
     """Run trials until ``cfg.n_trials`` are finished (or ``deadline``, a ``time.time()``,
     passes and at least one trial is complete). Returns how many trials this call ran.
 
-    A trial that is running when the deadline passes finishes (at most ``max_epochs``). In a
-    worker, ``parent`` is the stage's process id: once it is gone (killed), no further trial
-    starts, so an orphaned worker does not go on filling the storage a re-run resumes."""
+    A trial that is running when the deadline passes finishes (at most ``max_epochs``)."""
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     st, cfg, ran = storage(task.storage_url), task.cfg, 0
     with torch_runtime(threads):
-        while parent is None or os.getppid() == parent:
+        while True:
             trials = st.get_all_trials(
                 st.get_study_id_from_name(task.study_name), deepcopy=False)
             n_done, k = trial_index(trials)
