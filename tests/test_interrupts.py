@@ -507,11 +507,16 @@ def test_a_signal_during_a_solve_is_an_interrupt_not_a_failure(backend, ours):
     mpc.start(0, [], np.array([0.2, -0.6, 0.5]))
     mpc.control(Y0, 1.0, np.zeros((9, 3)))
     timer = threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT))
-    with pytest.raises(KeyboardInterrupt), (handling_signals() if ours else nullcontext()):
-        timer.start()
-        for _ in range(2000):
-            mpc.control(Y0, 1.0, np.zeros((9, 3)))
-    timer.join()
+    # Python's own handler (an earlier test's library may have left another one installed)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt), (handling_signals() if ours else nullcontext()):
+            timer.start()
+            for _ in range(2000):
+                mpc.control(Y0, 1.0, np.zeros((9, 3)))
+    finally:
+        timer.join()
+        signal.signal(signal.SIGINT, before)
     assert mpc.failures_ == 0
 
 
