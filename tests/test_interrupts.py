@@ -479,7 +479,7 @@ def test_report_interrupted_reruns_to_the_same_page(tmp_path, report_ref, sig):
     args = ("report", "--study", SMOKE, "--workdir", w, "--out", out / "index.html")
     stage = _Stage("-v", *args)
     stage.wait_for(stage.logged(r"report: building the page"))
-    _assert_interrupted(stage, sig, stage.signal(sig, delay=0.3))
+    _assert_interrupted(stage, sig, stage.signal(sig))
     assert not (out / "index.html").exists()
     if out.exists():
         _no_temp_files(out)
