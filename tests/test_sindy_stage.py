@@ -141,12 +141,11 @@ def test_same_seed_same_result_and_resume(tmp_path):
     assert resumed.metrics["tuning"]["new_trials"] == 2
     assert resumed.metrics["tuning"]["n_trials"] == 5
     assert [t["lam"] for t in resumed.trials[:3]] == [t["lam"] for t in first.trials]
+    # ... and the resumed study is the uninterrupted one: trial k's sampler is seeded from
+    # (seed, k), not once per process.
+    assert [(t["lam"], t["T"]) for t in resumed.trials] == [(t["lam"], t["T"]) for t in a.trials]
 
 
-@pytest.mark.xfail(strict=True, reason="fit-sindy's resumed TPE sampler is re-seeded with the "
-                   "root seed, so trials after the interruption differ from an uninterrupted "
-                   "run (fit-maps derives a sampler seed per trial index); issue #17 resume "
-                   "work, not fixed here")
 def test_resumed_tuning_ends_where_the_uninterrupted_one_does(tmp_path):
     ds, _ = synthetic_dataset(3, 1, np.full(9, 0.8), n_trajectories=40, seed=9)
     once = fit_sindy(ds, SindyConfig(n_trials=5), seed=3)
