@@ -100,8 +100,8 @@ report: $(REPORT)
 show: $(INSTALLED)
 	$(BIN)/dlonid show --study $(STUDY)
 
-# Several stage tests read the smoke study's dataset: make it first (about 10 s; nothing when
-# it is up to date), so the tests never depend on what a working tree happens to hold.
+# Several stage tests read the smoke study's dataset: the test session makes it once in a
+# temporary folder (tests/conftest.py), so the tests never depend on what data/ holds.
 test: $(INSTALLED)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "not slow"
 
