@@ -1,9 +1,9 @@
 """Stiff-DLO behaviour of a DLON across bending stiffness and drag (how paper3 was chosen).
 
 For each (EI, drag) pair applied to every branch of the DLON (branch stiffness ratios kept):
-  settle_Ns_mm  worst free-terminal distance (mm) from the equilibrium (reached from rest in
-                20 s) N s after random joint perturbations of +-0.15 rad, held terminal fixed
-                (3 perturbations);
+  settle_Ns_mm  worst free-terminal distance (mm) from the equilibrium (the rest shape, held
+                terminal fixed) N s after random joint perturbations of +-0.15 rad
+                (3 perturbations; dlonid.stiffness.check_stiff_dlo);
   transl_mm     deviation (mm) from rigid motion after 3 s of translation at 0.05 m/s;
   rot_dev_m/rad deviation from a rigid body after 3 s at w = 0.3 rad/s, v = 0.02 m/s.
 
@@ -25,6 +25,7 @@ from dlonid.errors import DivergenceError  # noqa: E402
 from dlonid.se2 import compose, relative  # noqa: E402
 from dlonid.sim.model import build_model  # noqa: E402
 from dlonid.sim.simulator import DlonSim  # noqa: E402
+from dlonid.stiffness import check_stiff_dlo  # noqa: E402
 
 GRID = [(0.2, 0.5), (0.2, 5.0), (0.4, 5.0), (0.02, 10.0), (0.015, 10.0), (0.015, 15.0),
         (0.01, 15.0), (0.01, 20.0)]
@@ -41,23 +42,14 @@ def _variant(base: DlonConfig, ei: float, drag: float) -> DlonConfig:
 
 
 def scan_one(dlon: DlonConfig, sim_cfg: SimConfig) -> dict:
+    st = check_stiff_dlo(dlon, sim_cfg, held=0, n_perturbations=3, settle_s=max(SETTLE_S),
+                         seed=0)
+    if st.reason.startswith("diverged"):
+        raise DivergenceError(st.reason)
+    out: dict = {f"settle_{t}s_mm": 1e3 * st.deviation_at(t).max() for t in SETTLE_S}
     m = build_model(dlon, 1 / sim_cfg.rate_hz)
     rate = sim_cfg.rate_hz
-    out: dict = {}
     with DlonSim(m, sim_cfg) as sim:
-        sim.reset(hold=0)
-        sim.step(None, 20 * rate)
-        y_eq = sim.observe()
-        rng = np.random.default_rng(0)
-        worst = np.zeros(len(SETTLE_S))
-        for _ in range(3):
-            sim.reset(q=m.rest_q + rng.uniform(-0.15, 0.15, m.n_joints), hold=0,
-                      hold_pose=y_eq[0])
-            for i, t in enumerate(SETTLE_S):
-                sim.step(None, (t - (SETTLE_S[i - 1] if i else 0)) * rate)
-                y = sim.observe()
-                worst[i] = max(worst[i], np.hypot(*(y[1:, :2] - y_eq[1:, :2]).T).max())
-        out.update({f"settle_{t}s_mm": 1e3 * w for t, w in zip(SETTLE_S, worst, strict=True)})
         y0 = sim.reset(hold=0)
         sim.step(np.array([0.05, 0.0, 0.0]), 3 * rate)
         y = sim.observe()

@@ -1,0 +1,173 @@
+"""The stiff-DLO property (paper SI, SIII-A): a unique stable state for fixed terminal poses.
+
+:func:`check_stiff_dlo` measures it the way the paper defines a StDLO: hold one terminal fixed,
+start the DLON from random joint perturbations about its rest shape, let it go, and require every
+free terminal to come back to within ``tol_m`` of the same equilibrium within ``settle_s``. The
+equilibrium is the rest shape held at the same pose (no spring is loaded there, so it is a
+stationary state; the check also simulates it and records how far it drifts). A DLON that
+diverges fails, with the reason recorded; nothing is raised for a failing DLON.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dlonid.config import DlonConfig, SimConfig
+from dlonid.errors import DivergenceError, InputError
+from dlonid.sim.model import build_model
+from dlonid.sim.simulator import DlonSim
+
+#: Samples per second of the settle curve (its resolution of the settle time).
+SAMPLE_HZ = 10
+
+
+@dataclass(frozen=True)
+class StDloResult:
+    """The outcome of :func:`check_stiff_dlo`.
+
+    Attributes
+    ----------
+    passed : every perturbation settled within ``tol_m`` by ``settle_s`` (and nothing diverged).
+    deviations_m : (n_perturbations,) worst free-terminal distance from the equilibrium at
+        ``settle_s``, m (NaN after a divergence).
+    initial_deviations_m : (n_perturbations,) the same at the start: how far the perturbation
+        moved the free terminals, m.
+    settle_times_s : (n_perturbations,) first time from which the worst distance stays within
+        ``tol_m`` until ``settle_s``, s; NaN if it never does.
+    angle_deviations_rad : (n_perturbations,) worst free-terminal angle error at ``settle_s``.
+    equilibrium : (n_terminals, 3) the equilibrium terminal poses [x, y, theta] (m, rad).
+    curves_m : (n_perturbations, settle_s * SAMPLE_HZ + 1) worst free-terminal distance from the
+        equilibrium at t = 0, 1 / SAMPLE_HZ, ..., settle_s, m (NaN after a divergence).
+    equilibrium_drift_m : how far the free terminals of the unperturbed rest shape moved over
+        ``settle_s`` (a stationary state: ~0).
+    reason : why it failed ("" when passed).
+    """
+
+    passed: bool
+    deviations_m: np.ndarray
+    initial_deviations_m: np.ndarray
+    settle_times_s: np.ndarray
+    angle_deviations_rad: np.ndarray
+    equilibrium: np.ndarray
+    curves_m: np.ndarray
+    equilibrium_drift_m: float
+    reason: str
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def worst_m(self) -> float:
+        """Worst deviation over the perturbations at ``settle_s``, m (inf after a divergence)."""
+        d = self.deviations_m
+        return float(np.inf) if d.size == 0 or np.isnan(d).any() else float(d.max())
+
+    def deviation_at(self, t_s: float) -> np.ndarray:
+        """(n_perturbations,) worst free-terminal distance at the sample nearest ``t_s``, m."""
+        n = self.curves_m.shape[1] - 1
+        i = min(max(int(round(t_s / self.settings["settle_s"] * n)), 0), n)
+        return self.curves_m[:, i]
+
+    def summary(self) -> dict:
+        """JSON-ready fields (lists and floats)."""
+        return {"passed": self.passed, "reason": self.reason, "worst_m": self.worst_m,
+                "deviations_m": self.deviations_m.tolist(),
+                "initial_deviations_m": self.initial_deviations_m.tolist(),
+                "settle_times_s": self.settle_times_s.tolist(),
+                "angle_deviations_rad": self.angle_deviations_rad.tolist(),
+                "equilibrium_drift_m": self.equilibrium_drift_m, **self.settings}
+
+
+def _free_distance(y: np.ndarray, y_eq: np.ndarray, free: list[int]) -> tuple[float, float]:
+    """(worst position distance m, worst |angle| error rad) of the free terminals."""
+    d = np.hypot(*(y[free, :2] - y_eq[free, :2]).T).max()
+    a = np.abs(y[free, 2] - y_eq[free, 2]).max()
+    return float(d), float(a)
+
+
+def _settle_curve(sim: DlonSim, y_eq: np.ndarray, free: list[int], settle_s: float
+                  ) -> tuple[np.ndarray, float]:
+    """Step for ``settle_s`` with nothing commanded; (worst distance per sample incl. t = 0,
+    final angle error)."""
+    rate = sim.sim.rate_hz
+    n = max(1, int(round(settle_s * SAMPLE_HZ)))
+    per = [int(round((i + 1) * settle_s * rate / n)) - int(round(i * settle_s * rate / n))
+           for i in range(n)]
+    dist = [_free_distance(sim.observe(), y_eq, free)[0]]
+    for steps in per:
+        sim.step(None, steps)
+        dist.append(_free_distance(sim.observe(), y_eq, free)[0])
+    return np.array(dist), _free_distance(sim.observe(), y_eq, free)[1]
+
+
+def _settle_time(curve: np.ndarray, tol_m: float, settle_s: float) -> float:
+    """First sample time from which ``curve`` stays within ``tol_m``; NaN if its last is not."""
+    above = np.flatnonzero(curve > tol_m)
+    if above.size and above[-1] == curve.size - 1:
+        return math.nan
+    first = 0 if not above.size else above[-1] + 1
+    return float(first * settle_s / (curve.size - 1))
+
+
+def check_stiff_dlo(dlon: DlonConfig, sim_cfg: SimConfig, *, held: int = 0,
+                    n_perturbations: int = 3, amplitude_rad: float = 0.15,
+                    settle_s: float = 10.0, tol_m: float = 0.002, seed: int = 0
+                    ) -> StDloResult:
+    """Is ``dlon`` a stiff DLON? Its free terminals return to one equilibrium after perturbations.
+
+    Parameters
+    ----------
+    dlon, sim_cfg : the DLON and the physics settings it is simulated with.
+    held : the terminal held fixed (at its rest-shape pose) throughout.
+    n_perturbations : random starts; each draws every joint angle uniformly from
+        rest ± ``amplitude_rad`` (clipped to 95 % of the joint's limit).
+    settle_s : time allowed to come back, s (the paper's definition: 10 s).
+    tol_m : allowed distance of every free terminal from the equilibrium at ``settle_s``, m.
+    seed : seed of the perturbations.
+
+    Returns
+    -------
+    StDloResult; ``passed`` is False (with ``reason``) if any perturbation stays farther than
+    ``tol_m`` or the simulation diverges.
+    """
+    if n_perturbations < 1 or settle_s <= 0 or tol_m <= 0 or amplitude_rad <= 0:
+        raise InputError("check_stiff_dlo needs n_perturbations >= 1 and positive settle_s, "
+                         "tol_m and amplitude_rad")
+    model = build_model(dlon, 1.0 / sim_cfg.rate_hz)
+    if not 0 <= held < model.n_terminals:
+        raise InputError(f"held terminal {held}: the DLON has {model.n_terminals} terminals")
+    free = [t for t in range(model.n_terminals) if t != held]
+    limits = np.array([model.links[i].limit for i in model.joint_links])
+    rng = np.random.default_rng(seed)
+    n = n_perturbations
+    dev, dev0, times, ang = (np.full(n, np.nan) for _ in range(4))
+    curves = np.full((n, max(1, int(round(settle_s * SAMPLE_HZ))) + 1), np.nan)
+    settings = {"held": held, "n_perturbations": n, "amplitude_rad": amplitude_rad,
+                "settle_s": settle_s, "tol_m": tol_m, "seed": seed}
+    y_eq, drift, reason = np.full((model.n_terminals, 3), np.nan), math.nan, ""
+    with DlonSim(model, sim_cfg) as sim:
+        try:
+            y_eq = sim.reset(hold=held)
+            curve, _ = _settle_curve(sim, y_eq, free, settle_s)
+            drift = float(curve.max())
+            for i in range(n):
+                dq = np.clip(rng.uniform(-amplitude_rad, amplitude_rad, model.n_joints),
+                             -0.95 * limits, 0.95 * limits)
+                sim.reset(q=model.rest_q + dq, hold=held, hold_pose=y_eq[held])
+                curve, ang[i] = _settle_curve(sim, y_eq, free, settle_s)
+                curves[i] = curve
+                dev0[i], dev[i] = curve[0], curve[-1]
+                times[i] = _settle_time(curve, tol_m, settle_s)
+        except DivergenceError as exc:
+            reason = f"diverged: {exc}"
+    if not reason and drift > tol_m:
+        reason = (f"the rest shape is not stationary: its free terminals moved {drift * 1e3:.2f}"
+                  f" mm in {settle_s:g} s")
+    if not reason and np.nanmax(dev) > tol_m:
+        worst = int(np.nanargmax(dev))
+        reason = (f"perturbation {worst} is still {dev[worst] * 1e3:.2f} mm from the equilibrium "
+                  f"after {settle_s:g} s (tolerance {tol_m * 1e3:g} mm)")
+    return StDloResult(passed=not reason, deviations_m=dev, initial_deviations_m=dev0,
+                       settle_times_s=times, angle_deviations_rad=ang, equilibrium=y_eq,
+                       curves_m=curves, equilibrium_drift_m=drift, reason=reason, settings=settings)

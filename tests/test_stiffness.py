@@ -1,0 +1,87 @@
+"""The stiff-DLO property (dlonid.stiffness): a unique stable state for fixed terminal poses.
+
+The paper's definition as issue #11 states it: from random joint perturbations of ±0.15 rad with
+the held terminal fixed, every free terminal returns to within 2 mm of the same equilibrium
+within 10 s. Measured here (3 perturbations, seed 0): tree4 settles in 1.3–2.0 s; paper3 (a
+relaxation time of about 4 s) is still 6–13 mm away after 10 s and within 0.15 mm after 30 s,
+so it meets the property only with 30 s; a floppy paper3 (EI × 1e-4) has barely moved back
+(84–234 mm) after 10 s.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dlonid.config import DlonConfig, load_dlon
+from dlonid.errors import InputError
+from dlonid.stiffness import check_stiff_dlo
+
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+#: Shipped DLONs that meet the paper's definition (10 s, 2 mm).
+STIFF = ["tree4"]
+
+
+def _scaled(dlon: DlonConfig, factor: float) -> DlonConfig:
+    d = dlon.model_dump()
+    for b in d["branches"]:
+        b["bending_stiffness"] *= factor
+    return DlonConfig.model_validate(d)
+
+
+def test_every_shipped_dlon_is_listed():
+    shipped = sorted(p.stem for p in (CONFIGS / "dlon").glob("*.yaml"))
+    assert shipped == sorted([*STIFF, "paper3"])
+
+
+@pytest.mark.parametrize("name", STIFF)
+def test_shipped_dlon_is_stiff(name, sim_cfg):
+    dlon, _ = load_dlon(CONFIGS / "dlon" / f"{name}.yaml")
+    r = check_stiff_dlo(dlon, sim_cfg, n_perturbations=3, seed=0)
+    assert r.passed, r.reason
+    assert r.reason == ""
+    assert (r.initial_deviations_m > 0.02).all()  # the perturbations really moved the DLON
+    assert (r.deviations_m < 0.002).all()
+    assert np.all(r.settle_times_s <= 10.0)
+    assert r.equilibrium_drift_m < 1e-4
+    assert r.equilibrium.shape == (dlon.n_terminals, 3)
+
+
+def test_paper3_needs_30_s(paper_dlon, sim_cfg):
+    """paper3 relaxes with a time constant of about 4 s: not a StDLO by the 10 s definition,
+    one with 30 s."""
+    r10 = check_stiff_dlo(paper_dlon, sim_cfg, seed=0)
+    assert not r10.passed and "after 10 s" in r10.reason
+    assert 0.004 < r10.worst_m < 0.03
+    r30 = check_stiff_dlo(paper_dlon, sim_cfg, seed=0, settle_s=30.0)
+    assert r30.passed, r30.reason
+    assert np.all((r30.settle_times_s > 10.0) & (r30.settle_times_s < 25.0))
+    np.testing.assert_allclose(r30.deviation_at(10.0), r10.deviations_m, rtol=1e-9)
+
+
+def test_floppy_dlon_fails(paper_dlon, sim_cfg):
+    r = check_stiff_dlo(_scaled(paper_dlon, 1e-4), sim_cfg, seed=0)
+    assert not r.passed
+    assert "mm from the equilibrium" in r.reason
+    assert r.worst_m > 0.05
+    assert np.isnan(r.settle_times_s).all()
+    assert r.summary()["passed"] is False
+
+
+def test_divergence_fails_with_reason(paper_dlon, sim_cfg):
+    d = paper_dlon.model_dump()
+    d["stabiliser"] = {"spring_factor": 0.0, "damping_factor": 0.0}
+    d["drag"] = {"linear": 0.0, "angular": 0.0}
+    for b in d["branches"]:
+        b["bending_stiffness"] = 50.0
+    r = check_stiff_dlo(DlonConfig.model_validate(d), sim_cfg, n_perturbations=1, seed=0)
+    assert not r.passed
+    assert r.reason.startswith("diverged")
+    assert r.worst_m == np.inf
+
+
+def test_bad_arguments(paper_dlon, sim_cfg):
+    with pytest.raises(InputError):
+        check_stiff_dlo(paper_dlon, sim_cfg, tol_m=0.0)
+    with pytest.raises(InputError):
+        check_stiff_dlo(paper_dlon, sim_cfg, held=3)
