@@ -75,6 +75,7 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
       fit-sindy       sparse polynomial output dynamics, rigid-body term -> sindy/
       eval-composite  rigid / least-squares / composite models, open loop -> composite/
       run-install     Install-DLON with the adaptive TM-MPC in simulation -> install/
+      calibrate       search a DLON's material for target R² -> calibrate/
       report          one self-contained HTML page of the results -> reports/<study>/
       show            draw a DLON (and a problem) from above, to check a config
 
@@ -440,6 +441,71 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     metrics["provenance"] = {**prov, "wall_time_s": round(time.monotonic() - t0, 2)}
     _write_json(out / "metrics.json", metrics)
     log.info("wrote %s (%.0f s)", out / "metrics.json", time.monotonic() - t0)
+
+
+# ----------------------------------------------------------------------------- calibrate
+@cli.command()
+@study_options
+@click.option("--dlon", "dlon_name", help="Base DLON: NAME (configs/dlon/NAME.yaml) or a path "
+              "[default: the study's].")
+@click.option("--targets", "targets_file", metavar="FILE", help="Calibration settings: NAME "
+              "(configs/calibrate/NAME.yaml) or a path: targets, search ranges, protocol.")
+@click.option("--r2-trans", type=float, help="Target translational rigid-body R² (overrides "
+              "the file).")
+@click.option("--r2-rot", type=float, help="Target rotational rigid-body R².")
+@click.option("--excursion", type=float, help="Target median joint peak-to-peak, rad.")
+@click.option("--trials", type=click.IntRange(1), help="Trials in total (a re-run with more "
+              "continues the same study).")
+@click.option("--n-trajectories", type=click.IntRange(3), help="Trajectories per trial.")
+@seed_option
+@jobs_option
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
+              help="Also write the calibrated DLON here (e.g. configs/dlon/NAME.yaml).")
+@click.pass_context
+def calibrate(ctx: click.Context, study_name: str, workdir: Path | None, dlon_name: str | None,
+              targets_file: str | None, r2_trans: float | None, r2_rot: float | None,
+              excursion: float | None, trials: int | None, n_trajectories: int | None,
+              seed: int | None, jobs: int | None, out: Path | None) -> None:
+    """Search a DLON's material for target behaviour; write WORKDIR/calibrate/<name>.yaml.
+
+    Each trial (Optuna TPE, seeded, WORKDIR/calibrate/optuna.db: re-run to resume or to add
+    trials) scales the bending stiffness (and per-branch ratios), damping, drag, joint
+    friction and joint limits, rejects candidates that are not stiff DLOs (perturbations of
+    ±0.15 rad settle within 2 mm in 10 s) or diverge, collects a short seeded dataset of the
+    study's protocol and scores the rigid-body R² of ẏ (as fit-sindy reports it) against the
+    targets. Writes the best DLON (a DLON config with a header: targets, values reached, seed,
+    command), metrics.json and trials.csv.
+    """
+    import shlex
+
+    from dlonid.calibrate import CalibrateProblem, load_config, protocol_collect
+    from dlonid.calibrate import calibrate as run_calibrate
+    from dlonid.calibrate_io import write_outputs
+    from dlonid.config import load_dlon
+    from dlonid.progress import progress
+
+    cfg = load_config(targets_file, {"targets.r2_trans": r2_trans, "targets.r2_rot": r2_rot,
+                                     "targets.joint_excursion_rad": excursion,
+                                     "n_trials": trials, "seed": seed, "protocol.jobs": jobs,
+                                     "protocol.n_trajectories": n_trajectories})
+    study = _load_study(study_name)
+    base = load_dlon(dlon_name)[0] if dlon_name else study.dlon
+    problem = CalibrateProblem(base=base, sim=study.config.sim,
+                               collect=protocol_collect(study.config.collect, cfg), cfg=cfg)
+    folder = _workdir(study.config.name, workdir) / "calibrate"
+    command = (shlex.join(["dlonid", *sys.argv[1:]]) if Path(sys.argv[0]).name == "dlonid"
+               else f"dlonid calibrate (called from {Path(sys.argv[0]).name})")
+    log.info("calibrating %s for R² %g / %g on %d trajectories x %g s per trial, %d trials, "
+             "in %s", base.name, cfg.targets.r2_trans, cfg.targets.r2_rot,
+             problem.collect.n_trajectories, problem.collect.duration_s, cfg.n_trials, folder)
+    with progress("calibrate trials", quiet=ctx.obj["quiet"]) as update:
+        result = run_calibrate(problem, folder, progress=update)
+    path = write_outputs(result, folder, command, out)
+    b = result.best
+    log.info("wrote %s%s: trial %d, R² %.4f / %.4f (targets %g / %g), joint excursion %.4f "
+             "rad, StDLO worst %.2f mm", path, f" and {out}" if out else "", b["number"],
+             b["r2_trans"], b["r2_rot"], cfg.targets.r2_trans, cfg.targets.r2_rot,
+             b["joint_excursion_rad"], 1e3 * b["stdlo_worst_m"])
 
 
 # ----------------------------------------------------------------------------- report

@@ -20,6 +20,8 @@ from dlonid.errors import DivergenceError, InputError
 from dlonid.sim.model import build_model
 from dlonid.sim.simulator import DlonSim
 
+#: How long the unperturbed rest shape is simulated to confirm it is stationary, s.
+DRIFT_S = 2.0
 #: Samples per second of the settle curve (its resolution of the settle time).
 SAMPLE_HZ = 10
 
@@ -41,8 +43,8 @@ class StDloResult:
     equilibrium : (n_terminals, 3) the equilibrium terminal poses [x, y, theta] (m, rad).
     curves_m : (n_perturbations, settle_s * SAMPLE_HZ + 1) worst free-terminal distance from the
         equilibrium at t = 0, 1 / SAMPLE_HZ, ..., settle_s, m (NaN after a divergence).
-    equilibrium_drift_m : how far the free terminals of the unperturbed rest shape moved over
-        ``settle_s`` (a stationary state: ~0).
+    equilibrium_drift_m : how far the free terminals of the unperturbed rest shape moved in
+        ``DRIFT_S`` (a stationary state: ~0).
     reason : why it failed ("" when passed).
     """
 
@@ -149,7 +151,7 @@ def check_stiff_dlo(dlon: DlonConfig, sim_cfg: SimConfig, *, held: int = 0,
     with DlonSim(model, sim_cfg) as sim:
         try:
             y_eq = sim.reset(hold=held)
-            curve, _ = _settle_curve(sim, y_eq, free, settle_s)
+            curve, _ = _settle_curve(sim, y_eq, free, min(settle_s, DRIFT_S))
             drift = float(curve.max())
             for i in range(n):
                 dq = np.clip(rng.uniform(-amplitude_rad, amplitude_rad, model.n_joints),
@@ -163,7 +165,7 @@ def check_stiff_dlo(dlon: DlonConfig, sim_cfg: SimConfig, *, held: int = 0,
             reason = f"diverged: {exc}"
     if not reason and drift > tol_m:
         reason = (f"the rest shape is not stationary: its free terminals moved {drift * 1e3:.2f}"
-                  f" mm in {settle_s:g} s")
+                  f" mm in {min(settle_s, DRIFT_S):g} s")
     if not reason and np.nanmax(dev) > tol_m:
         worst = int(np.nanargmax(dev))
         reason = (f"perturbation {worst} is still {dev[worst] * 1e3:.2f} mm from the equilibrium "

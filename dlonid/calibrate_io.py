@@ -1,0 +1,130 @@
+"""What `dlonid calibrate` writes: the calibrated DLON (a valid DLON YAML whose comment header
+states the targets, the values reached, the seed and the command), ``metrics.json`` and
+``trials.csv``; every file atomically."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import yaml
+from optuna.trial import TrialState
+
+from dlonid.atomic import write_text
+from dlonid.calibrate import CalibrateResult
+
+TRIAL_COLUMNS = ("number", "state", "value", "feasible", "r2_trans", "r2_rot",
+                 "joint_excursion_rad", "stdlo_worst_m", "seconds_total", "reason")
+
+
+def _within(value: float | None, target: float, tol: float) -> str:
+    if value is None:
+        return "not measured"
+    return "within" if abs(value - target) <= tol else "outside"
+
+
+def _vec(v: tuple[float, ...]) -> str:
+    return ", ".join(f"{x:g}" for x in v)
+
+
+def header(result: CalibrateResult, command: str) -> str:
+    """The comment block at the top of the calibrated DLON's YAML."""
+    p, b = result.problem, result.best
+    t, c = p.cfg.targets, p.collect
+    lines = [
+        f"Calibrated DLON {result.dlon.name}: made by `dlonid calibrate` from {p.base.name}.",
+        f"command: {command}",
+        f"date: {datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}; seed "
+        f"{p.cfg.seed}; best of {len(_complete(result))} trials (trial {b['number']}, "
+        f"D = {b['value']:.3g})",
+        f"protocol: {c.n_trajectories} trajectories x {c.duration_s:g} s (trim "
+        f"{c.trim_s[0]:g}-{c.trim_s[1]:g} s), held terminal {c.held_terminal}, "
+        f"u in [{_vec(c.u_low)}] .. [{_vec(c.u_high)}]",
+        "rigid-body R² of ydot (as fit-sindy reports it), target -> reached on the protocol:",
+        f"  translational {t.r2_trans:g} ± {t.tol_trans:g} -> {b['r2_trans']:.4f} "
+        f"({_within(b['r2_trans'], t.r2_trans, t.tol_trans)})",
+        f"  rotational    {t.r2_rot:g} ± {t.tol_rot:g} -> {b['r2_rot']:.4f} "
+        f"({_within(b['r2_rot'], t.r2_rot, t.tol_rot)})",
+    ]
+    exc = b["joint_excursion_rad"]
+    if t.joint_excursion_rad is not None:
+        lines.append(f"  joint excursion {t.joint_excursion_rad:g} ± {t.tol_excursion_rad:g} rad "
+                     f"-> {exc:.4f} ({_within(exc, t.joint_excursion_rad, t.tol_excursion_rad)})")
+    else:
+        lines.append(f"  joint excursion (median peak-to-peak, no target): {exc:.4f} rad")
+    if result.base is not None and "r2_trans" in result.base:
+        lines.append(f"base {p.base.name} on the same protocol: R² {result.base['r2_trans']:.4f} "
+                     f"/ {result.base['r2_rot']:.4f}, joint excursion "
+                     f"{result.base['joint_excursion_rad']:.4f} rad")
+    s = p.cfg.stdlo
+    lines.append(f"stiff DLO: {s.n_perturbations} perturbations of ±{s.amplitude_rad:g} rad "
+                 f"settle within {s.tol_m * 1e3:g} mm in {s.settle_s:g} s: worst "
+                 f"{b['stdlo_worst_m'] * 1e3:.3f} mm")
+    lines.append("parameters: " + ", ".join(f"{k} {v:g}" for k, v in
+                                           b["rounded_params"].items()))
+    return "".join(f"# {ln}\n" for ln in lines)
+
+
+def dlon_yaml(result: CalibrateResult, command: str) -> str:
+    """The calibrated DLON as YAML (loads as a DlonConfig), with its header."""
+    body = yaml.safe_dump(result.dlon.model_dump(mode="json"), sort_keys=False,
+                          default_flow_style=None, width=100)
+    return header(result, command) + body
+
+
+def _complete(result: CalibrateResult) -> list:
+    return result.study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+
+
+def trials_csv(result: CalibrateResult) -> str:
+    """One row per trial: state, value, the measured targets, the reason, the parameters."""
+    trials = result.study.get_trials(deepcopy=False)
+    names = sorted({k for t in trials for k in t.params})
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([*TRIAL_COLUMNS, *names])
+    for t in trials:
+        a = t.user_attrs
+        w.writerow([t.number, t.state.name, "" if t.value is None else f"{t.value:.6g}",
+                    *(a.get(k, "") for k in TRIAL_COLUMNS[3:]),
+                    *(a.get("rounded_params", {}).get(n, "") for n in names)])
+    return buf.getvalue()
+
+
+def metrics(result: CalibrateResult, command: str) -> dict[str, Any]:
+    p = result.problem
+    trials = result.study.get_trials(deepcopy=False)
+    complete = [t for t in trials if t.state == TrialState.COMPLETE]
+    seconds = [t.user_attrs["seconds_total"] for t in complete if "seconds_total" in t.user_attrs]
+    return {
+        "dlon": result.dlon.name, "base": p.base.name, "command": command,
+        "study": result.study.study_name, "seed": p.cfg.seed,
+        "targets": p.cfg.targets.model_dump(mode="json"), "best": result.best,
+        "base_scores": result.base,
+        "n_complete": len(complete),
+        "n_feasible": sum(bool(t.user_attrs.get("feasible")) for t in complete),
+        "n_failed": sum(t.state == TrialState.FAIL for t in trials),
+        "trial_seconds_median": sorted(seconds)[len(seconds) // 2] if seconds else None,
+        "protocol": p.collect.model_dump(mode="json"),
+        "config": p.cfg.model_dump(mode="json"),
+    }
+
+
+def write_outputs(result: CalibrateResult, folder: Path, command: str,
+                  out: Path | None = None) -> Path:
+    """Write ``<folder>/<name>.yaml`` (and ``out`` if given), ``trials.csv`` and
+    ``metrics.json`` (last). Returns the DLON file in ``folder``."""
+    folder = Path(folder)
+    text = dlon_yaml(result, command)
+    path = folder / f"{result.dlon.name}.yaml"
+    write_text(path, text)
+    if out is not None:
+        write_text(Path(out), text)
+    write_text(folder / "trials.csv", trials_csv(result))
+    write_text(folder / "metrics.json",
+               json.dumps(metrics(result, command), indent=2, sort_keys=True) + "\n")
+    return path

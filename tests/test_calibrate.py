@@ -1,0 +1,181 @@
+"""`dlonid calibrate` (issue #11): targets, the candidate DLON, the search and its outputs."""
+
+import csv
+import json
+from pathlib import Path
+
+import optuna
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from dlonid.calibrate import (
+    PENALTY,
+    CalibrateProblem,
+    candidate,
+    check_targets,
+    distance,
+    load_config,
+    protocol_collect,
+)
+from dlonid.cli import cli
+from dlonid.config import CalibrateConfig, CollectConfig, DlonConfig, SimConfig, load_dlon
+from dlonid.errors import ConfigError, InputError
+
+ROOT = Path(__file__).resolve().parent.parent
+STUDY = str(ROOT / "configs" / "study" / "paper.yaml")
+
+#: A tiny calibration (~10 s a trial): 3 trajectories of 5 s, 2 perturbations, a stiffness-only
+#: search. paper3 on this protocol: R² 0.61 / -1.17 (its start-up transient dominates 5 s);
+#: stiffer candidates move more rigidly, towards the target 0.99 / 0.95 (measured: EI x 3.5,
+#: 0.98 / 0.82). The base, two trials and a resumed third take ~50 s on a busy machine.
+TINY = {
+    "name": "tiny_cal", "n_trials": 2, "n_startup_trials": 2, "seed": 1,
+    "targets": {"r2_trans": 0.99, "r2_rot": 0.95},
+    "search": {"stiffness_scale": [1.5, 4.0], "stiffness_ratio": None, "damping_scale": None,
+               "drag_linear": None, "friction_scale": None, "joint_limit_deg": None},
+    "protocol": {"n_trajectories": 3, "duration_s": 5.0, "trim_s": [1.0, 1.5]},
+    "stdlo": {"n_perturbations": 2},
+}
+
+
+def _invoke(*args: str):
+    return CliRunner().invoke(cli, ["-q", "calibrate", "--study", STUDY, *args])
+
+
+def _problem(cfg: CalibrateConfig, dlon: DlonConfig) -> CalibrateProblem:
+    return CalibrateProblem(base=dlon, sim=SimConfig(),
+                            collect=protocol_collect(CollectConfig(), cfg), cfg=cfg)
+
+
+# ----------------------------------------------------------------------------- targets
+@pytest.mark.parametrize("args, words", [
+    (["--r2-trans", "1.5", "--r2-rot", "0.4"], "must lie in [0, 1]"),
+    (["--r2-trans", "0.9", "--r2-rot", "-0.1"], "must lie in [0, 1]"),
+    (["--r2-trans", "1.0", "--r2-rot", "0.4"], "translation exactly rigid"),
+    (["--r2-trans", "0.9", "--r2-rot", "0.4", "--excursion", "3.0"], "cannot be reached"),
+    (["--r2-rot", "0.4"], "r2_trans"),
+    ([], "calibrate needs targets"),
+])
+def test_bad_targets_exit_2(tmp_path, args, words):
+    r = _invoke(*args, "--workdir", str(tmp_path))
+    assert r.exit_code == 2, r.output
+    assert words in r.output
+    assert not (tmp_path / "calibrate" / "optuna.db").exists()
+
+
+def test_targets_file_and_overrides(tmp_path):
+    f = tmp_path / "t.yaml"
+    f.write_text(yaml.safe_dump({"targets": {"r2_trans": 0.9, "r2_rot": 0.5}, "n_trials": 7}))
+    cfg = load_config(str(f), {"targets.r2_rot": 0.45, "n_trials": None})
+    assert (cfg.targets.r2_trans, cfg.targets.r2_rot, cfg.n_trials) == (0.9, 0.45, 7)
+    f.write_text(yaml.safe_dump({"targets": {"r2_trans": 0.9, "r2_rot": 0.5}, "trails": 3}))
+    with pytest.raises(ConfigError, match="trails"):
+        load_config(str(f), {})
+    shipped = load_config("paper3", {})
+    assert (shipped.targets.r2_trans, shipped.targets.r2_rot) == (0.972, 0.477)
+
+
+def test_nothing_to_search_is_an_error():
+    empty = dict.fromkeys(TINY["search"])
+    with pytest.raises(ValueError, match="nothing to calibrate"):
+        CalibrateConfig(targets={"r2_trans": 0.9, "r2_rot": 0.5}, search=empty)
+
+
+def test_impossible_excursion(paper_dlon):
+    cfg = CalibrateConfig(targets={"r2_trans": 0.9, "r2_rot": 0.5, "joint_excursion_rad": 1.0},
+                          search={"joint_limit_deg": None})
+    with pytest.raises(InputError, match="at most twice its limit"):
+        check_targets(_problem(cfg, paper_dlon))  # paper3's 25 deg: at most 0.87 rad
+
+
+def test_distance_weighs_by_tolerance():
+    cfg = CalibrateConfig(targets={"r2_trans": 0.97, "r2_rot": 0.5, "tol_trans": 0.01,
+                                   "tol_rot": 0.1, "joint_excursion_rad": 0.2,
+                                   "tol_excursion_rad": 0.1})
+    m = {"r2_trans": 0.95, "r2_rot": 0.7, "joint_excursion_rad": 0.1}
+    assert distance(m, cfg) == pytest.approx(4.0 + 4.0 + 1.0)
+    assert distance({**m, "r2_rot": float("nan")}, cfg) == PENALTY
+
+
+# ----------------------------------------------------------------------------- candidate
+def test_candidate_applies_parameters(paper_dlon):
+    params = {"stiffness_scale": 0.5, "stiffness_ratio.b": 2.0, "stiffness_ratio.c": 0.25,
+              "damping_scale": 3.0, "drag_linear": 5.0, "friction_scale": 0.1,
+              "joint_limit_deg": 40.0}
+    d = candidate(paper_dlon, params, "x")
+    a, b, c = d.branches
+    assert d.name == "x" and d.n_terminals == 3
+    assert a.bending_stiffness == pytest.approx(0.0075)
+    assert b.bending_stiffness == pytest.approx(0.015)
+    assert c.bending_stiffness == pytest.approx(0.0112 * 0.125)
+    assert [br.damping for br in d.branches] == pytest.approx([0.006] * 3)
+    assert {br.joint_limit_deg for br in d.branches} == {40.0}
+    assert (d.drag.linear, d.drag.angular) == (5.0, 5.0)  # angular follows the linear drag
+    assert [br.length for br in d.branches] == [br.length for br in paper_dlon.branches]
+    assert [br.links for br in d.branches] == [br.links for br in paper_dlon.branches]
+    d2 = candidate(paper_dlon, {"drag_linear": 5.0, "drag_angular": 30.0})
+    assert (d2.drag.linear, d2.drag.angular, d2.name) == (5.0, 30.0, "paper3_cal")
+
+
+# ----------------------------------------------------------------------------- a real run
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """Two trials, then a re-run asking for three (the first two must be reused)."""
+    work = tmp_path_factory.mktemp("cal")
+    cfg = work / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(TINY))
+    out = work / "out" / "tiny_cal.yaml"
+    first = _invoke("--targets", str(cfg), "--workdir", str(work), "--out", str(out))
+    assert first.exit_code == 0, first.output
+    trials_2 = (work / "calibrate" / "trials.csv").read_text()
+    again = _invoke("--targets", str(cfg), "--workdir", str(work), "--trials", "3")
+    assert again.exit_code == 0, again.output
+    return work, trials_2, out
+
+
+def _rows(text: str) -> list[dict]:
+    return list(csv.DictReader(text.splitlines()))
+
+
+@pytest.mark.slow
+def test_calibration_moves_r2_towards_the_target(tiny_run):
+    work, _, _ = tiny_run
+    m = json.loads((work / "calibrate" / "metrics.json").read_text())
+    base, best = m["base_scores"], m["best"]
+    t = TINY["targets"]
+    for key in ("r2_trans", "r2_rot"):
+        assert abs(best[key] - t[key]) < abs(base[key] - t[key]), (key, base, best)
+    assert best["value"] < distance(base, CalibrateConfig(targets=t))
+    assert m["n_complete"] == 3 and m["seed"] == 1
+
+
+@pytest.mark.slow
+def test_resume_keeps_the_first_trials(tiny_run):
+    work, trials_2, _ = tiny_run
+    before = _rows(trials_2)
+    after = _rows((work / "calibrate" / "trials.csv").read_text())
+    assert len(before) == 2 and len(after) == 3
+    keep = ("number", "value", "stiffness_scale", "r2_trans", "r2_rot")
+    assert [{k: r[k] for k in keep} for r in after[:2]] == [{k: r[k] for k in keep}
+                                                            for r in before]
+    storage = f"sqlite:///{work / 'calibrate' / 'optuna.db'}"
+    assert len(optuna.get_all_study_summaries(storage)) == 1
+
+
+@pytest.mark.slow
+def test_written_dlon_is_valid_and_says_what_it_is(tiny_run):
+    work, _, out = tiny_run
+    path = work / "calibrate" / "tiny_cal.yaml"
+    dlon, _ = load_dlon(path)
+    assert dlon.name == "tiny_cal"
+    text = path.read_text()
+    head = [ln for ln in text.splitlines() if ln.startswith("#")]
+    joined = "\n".join(head)
+    for words in ("command: dlonid calibrate", "seed 1", "translational 0.99", "rotational",
+                  "stiff DLO", "base paper3 on the same protocol", "parameters: "):
+        assert words in joined, words
+    assert load_dlon(out)[0].name == "tiny_cal"  # --out wrote the first run's best
+    m = json.loads((work / "calibrate" / "metrics.json").read_text())
+    scale = m["best"]["rounded_params"]["stiffness_scale"]
+    assert dlon.branches[0].bending_stiffness == pytest.approx(0.015 * scale, rel=1e-3)
