@@ -204,7 +204,7 @@ def evaluate(dlon: DlonConfig, problem: CalibrateProblem) -> dict[str, Any]:
     st = check_stiff_dlo(dlon, problem.sim, held=problem.held,
                          n_perturbations=st_cfg.n_perturbations,
                          amplitude_rad=st_cfg.amplitude_rad, settle_s=st_cfg.settle_s,
-                         tol_m=st_cfg.tol_m, seed=st_cfg.seed)
+                         tol_m=st_cfg.tol_m, hold_s=st_cfg.hold_s, seed=st_cfg.seed)
     out: dict[str, Any] = {"stdlo": st.summary(), "feasible": st.passed,
                            "reason": "" if st.passed else f"not a stiff DLON: {st.reason}"}
     if st.passed or problem.cfg.evaluate_base and dlon == problem.base:

@@ -62,7 +62,7 @@ def header(result: CalibrateResult, command: str) -> str:
                      f"{result.base['joint_excursion_rad']:.4f} rad")
     s = p.cfg.stdlo
     lines.append(f"stiff DLO: {s.n_perturbations} perturbations of ±{s.amplitude_rad:g} rad "
-                 f"settle within {s.tol_m * 1e3:g} mm in {s.settle_s:g} s: worst "
+                 f"settle within {s.tol_m * 1e3:g} mm in {s.settle_s:g} s and stay: worst "
                  f"{b['stdlo_worst_m'] * 1e3:.3f} mm")
     lines.append("parameters: " + ", ".join(f"{k} {v:g}" for k, v in
                                            b["rounded_params"].items()))

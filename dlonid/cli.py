@@ -457,8 +457,10 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
 @click.option("--trials", type=click.IntRange(1), help="Trials in total (a re-run with more "
               "continues the same study).")
 @click.option("--n-trajectories", type=click.IntRange(3), help="Trajectories per trial.")
-@seed_option
-@jobs_option
+@click.option("--seed", type=click.IntRange(0, 2**32 - 1), help="Root seed of the trials' "
+              "samplers and of every trial's collection [default: the file's, 0].")
+@click.option("--jobs", "-j", type=click.IntRange(1, 256), help="Worker processes of each "
+              "trial's collection [default: the file's, 1].")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the calibrated DLON here (e.g. configs/dlon/NAME.yaml).")
 @click.pass_context

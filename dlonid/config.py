@@ -695,6 +695,8 @@ class StDloCheckConfig(Strict):
     amplitude_rad: PosFloat = 0.15
     settle_s: PosFloat = 10.0
     tol_m: PosFloat = 0.002
+    hold_s: NonNegFloat | None = Field(None, description="it must stay within tol_m this long "
+                                       "after settle_s, s (None: settle_s / 2)")
     seed: Annotated[int, Field(ge=0)] = 0
 
 

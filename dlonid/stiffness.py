@@ -2,7 +2,9 @@
 
 :func:`check_stiff_dlo` measures it the way the paper defines a StDLO: hold one terminal fixed,
 start the DLON from random joint perturbations about its rest shape, let it go, and require every
-free terminal to come back to within ``tol_m`` of the same equilibrium within ``settle_s``. The
+free terminal to come back to within ``tol_m`` of the same equilibrium within ``settle_s`` and
+stay there (checked over a further ``hold_s``: an oscillating DLON that merely passes near the
+equilibrium at ``settle_s`` does not settle). The
 equilibrium is the rest shape held at the same pose (no spring is loaded there, so it is a
 stationary state; the check also simulates it and records how far it drifts). A DLON that
 diverges fails, with the reason recorded; nothing is raised for a failing DLON.
@@ -32,17 +34,19 @@ class StDloResult:
 
     Attributes
     ----------
-    passed : every perturbation settled within ``tol_m`` by ``settle_s`` (and nothing diverged).
-    deviations_m : (n_perturbations,) worst free-terminal distance from the equilibrium at
-        ``settle_s``, m (NaN after a divergence).
+    passed : every perturbation settled within ``tol_m`` by ``settle_s`` and stayed there until
+        ``settle_s + hold_s`` (and nothing diverged).
+    deviations_m : (n_perturbations,) worst free-terminal distance from the equilibrium over
+        [``settle_s``, ``settle_s + hold_s``], m (NaN after a divergence).
     initial_deviations_m : (n_perturbations,) the same at the start: how far the perturbation
         moved the free terminals, m.
     settle_times_s : (n_perturbations,) first time from which the worst distance stays within
-        ``tol_m`` until ``settle_s``, s; NaN if it never does.
-    angle_deviations_rad : (n_perturbations,) worst free-terminal angle error at ``settle_s``.
+        ``tol_m`` until ``settle_s + hold_s``, s; NaN if it is not within at the end.
+    angle_deviations_rad : (n_perturbations,) worst free-terminal angle error at the end.
     equilibrium : (n_terminals, 3) the equilibrium terminal poses [x, y, theta] (m, rad).
-    curves_m : (n_perturbations, settle_s * SAMPLE_HZ + 1) worst free-terminal distance from the
-        equilibrium at t = 0, 1 / SAMPLE_HZ, ..., settle_s, m (NaN after a divergence).
+    curves_m : (n_perturbations, (settle_s + hold_s) * SAMPLE_HZ + 1) worst free-terminal
+        distance from the equilibrium at t = 0, 1 / SAMPLE_HZ, ..., settle_s + hold_s, m (NaN
+        after a divergence).
     equilibrium_drift_m : how far the free terminals of the unperturbed rest shape moved in
         ``DRIFT_S`` (a stationary state: ~0).
     reason : why it failed ("" when passed).
@@ -61,14 +65,15 @@ class StDloResult:
 
     @property
     def worst_m(self) -> float:
-        """Worst deviation over the perturbations at ``settle_s``, m (inf after a divergence)."""
+        """Worst deviation over the perturbations after ``settle_s``, m (inf after a
+        divergence)."""
         d = self.deviations_m
         return float(np.inf) if d.size == 0 or np.isnan(d).any() else float(d.max())
 
     def deviation_at(self, t_s: float) -> np.ndarray:
         """(n_perturbations,) worst free-terminal distance at the sample nearest ``t_s``, m."""
         n = self.curves_m.shape[1] - 1
-        i = min(max(int(round(t_s / self.settings["settle_s"] * n)), 0), n)
+        i = min(max(int(round(t_s * SAMPLE_HZ)), 0), n)
         return self.curves_m[:, i]
 
     def summary(self) -> dict:
@@ -103,19 +108,20 @@ def _settle_curve(sim: DlonSim, y_eq: np.ndarray, free: list[int], settle_s: flo
     return np.array(dist), _free_distance(sim.observe(), y_eq, free)[1]
 
 
-def _settle_time(curve: np.ndarray, tol_m: float, settle_s: float) -> float:
-    """First sample time from which ``curve`` stays within ``tol_m``; NaN if its last is not."""
+def _settle_time(curve: np.ndarray, tol_m: float) -> float:
+    """First sample time from which ``curve`` (at SAMPLE_HZ) stays within ``tol_m``; NaN if its
+    last sample is not."""
     above = np.flatnonzero(curve > tol_m)
     if above.size and above[-1] == curve.size - 1:
         return math.nan
     first = 0 if not above.size else above[-1] + 1
-    return float(first * settle_s / (curve.size - 1))
+    return float(first / SAMPLE_HZ)
 
 
 def check_stiff_dlo(dlon: DlonConfig, sim_cfg: SimConfig, *, held: int = 0,
                     n_perturbations: int = 3, amplitude_rad: float = 0.15,
-                    settle_s: float = 10.0, tol_m: float = 0.002, seed: int = 0
-                    ) -> StDloResult:
+                    settle_s: float = 10.0, tol_m: float = 0.002, hold_s: float | None = None,
+                    seed: int = 0) -> StDloResult:
     """Is ``dlon`` a stiff DLON? Its free terminals return to one equilibrium after perturbations.
 
     Parameters
@@ -125,7 +131,9 @@ def check_stiff_dlo(dlon: DlonConfig, sim_cfg: SimConfig, *, held: int = 0,
     n_perturbations : random starts; each draws every joint angle uniformly from
         rest ± ``amplitude_rad`` (clipped to 95 % of the joint's limit).
     settle_s : time allowed to come back, s (the paper's definition: 10 s).
-    tol_m : allowed distance of every free terminal from the equilibrium at ``settle_s``, m.
+    tol_m : allowed distance of every free terminal from the equilibrium from ``settle_s`` on, m.
+    hold_s : how long after ``settle_s`` it must stay within ``tol_m``, s (default
+        ``settle_s / 2``).
     seed : seed of the perturbations.
 
     Returns
@@ -133,9 +141,12 @@ def check_stiff_dlo(dlon: DlonConfig, sim_cfg: SimConfig, *, held: int = 0,
     StDloResult; ``passed`` is False (with ``reason``) if any perturbation stays farther than
     ``tol_m`` or the simulation diverges.
     """
-    if n_perturbations < 1 or settle_s <= 0 or tol_m <= 0 or amplitude_rad <= 0:
-        raise InputError("check_stiff_dlo needs n_perturbations >= 1 and positive settle_s, "
-                         "tol_m and amplitude_rad")
+    hold_s = settle_s / 2 if hold_s is None else hold_s
+    if n_perturbations < 1 or settle_s <= 0 or tol_m <= 0 or amplitude_rad <= 0 or hold_s < 0:
+        raise InputError("check_stiff_dlo needs n_perturbations >= 1, positive settle_s, "
+                         "tol_m and amplitude_rad, and hold_s >= 0")
+    end_s = settle_s + hold_s
+    i_settle = int(round(settle_s * SAMPLE_HZ))
     model = build_model(dlon, 1.0 / sim_cfg.rate_hz)
     if not 0 <= held < model.n_terminals:
         raise InputError(f"held terminal {held}: the DLON has {model.n_terminals} terminals")
@@ -144,9 +155,9 @@ def check_stiff_dlo(dlon: DlonConfig, sim_cfg: SimConfig, *, held: int = 0,
     rng = np.random.default_rng(seed)
     n = n_perturbations
     dev, dev0, times, ang = (np.full(n, np.nan) for _ in range(4))
-    curves = np.full((n, max(1, int(round(settle_s * SAMPLE_HZ))) + 1), np.nan)
+    curves = np.full((n, max(1, int(round(end_s * SAMPLE_HZ))) + 1), np.nan)
     settings = {"held": held, "n_perturbations": n, "amplitude_rad": amplitude_rad,
-                "settle_s": settle_s, "tol_m": tol_m, "seed": seed}
+                "settle_s": settle_s, "hold_s": hold_s, "tol_m": tol_m, "seed": seed}
     y_eq, drift, reason = np.full((model.n_terminals, 3), np.nan), math.nan, ""
     with DlonSim(model, sim_cfg) as sim:
         try:
@@ -157,10 +168,10 @@ def check_stiff_dlo(dlon: DlonConfig, sim_cfg: SimConfig, *, held: int = 0,
                 dq = np.clip(rng.uniform(-amplitude_rad, amplitude_rad, model.n_joints),
                              -0.95 * limits, 0.95 * limits)
                 sim.reset(q=model.rest_q + dq, hold=held, hold_pose=y_eq[held])
-                curve, ang[i] = _settle_curve(sim, y_eq, free, settle_s)
+                curve, ang[i] = _settle_curve(sim, y_eq, free, end_s)
                 curves[i] = curve
-                dev0[i], dev[i] = curve[0], curve[-1]
-                times[i] = _settle_time(curve, tol_m, settle_s)
+                dev0[i], dev[i] = curve[0], curve[i_settle:].max()
+                times[i] = _settle_time(curve, tol_m)
         except DivergenceError as exc:
             reason = f"diverged: {exc}"
     if not reason and drift > tol_m:
@@ -169,7 +180,8 @@ def check_stiff_dlo(dlon: DlonConfig, sim_cfg: SimConfig, *, held: int = 0,
     if not reason and np.nanmax(dev) > tol_m:
         worst = int(np.nanargmax(dev))
         reason = (f"perturbation {worst} is still {dev[worst] * 1e3:.2f} mm from the equilibrium "
-                  f"after {settle_s:g} s (tolerance {tol_m * 1e3:g} mm)")
+                  f"after {settle_s:g} s (worst over {settle_s:g}-{end_s:g} s; tolerance "
+                  f"{tol_m * 1e3:g} mm)")
     return StDloResult(passed=not reason, deviations_m=dev, initial_deviations_m=dev0,
                        settle_times_s=times, angle_deviations_rad=ang, equilibrium=y_eq,
                        curves_m=curves, equilibrium_drift_m=drift, reason=reason, settings=settings)

@@ -2,10 +2,10 @@
 
 The paper's definition as issue #11 states it: from random joint perturbations of ±0.15 rad with
 the held terminal fixed, every free terminal returns to within 2 mm of the same equilibrium
-within 10 s. Measured here (3 perturbations, seed 0): tree4 settles in 1.3–2.0 s; paper3 (a
-relaxation time of about 4 s) is still 6–13 mm away after 10 s and within 0.15 mm after 30 s,
-so it meets the property only with 30 s; a floppy paper3 (EI × 1e-4) has barely moved back
-(84–234 mm) after 10 s.
+within 10 s (and stays within it for 5 s more). Measured here (3 perturbations, seed 0): tree4
+settles in 1.3–2.0 s; paper3 (a relaxation time of about 4 s) is still 6–13 mm away after 10 s
+and within 0.15 mm after 30 s, so it meets the property only with 30 s; a floppy paper3
+(EI × 1e-4) has barely moved back (84–234 mm) after 10 s.
 """
 
 from pathlib import Path
@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dlonid.calibrate import candidate
 from dlonid.config import DlonConfig, load_dlon
 from dlonid.errors import InputError
 from dlonid.stiffness import check_stiff_dlo
@@ -20,6 +21,8 @@ from dlonid.stiffness import check_stiff_dlo
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 #: Shipped DLONs that meet the paper's definition (10 s, 2 mm).
 STIFF = ["tree4"]
+#: Shipped DLONs that settle within 2 mm only in 30 s (relaxation times of about 4 s).
+SLOW = ["paper3"]
 
 
 def _scaled(dlon: DlonConfig, factor: float) -> DlonConfig:
@@ -31,7 +34,7 @@ def _scaled(dlon: DlonConfig, factor: float) -> DlonConfig:
 
 def test_every_shipped_dlon_is_listed():
     shipped = sorted(p.stem for p in (CONFIGS / "dlon").glob("*.yaml"))
-    assert shipped == sorted([*STIFF, "paper3"])
+    assert shipped == sorted([*STIFF, *SLOW, "paper3_cal"])
 
 
 @pytest.mark.parametrize("name", STIFF)
@@ -47,16 +50,36 @@ def test_shipped_dlon_is_stiff(name, sim_cfg):
     assert r.equilibrium.shape == (dlon.n_terminals, 3)
 
 
-def test_paper3_needs_30_s(paper_dlon, sim_cfg):
-    """paper3 relaxes with a time constant of about 4 s: not a StDLO by the 10 s definition,
-    one with 30 s."""
-    r10 = check_stiff_dlo(paper_dlon, sim_cfg, seed=0)
+@pytest.mark.parametrize("name", SLOW)
+def test_slow_dlon_needs_30_s(name, sim_cfg):
+    """paper3 (and paper3_cal30, calibrated under a 30 s settle) relax with time constants of
+    seconds: not StDLOs by the 10 s definition, StDLOs with 30 s."""
+    dlon, _ = load_dlon(CONFIGS / "dlon" / f"{name}.yaml")
+    r10 = check_stiff_dlo(dlon, sim_cfg, seed=0)
     assert not r10.passed and "after 10 s" in r10.reason
-    assert 0.004 < r10.worst_m < 0.03
-    r30 = check_stiff_dlo(paper_dlon, sim_cfg, seed=0, settle_s=30.0)
+    r30 = check_stiff_dlo(dlon, sim_cfg, seed=0, settle_s=30.0)
     assert r30.passed, r30.reason
-    assert np.all((r30.settle_times_s > 10.0) & (r30.settle_times_s < 25.0))
-    np.testing.assert_allclose(r30.deviation_at(10.0), r10.deviations_m, rtol=1e-9)
+    assert np.all((r30.settle_times_s > 10.0) & (r30.settle_times_s < 30.0))
+    n = r10.curves_m.shape[1]  # 0-15 s: 10 s and the 5 s it must stay within 2 mm
+    np.testing.assert_allclose(r30.curves_m[:, :n], r10.curves_m, rtol=1e-9)
+
+
+def test_paper3_is_6_to_13_mm_off_after_10_s(paper_dlon, sim_cfg):
+    r = check_stiff_dlo(paper_dlon, sim_cfg, seed=0)
+    assert 0.005 < r.worst_m < 0.015
+
+
+def test_an_oscillation_passing_the_equilibrium_at_10_s_fails(paper_dlon, sim_cfg):
+    """A lightly damped candidate of the first calibration (drag 0.42): 0.09-0.2 mm from the
+    equilibrium at 10 s, but swinging through it, 3-11 mm over 10-15 s. It does not settle."""
+    params = {"stiffness_scale": 1.443, "damping_scale": 0.1611, "drag_linear": 0.4196,
+              "drag_angular": 0.5459, "friction_scale": 0.3119, "joint_limit_deg": 48.29,
+              "stiffness_ratio.b": 0.294, "stiffness_ratio.c": 0.8266}
+    r = check_stiff_dlo(candidate(paper_dlon, params), sim_cfg, seed=0)
+    assert (r.deviation_at(10.0) < 0.0005).all()
+    assert not r.passed and r.worst_m > 0.002
+    assert np.all(r.settle_times_s > 10.0)
+    assert check_stiff_dlo(candidate(paper_dlon, params), sim_cfg, seed=0, hold_s=0.0).passed
 
 
 def test_floppy_dlon_fails(paper_dlon, sim_cfg):
