@@ -20,9 +20,9 @@ from dlonid.stiffness import check_stiff_dlo
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 #: Shipped DLONs that meet the paper's definition (10 s, 2 mm).
-STIFF = ["tree4"]
+STIFF = ["tree4", "paper3_cal"]
 #: Shipped DLONs that settle within 2 mm only in 30 s (relaxation times of about 4 s).
-SLOW = ["paper3"]
+SLOW = ["paper3", "paper3_cal30"]
 
 
 def _scaled(dlon: DlonConfig, factor: float) -> DlonConfig:
@@ -34,7 +34,7 @@ def _scaled(dlon: DlonConfig, factor: float) -> DlonConfig:
 
 def test_every_shipped_dlon_is_listed():
     shipped = sorted(p.stem for p in (CONFIGS / "dlon").glob("*.yaml"))
-    assert shipped == sorted([*STIFF, *SLOW, "paper3_cal"])
+    assert shipped == sorted([*STIFF, *SLOW])
 
 
 @pytest.mark.parametrize("name", STIFF)
