@@ -28,7 +28,7 @@ STUDY = str(ROOT / "configs" / "study" / "paper.yaml")
 #: A tiny calibration (~10 s a trial): 3 trajectories of 5 s, 2 perturbations, a stiffness-only
 #: search. paper3 on this protocol: R² 0.61 / -1.17 (its start-up transient dominates 5 s);
 #: stiffer candidates move more rigidly, towards the target 0.99 / 0.95 (measured: EI x 3.5,
-#: 0.98 / 0.82). The base, two trials and a resumed third take ~50 s on a busy machine.
+#: 0.98 / 0.82). The base, two trials and a resumed third: 23 s at a load of 2, 49 s at 7.
 TINY = {
     "name": "tiny_cal", "n_trials": 2, "n_startup_trials": 2, "seed": 1,
     "targets": {"r2_trans": 0.99, "r2_rot": 0.95},
@@ -138,7 +138,6 @@ def _rows(text: str) -> list[dict]:
     return list(csv.DictReader(text.splitlines()))
 
 
-@pytest.mark.slow
 def test_calibration_moves_r2_towards_the_target(tiny_run):
     work, _, _ = tiny_run
     m = json.loads((work / "calibrate" / "metrics.json").read_text())
@@ -150,7 +149,6 @@ def test_calibration_moves_r2_towards_the_target(tiny_run):
     assert m["n_complete"] == 3 and m["seed"] == 1
 
 
-@pytest.mark.slow
 def test_resume_keeps_the_first_trials(tiny_run):
     work, trials_2, _ = tiny_run
     before = _rows(trials_2)
@@ -163,7 +161,6 @@ def test_resume_keeps_the_first_trials(tiny_run):
     assert len(optuna.get_all_study_summaries(storage)) == 1
 
 
-@pytest.mark.slow
 def test_written_dlon_is_valid_and_says_what_it_is(tiny_run):
     work, _, out = tiny_run
     path = work / "calibrate" / "tiny_cal.yaml"
