@@ -250,11 +250,10 @@ def _open_study(url: str, name: str) -> optuna.Study:
     return study
 
 
-def _run_trial(study: optuna.Study, problem: CalibrateProblem, k: int) -> None:
+def _run_trial(name: str, url: str, problem: CalibrateProblem, k: int) -> None:
     sampler = optuna.samplers.TPESampler(seed=trial_seed(problem.cfg.seed, k), multivariate=True,
                                          n_startup_trials=problem.cfg.n_startup_trials)
-    study = optuna.load_study(study_name=study.study_name, storage=study._storage,
-                              sampler=sampler)
+    study = optuna.load_study(study_name=name, storage=storage(url), sampler=sampler)
     trial = study.ask()
     trial.set_user_attr("k", k)
     t0 = time.monotonic()
@@ -277,9 +276,10 @@ def _run_trial(study: optuna.Study, problem: CalibrateProblem, k: int) -> None:
              if result["feasible"] else result["reason"][:120], result["seconds_total"])
 
 
-def run_trials(study: optuna.Study, problem: CalibrateProblem,
+def run_trials(study: optuna.Study, url: str, problem: CalibrateProblem,
                progress: Callable[[int, int], None] | None = None) -> int:
-    """Run trials until ``cfg.n_trials`` are complete; returns how many this call ran."""
+    """Run trials until ``cfg.n_trials`` are complete in ``study`` (stored at ``url``); returns
+    how many this call ran."""
     n, ran = problem.cfg.n_trials, 0
     while True:
         trials = study.get_trials(deepcopy=False)
@@ -288,7 +288,7 @@ def run_trials(study: optuna.Study, problem: CalibrateProblem,
             progress(min(done, n), n)
         if done >= n:
             return ran
-        _run_trial(study, problem, done)
+        _run_trial(study.study_name, url, problem, done)
         ran += 1
 
 
@@ -331,7 +331,7 @@ def calibrate(problem: CalibrateProblem, folder: Path,
                          problem.base.name)
                 base = evaluate(problem.base, problem)
                 study.set_user_attr("base", base)
-        ran = run_trials(study, problem, progress)
+        ran = run_trials(study, url, problem, progress)
         best = _best(study)
         dlon = candidate(problem.base, best.user_attrs["rounded_params"], problem.cfg.name)
         scores = {"number": best.number, "value": best.value, "params": dict(best.params),
