@@ -43,7 +43,7 @@ def _variant(base: DlonConfig, ei: float, drag: float) -> DlonConfig:
 
 def scan_one(dlon: DlonConfig, sim_cfg: SimConfig) -> dict:
     st = check_stiff_dlo(dlon, sim_cfg, held=0, n_perturbations=3, settle_s=max(SETTLE_S),
-                         seed=0)
+                         hold_s=0.0, seed=0)
     if st.reason.startswith("diverged"):
         raise DivergenceError(st.reason)
     out: dict = {f"settle_{t}s_mm": 1e3 * st.deviation_at(t).max() for t in SETTLE_S}
