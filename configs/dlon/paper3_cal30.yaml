@@ -1,5 +1,8 @@
 # Calibrated DLON paper3_cal30: made by `dlonid calibrate` from paper3.
 # command: dlonid calibrate --study paper --targets paper3_settle30 --workdir data/calibrate-paper3-30
+# (with the first configs/calibrate/paper3_settle30.yaml, commit 933836e: 8 trajectories a
+#  trial, paper3.yaml's ranges; the narrowed 24-trajectory search since found 0.962 / 0.724 on
+#  60 trajectories, this DLON 0.954 / 0.650, so this one is kept)
 # date: 2026-12-15 15:01 UTC; seed 0; best of 40 trials (trial 17, D = 0.366)
 # protocol: 8 trajectories x 15 s (trim 1-4 s), held terminal 0, u in [-0.05, -0.05, -0.15] .. [0.05, 0.05, 0.15]
 # rigid-body R² of ydot (as fit-sindy reports it), target -> reached on the protocol:
