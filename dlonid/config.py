@@ -622,7 +622,6 @@ def config_sha256(obj: Any) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-
 # ----------------------------------------------------------------------------- calibrate
 class CalibrateTargets(Strict):
     """Behaviour a calibrated DLON should show: the rigid-body R² of ẏ as fit-sindy reports it
