@@ -21,7 +21,7 @@ from optuna.trial import TrialState
 log = logging.getLogger("dlonid")
 
 #: Stable per-study codes for seed derivation (never ``hash()``, which is salted).
-ROLE_CODES = {"h": 1, "H": 2, "sindy": 3}
+ROLE_CODES = {"h": 1, "H": 2, "sindy": 3, "calibrate": 11}
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
 ACTIVE = (TrialState.RUNNING, TrialState.WAITING)
 
