@@ -4,10 +4,13 @@ a reader sees either the previous complete file or the new complete file, never 
 
 from __future__ import annotations
 
+import json
+import math
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from dlonid.errors import InputError
 from dlonid.paths import make_dir
@@ -50,3 +53,24 @@ def write_bytes(path: Path | str, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with numpy scalars as Python numbers and non-finite floats (NaN, ±inf) as None,
+    recursively (keys as strings), so that it is strict JSON."""
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def write_json(path: Path | str, obj: Any) -> None:
+    """Write ``obj`` atomically as pretty, key-sorted, strict JSON (see :func:`json_safe`):
+    the one JSON writer of every stage's metrics."""
+    write_text(path, json.dumps(json_safe(obj), indent=2, sort_keys=True, allow_nan=False)
+               + "\n")

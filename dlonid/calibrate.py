@@ -285,6 +285,7 @@ class CalibrateResult:
     base: dict[str, Any] | None
     study: optuna.Study
     problem: CalibrateProblem
+    new_trials: int = 0
 
 
 def _best(study: optuna.Study) -> optuna.trial.FrozenTrial:
@@ -294,7 +295,7 @@ def _best(study: optuna.Study) -> optuna.trial.FrozenTrial:
         raise RunError("calibrate: no trial gave a stiff, non-diverging DLON; widen the search "
                        "(stiffer, less drag) or raise the trial budget (--trials); trials.csv "
                        "says why each failed")
-    return min(feasible, key=lambda t: (t.value, t.number))
+    return min(feasible, key=lambda t: (t.value, t.user_attrs["k"]))
 
 
 def calibrate(problem: CalibrateProblem, folder: Path,
@@ -320,13 +321,13 @@ def calibrate(problem: CalibrateProblem, folder: Path,
         ran = run_trials(study, url, problem, progress)
         best = _best(study)
         dlon = candidate(problem.base, best.user_attrs["rounded_params"], problem.cfg.name)
-        scores = {"number": best.number, "value": best.value, "params": dict(best.params),
+        scores = {"number": best.user_attrs["k"], "value": best.value, "params": dict(best.params),
                   "rounded_params": best.user_attrs["rounded_params"],
                   **{k: best.user_attrs.get(k) for k in ("r2_trans", "r2_rot",
                                                          "joint_excursion_rad",
-                                                         "stdlo_worst_m")},
-                  "trials_this_run": ran}
-    return CalibrateResult(dlon=dlon, best=scores, base=base, study=study, problem=problem)
+                                                         "stdlo_worst_m")}}
+    return CalibrateResult(dlon=dlon, best=scores, base=base, study=study, problem=problem,
+                           new_trials=ran)
 
 
 def load_config(targets: str | None, overrides: dict[str, Any]) -> CalibrateConfig:

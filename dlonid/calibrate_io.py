@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -14,7 +13,7 @@ from typing import Any
 import yaml
 from optuna.trial import TrialState
 
-from dlonid.atomic import write_text
+from dlonid.atomic import write_json, write_text
 from dlonid.calibrate import CalibrateResult
 
 TRIAL_COLUMNS = ("number", "state", "value", "feasible", "r2_trans", "r2_rot",
@@ -81,15 +80,17 @@ def _complete(result: CalibrateResult) -> list:
 
 
 def trials_csv(result: CalibrateResult) -> str:
-    """One row per trial: state, value, the measured targets, the reason, the parameters."""
-    trials = result.study.get_trials(deepcopy=False)
+    """One row per complete trial in index order: ``number`` is the trial index k (an
+    interrupted trial is redone with the same k, so the file does not depend on interruptions),
+    value, the measured targets, the reason, the parameters."""
+    trials = sorted(_complete(result), key=lambda t: t.user_attrs["k"])
     names = sorted({k for t in trials for k in t.params})
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow([*TRIAL_COLUMNS, *names])
     for t in trials:
         a = t.user_attrs
-        w.writerow([t.number, t.state.name, "" if t.value is None else f"{t.value:.6g}",
+        w.writerow([a["k"], t.state.name, "" if t.value is None else f"{t.value:.6g}",
                     *(a.get(k, "") for k in TRIAL_COLUMNS[3:]),
                     *(a.get("rounded_params", {}).get(n, "") for n in names)])
     return buf.getvalue()
@@ -108,6 +109,7 @@ def metrics(result: CalibrateResult, command: str) -> dict[str, Any]:
         "n_complete": len(complete),
         "n_feasible": sum(bool(t.user_attrs.get("feasible")) for t in complete),
         "n_failed": sum(t.state == TrialState.FAIL for t in trials),
+        "new_trials": result.new_trials,
         "trial_seconds_median": sorted(seconds)[len(seconds) // 2] if seconds else None,
         "protocol": p.collect.model_dump(mode="json"),
         "config": p.cfg.model_dump(mode="json"),
@@ -125,6 +127,5 @@ def write_outputs(result: CalibrateResult, folder: Path, command: str,
     if out is not None:
         write_text(Path(out), text)
     write_text(folder / "trials.csv", trials_csv(result))
-    write_text(folder / "metrics.json",
-               json.dumps(metrics(result, command), indent=2, sort_keys=True) + "\n")
+    write_json(folder / "metrics.json", metrics(result, command))
     return path

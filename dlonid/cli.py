@@ -6,7 +6,6 @@ Exit codes: 0 success, 1 a failure while running, 2 bad usage or bad input, 130 
 
 from __future__ import annotations
 
-import json
 import logging
 import sys
 import time
@@ -162,9 +161,9 @@ def _workdir(study_name: str, workdir: Path | None, check: bool = True) -> Path:
 
 
 def _write_json(path: Path, obj: Any) -> None:
-    from dlonid.atomic import write_text
+    from dlonid.atomic import write_json
 
-    write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
+    write_json(path, obj)
 
 
 def _dataset_stage(study_name: str, workdir: Path | None, overrides: dict[str, Any]
@@ -517,6 +516,7 @@ def calibrate(ctx: click.Context, study_name: str, workdir: Path | None, dlon_na
     from dlonid.calibrate import calibrate as run_calibrate
     from dlonid.calibrate_io import write_outputs
     from dlonid.config import load_dlon
+    from dlonid.paths import check_output_dir
     from dlonid.progress import progress
 
     cfg = load_config(targets_file, {"targets.r2_trans": r2_trans, "targets.r2_rot": r2_rot,
@@ -528,6 +528,8 @@ def calibrate(ctx: click.Context, study_name: str, workdir: Path | None, dlon_na
     problem = CalibrateProblem(base=base, sim=study.config.sim,
                                collect=protocol_collect(study.config.collect, cfg), cfg=cfg)
     folder = _workdir(study.config.name, workdir) / "calibrate"
+    if out is not None:  # before the first trial, not after an hour of them
+        check_output_dir(out.parent, "folder of --out")
     command = (shlex.join(["dlonid", *sys.argv[1:]]) if Path(sys.argv[0]).name == "dlonid"
                else f"dlonid calibrate (called from {Path(sys.argv[0]).name})")
     log.info("calibrating %s for R² %g / %g on %d trajectories x %g s per trial, %d trials, "

@@ -757,8 +757,8 @@ class StDloCheckConfig(Strict):
 class CalibrateConfig(Strict):
     """`dlonid calibrate`: search a DLON's material for target behaviour (issue #11)."""
 
-    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.-]+$",
-                             description="name of the calibrated DLON (None: <base>_cal)")
+    name: SafeName | None = Field(None, description="name of the calibrated DLON (None: "
+                                  "<base>_cal); it becomes a file name")
     n_trials: Annotated[int, Field(ge=1)] = 30
     n_startup_trials: Annotated[int, Field(ge=0)] = Field(8, description="random trials "
                                                           "before TPE models")

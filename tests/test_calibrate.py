@@ -64,6 +64,25 @@ def test_bad_targets_exit_2(tmp_path, args, words):
     assert not (tmp_path / "calibrate" / "optuna.db").exists()
 
 
+@pytest.mark.parametrize("name", ["../escape", "a.b", "", "a b"])
+def test_unsafe_calibrated_name_is_refused_before_any_trial(tmp_path, name):
+    f = tmp_path / "t.yaml"
+    f.write_text(yaml.safe_dump({**TINY, "name": name}))
+    r = _invoke("--targets", str(f), "--workdir", str(tmp_path / "w"))
+    assert r.exit_code == 2 and "name" in r.output, r.output
+    assert not (tmp_path / "w").exists()
+
+
+def test_out_under_a_file_is_refused_before_any_trial(tmp_path):
+    f = tmp_path / "t.yaml"
+    f.write_text(yaml.safe_dump(TINY))
+    (tmp_path / "file").write_text("x")
+    r = _invoke("--targets", str(f), "--workdir", str(tmp_path / "w"), "--out",
+                str(tmp_path / "file" / "x.yaml"))
+    assert r.exit_code == 2 and "file" in r.output, r.output
+    assert not (tmp_path / "w" / "calibrate" / "optuna.db").exists()
+
+
 def test_targets_file_and_overrides(tmp_path):
     f = tmp_path / "t.yaml"
     f.write_text(yaml.safe_dump({"targets": {"r2_trans": 0.9, "r2_rot": 0.5}, "n_trials": 7}))

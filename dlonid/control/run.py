@@ -18,7 +18,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from dlonid.atomic import atomic_path, write_text
+from dlonid.atomic import atomic_path, write_json
 from dlonid.config import (
     DlonConfig,
     InstallConfig,
@@ -247,5 +247,5 @@ def update_metrics(path: Path, key: str, runs: dict[str, InstallRun | dict],
     with exclusive(path.with_name(".metrics.lock"), "run-install", wait=True):
         metrics = merge_metrics(path, key, runs, only=only)
         metrics["provenance"] = provenance
-        write_text(path, json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+        write_json(path, metrics)
     return metrics

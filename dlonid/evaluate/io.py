@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from pathlib import Path
 from typing import Any
 
-from dlonid.atomic import write_text
+from dlonid.atomic import write_json, write_text
 
 
 def _fmt(v: Any) -> Any:
@@ -31,25 +30,6 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     for r in rows:
         w.writerow({k: _fmt(v) for k, v in r.items()})
     write_text(path, buf.getvalue())
-
-
-def json_safe(obj: Any) -> Any:
-    """Numpy scalars to Python, non-finite floats to None (JSON has no NaN or inf)."""
-    if isinstance(obj, dict):
-        return {str(k): json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
-def write_json(path: Path, obj: Any) -> None:
-    """Pretty, key-sorted, strict JSON (numpy scalars converted, NaN/inf as null)."""
-    write_text(path, json.dumps(json_safe(obj), indent=2, sort_keys=True, allow_nan=False)
-                 + "\n")
 
 
 def write_composite(result: Any, out_dir: Path, provenance: dict[str, Any]) -> Path:

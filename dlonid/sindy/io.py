@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dlonid.atomic import write_text
+from dlonid.atomic import json_safe, write_json, write_text
 from dlonid.sindy.fit import SindyResult
 from dlonid.sindy.rigid import ESTIMATES
 
@@ -41,19 +40,6 @@ def _csv(rows: list[list[Any]]) -> str:
 
 def _fmt(v: float) -> str | float:
     return "" if not math.isfinite(v) else repr(float(v))
-
-
-def json_safe(obj: Any) -> Any:
-    """Replace non-finite floats (NaN, ±inf) by None, recursively, so the JSON is strict."""
-    if isinstance(obj, dict):
-        return {k: json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [json_safe(v) for v in obj]
-    if isinstance(obj, float | np.floating):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
 
 
 def equations_text(result: SindyResult, precision: int = 4) -> str:
@@ -116,5 +102,5 @@ def write_artifacts(result: SindyResult, out: Path, extra_metrics: dict[str, Any
     write_text(out / "trials.csv", _csv(rows))
 
     metrics = json_safe({**result.metrics, **extra_metrics})
-    write_text(out / "metrics.json", json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    write_json(out / "metrics.json", metrics)
 
