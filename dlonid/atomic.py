@@ -1,6 +1,7 @@
 """Atomic file writes: every artifact is written to a temporary name beside it and renamed, so
 a reader sees either the previous complete file or the new complete file, never half of one
-(SPEC S9). The temporary name is ``.<name>.tmp-<pid>``; it is removed if writing fails."""
+(docs/architecture.md#atomic-writes). The temporary name is ``.<name>.tmp-<pid>``; it is removed if
+writing fails."""
 
 from __future__ import annotations
 

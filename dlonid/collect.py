@@ -1,4 +1,5 @@
-"""Stage ``collect`` (paper SIII-A, SPEC S3): simulated trajectories -> a dataset.
+"""Stage ``collect`` (paper SIII-A, docs/methods.md#collection): simulated trajectories -> a
+dataset.
 
 Per trajectory: reset to the same initial configuration, hold one terminal, apply a constant u
 drawn uniformly from the box U for ``duration_s`` at the simulation rate, record terminal poses
@@ -8,7 +9,8 @@ trajectory) and keep a fixed length.
 
 :func:`simulate_trajectory` is a pure function (configs, index, seed) -> arrays, so any executor
 can run it; :func:`collect` runs it over local processes (the default) or a Dask cluster
-(SPEC S10: ``executor="dask"``, a scheduler address or a local ``Client()``), with a resumable
+(docs/architecture.md#executors: ``executor="dask"``, a scheduler address or a local ``Client()``),
+with a resumable
 store. The arrays do not depend on the executor or the number of workers.
 """
 

@@ -190,7 +190,7 @@ class NoiseConfig(Strict):
 
 
 class CollectConfig(Strict):
-    """`dlonid collect`: paper SIII-A, SPEC S3."""
+    """`dlonid collect`: paper SIII-A, docs/methods.md#collection."""
 
     n_trajectories: Annotated[int, Field(ge=3)] = 300
     duration_s: PosFloat = 15.0
@@ -258,7 +258,8 @@ class MapsSearchSpace(Strict):
 
 
 class MapsConfig(Strict):
-    """`dlonid fit-maps`: the output map ĥ and its inverse Ĥ (paper SIII-B, SPEC S4)."""
+    """`dlonid fit-maps`: the output map ĥ and its inverse Ĥ (paper SIII-B,
+    docs/methods.md#output-maps)."""
 
     n_trials: Annotated[int, Field(ge=1)] = Field(30, description="Optuna trials per network")
     timeout_s: PosFloat | None = Field(None, description="wall-time budget of the whole stage, "
@@ -282,7 +283,8 @@ class MapsConfig(Strict):
 # ----------------------------------------------------------------------------- fit-sindy
 class SindyConfig(Strict):
     """`dlonid fit-sindy`: sparse output dynamics and the rigid-body term (paper SIII-C,
-    SPEC S5). Units of lambda: see dlonid/sindy/optimizer.py (both optimizers weigh their
+    docs/methods.md#sindy-optimizers). Units of lambda: see dlonid/sindy/optimizer.py (both
+    optimizers weigh their
     penalty against the sum of squared residuals over the training samples)."""
 
     degree: Annotated[int, Field(ge=1, le=4)] = Field(2, description="polynomial library "
@@ -319,7 +321,7 @@ GammaValue = Annotated[float, Field(gt=0, le=1)]
 
 class CompositeConfig(Strict):
     """`dlonid eval-composite`: the output-dynamics models on open-loop windows (paper SIV-B,
-    Table II; SPEC S6)."""
+    Table II; docs/methods.md#eval-composite)."""
 
     n_e_s: PosFloat = Field(1.0, description="least-squares window N_e, s: N_e = "
                             "round(n_e_s * F_c) samples (paper: N_e = F_c, one second)")
@@ -374,7 +376,8 @@ class ReceptacleConfig(Strict):
 
 
 class ProblemConfig(Strict):
-    """An installation problem (SPEC S7): a DLON, where it starts, and what surrounds it."""
+    """An installation problem (docs/methods.md#install-dlon): a DLON, where it starts, and what
+    surrounds it."""
 
     name: SafeName
     description: str = ""
@@ -405,7 +408,8 @@ INSTALL_MODELS: tuple[str, ...] = get_args(InstallModel)
 
 
 class MpcConfig(Strict):
-    """TM-MPC (paper eq. TM-MPC, SPEC S7): horizon, weights, input box U, soft constraints and
+    """TM-MPC (paper eq. TM-MPC, docs/methods.md#install-dlon): horizon, weights, input box U, soft
+    constraints and
     the solver backend. Costs are in SI units: d_beta in m^2, u in m/s and rad/s."""
 
     N: Annotated[int, Field(ge=1, le=200)] = Field(20, description="horizon, control steps")
@@ -456,7 +460,8 @@ class MpcConfig(Strict):
 
 
 class InstallConfig(Strict):
-    """`dlonid run-install`: Install-DLON (paper Algorithm 1) in simulation (SPEC S7, Table
+    """`dlonid run-install`: Install-DLON (paper Algorithm 1) in simulation
+    (docs/methods.md#install-dlon, Table
     III)."""
 
     problems: list[str] = Field(["easy", "rotated", "obstacles", "wall"], min_length=1,

@@ -50,7 +50,7 @@ def created_utc() -> str:
 
 
 def provenance(config: dict[str, Any], seed: int, **extra: Any) -> dict[str, Any]:
-    """Root attributes recording where an artifact came from (SPEC S1)."""
+    """Root attributes recording where an artifact came from (docs/architecture.md#provenance)."""
     return {
         "dlonid_version": dlonid.__version__,
         "git_commit": git_commit(),

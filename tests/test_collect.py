@@ -135,7 +135,8 @@ def test_killed_cli_run_resumes_and_is_atomic(tmp_path):
 
 
 def test_dask_executor_gives_the_same_bytes(tmp_path, tiny_study, monkeypatch):
-    """SPEC S10: the same per-trajectory function on a local Dask cluster (Client()) writes
+    """docs/architecture.md#executors: the same per-trajectory function on a local Dask cluster
+    (Client()) writes
     the same dataset file, byte for byte, as local processes (same --jobs: the resolved
     config, jobs included, is recorded in the file's provenance; SOURCE_DATE_EPOCH fixes
     its created_utc)."""

@@ -1,4 +1,4 @@
-"""Constraint values, SELECT and the TM-MPC (SPEC S7) on hand-made cases."""
+"""Constraint values, SELECT and the TM-MPC (docs/methods.md#install-dlon) on hand-made cases."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""SPEC §9 at the edges, for every stage command: a missing upstream artifact (the message names
+"""README.md#exit-codes at the edges, for every stage command: a missing upstream artifact (the
+message names
 the command that makes it), a truncated HDF5 file, another schema version, an unknown config key
 and an impossible value are refused with exit 2 and one clear message (no traceback), and
 nothing is overwritten: every file already in the work directory stays byte-identical.

@@ -1,4 +1,5 @@
-"""y_rel encoding (SPEC S4) and Table I metrics: analytic cases and properties (hypothesis)."""
+"""y_rel encoding (docs/methods.md#output-maps) and Table I metrics: analytic cases and properties
+(hypothesis)."""
 
 import numpy as np
 import pytest

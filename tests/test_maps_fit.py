@@ -47,7 +47,7 @@ def test_seeded_run_is_reproducible(smoke, tmp_path):
     a = fit_maps(smoke, cfg, seed=5, maps_dir=tmp_path / "a")
     b = fit_maps(smoke, cfg, seed=5, maps_dir=tmp_path / "b")
     assert strip_timing(a.metrics) == strip_timing(b.metrics)
-    for key in ("h", "H", "hH"):  # SPEC S11 keys, nested form
+    for key in ("h", "H", "hH"):  # docs/formats.md#maps keys, nested form
         assert {"trans_err_m", "rot_err_rad"} & set(a.metrics[key])
     assert a.metrics["n_trials"] == 4 and a.metrics["h"]["n_trials"] == 2
     c = fit_maps(smoke, cfg, seed=6, maps_dir=tmp_path / "c")

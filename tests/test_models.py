@@ -1,4 +1,5 @@
-"""The output-dynamics model library: B_rb, least squares, composite, adapters (SPEC S6)."""
+"""The output-dynamics model library: B_rb, least squares, composite, adapters
+(docs/methods.md#models)."""
 
 from __future__ import annotations
 

@@ -6,7 +6,8 @@ read here straight from the stage's files (``maps/metrics.json``, ``sindy/metric
 ``sindy/coefficients.csv``, ``composite/metrics.json``, ``install/metrics.json``, the dataset's
 attributes, ``collect.json``), not through the report's own loader; the report's formatting
 functions (:func:`~dlonid.report.tables.sci`, ``fixed``, ...) are used only to render that value,
-and the paper's values are written out here from SPEC §4–§7 rather than imported. So a cell that
+and the paper's values are written out here from docs/methods.md#paper-values rather than imported.
+So a cell that
 shows another cell's number, a wrong key, a lost sign or a swapped row fails.
 
 The last tests prove that: they mutate the page (two "ours" cells swapped) or the artifacts (a
@@ -31,7 +32,8 @@ from dlonid.report import tables as T
 
 from .test_report import page, pipeline  # noqa: F401  (fixtures)
 
-# The paper's values (SPEC §4–§7), written out independently of dlonid.report.tables.
+# The paper's values (docs/methods.md#paper-values), written out independently of
+# dlonid.report.tables.
 PAPER_T1 = [("‖ĥ(x) − y‖", "5631", "1.50e-3", "1.53e-3"),
             ("‖Ĥ(y) − x‖", "9939", "N/A", "5.19e-2"),
             ("‖ĥ(Ĥ(y)) − y‖", "N/A", "2.08e-3", "5.28e-3"),

@@ -1,4 +1,4 @@
-"""The simulated DLON behaves like a stiff DLO (SPEC S2), deterministically."""
+"""The simulated DLON behaves like a stiff DLO (docs/methods.md#simulator), deterministically."""
 
 import numpy as np
 import pytest

@@ -58,7 +58,7 @@ sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   threshold_range: [1.0e-3, 1.0]   # T, raw coefficient units (log-uniform)
   paper_trial: true          # evaluate the paper's lambda = 0.957, T = 0.108 first
   rollout_s: 11.0            # the figure's rollout; clipped to the 10.5 s trajectories
-install:                     # run-install (Table III): Install-DLON with the TM-MPC, SPEC S7
+install:                     # run-install (Table III): Install-DLON with the TM-MPC, docs/methods.md#install-dlon
   problems: [easy, rotated, obstacles, wall]   # configs/problems/NAME.yaml
   models: [rigid, composite, composite_residual, composite_guarded]  # the last two are ours
   control_rate_hz: 30        # F_c

@@ -1,4 +1,4 @@
-"""Constraint values c(y) and workspace membership (paper SIV-A, SPEC S7).
+"""Constraint values c(y) and workspace membership (paper SIV-A, docs/methods.md#select).
 
 Every obstacle and every receptacle is a circle o (centre p_o, radius r_o). A terminal t is
 graspable, and keeps later manipulations feasible, while it stays clear of every circle by

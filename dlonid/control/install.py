@@ -1,4 +1,5 @@
-"""Install-DLON (paper Algorithm 1) in closed loop with the simulator (SPEC S7, Table III).
+"""Install-DLON (paper Algorithm 1) in closed loop with the simulator
+(docs/methods.md#install-dlon, Table III).
 
 Verbatim: observe; SELECT a terminal (none -> stop); grasp it; reset alpha and the LS buffers;
 control at F_c with the TM-MPC until d_beta(rho_h, rho_h,g) < eps_g (mate) or N_bar steps (give
@@ -107,7 +108,7 @@ class InstallRun:
     wall_s: float = 0.0
 
     def metrics(self) -> dict:
-        """Table III's numbers for this run (SPEC S11 keys, plus a few more)."""
+        """Table III's numbers for this run (docs/formats.md#install keys, plus a few more)."""
         finite = self.c[np.isfinite(self.c)]
         solves = self.solve_ms[np.isfinite(self.solve_ms)]
         held_c = [self.c_terminal[i, h] for i, h in enumerate(self.held) if h >= 0]

@@ -1,4 +1,5 @@
-"""TM-MPC: the constrained adaptive MPC of one terminal manipulation (paper eq. TM-MPC, SPEC S7).
+"""TM-MPC: the constrained adaptive MPC of one terminal manipulation (paper eq. TM-MPC,
+docs/methods.md#the-tm-mpc).
 
 One stage-structured formulation, three backends. Over a horizon of N steps of dt = 1/F_c:
 
@@ -368,7 +369,7 @@ class TmMpcProblem:
 @dataclass
 class TmMpc:
     """The TM-MPC controller: problems cached per (held, mated), warm starts, and the failure
-    handling of SPEC S7.
+    handling of docs/methods.md#the-tm-mpc.
 
     After a failure the failed iterate is never applied: the shifted previous plan is used for
     up to ``cfg.fallback_steps`` consecutive failures, then zero velocity; the next solve is

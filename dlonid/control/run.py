@@ -1,7 +1,8 @@
 """The `run-install` stage: every (problem, model) of a study, in processes, and its artifacts.
 
 Each run is written to ``install/<problem>.<model>.h5`` (temp name, then renamed) and summarised
-in ``install/metrics.json`` under ``<problem>.<model>`` (SPEC S11). A re-run with a subset of
+in ``install/metrics.json`` under ``<problem>.<model>`` (docs/formats.md#install). A re-run with a
+subset of
 problems or models updates those entries and keeps the others if they were made with the same
 install configuration; entries of another configuration are dropped.
 """
@@ -210,7 +211,8 @@ META_KEYS = ("install_config_sha256", "paper_table3", "provenance")
 
 def merge_metrics(path: Path, key: str, runs: dict[str, InstallRun | dict],
                   only: set[str] | None = None) -> dict:
-    """metrics.json content: ``{problem: {model: metrics}}`` (SPEC S11's ``<problem>.<model>``
+    """metrics.json content: ``{problem: {model: metrics}}`` (docs/formats.md#install's
+    ``<problem>.<model>``
     as nested objects) from the previous file when it was made with the same configuration
     ``key``, updated with ``runs`` (runs or their metrics); plus the paper's Table III.
     ``only``: keep just these ``<problem>.<model>`` entries (a full run of the study drops

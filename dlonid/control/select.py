@@ -1,5 +1,5 @@
 """SELECT: the sequence planner's choice of the next terminal to hold (paper eq. SELECT,
-SPEC S7).
+docs/methods.md#select).
 
 Among the free, un-mated terminals that are graspable (every c_{t,o} < 0 and inside W), choose
 the one closest to violation, i.e. with the largest max_o c_{t,o}; none graspable -> None (stop).

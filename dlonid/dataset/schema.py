@@ -1,4 +1,5 @@
-"""The dataset: HDF5 schema ``dlonid.dataset`` version 1 (SPEC S3), its only writer and reader.
+"""The dataset: HDF5 schema ``dlonid.dataset`` version 1 (docs/formats.md#dataset), its only writer
+and reader.
 
 The reader needs nothing but the file: a file written by another tool from a real harness is
 read if it has the required parts. Required: ``/y``, ``/ydot``, ``/u``, ``/t`` and the root
@@ -239,7 +240,8 @@ def _integer(v: Any) -> int | None:
 
 
 def _check_attrs(attrs: dict[str, Any]) -> list[str]:
-    """What is wrong with the required root attributes' types and values (SPEC S3)."""
+    """What is wrong with the required root attributes' types and values
+    (docs/formats.md#dataset)."""
     problems = []
     n_t = _integer(attrs["n_terminals"])
     if n_t is None or n_t < 1:

@@ -1,6 +1,7 @@
 """`eval-composite`: open-loop prediction of the output-dynamics models (paper SIV-B, Table II).
 
-Protocol (SPEC S6). For each trajectory of a split, the window starts at sample k0 = N_e: the
+Protocol (docs/methods.md#eval-composite). For each trajectory of a split, the window starts at
+sample k0 = N_e: the
 least-squares part is fitted on samples 0 .. N_e - 1 (the last N_e samples before k0, fed one by
 one to the same online model the MPC uses, so alpha = gamma^N_e at k0), and every model predicts
 y_{k0+1} .. y_{k0+H} open loop from the recorded y_{k0} with the recorded u (zero-order-hold
@@ -255,7 +256,8 @@ class CompositeEvaluation:
     notes: list[str] = field(default_factory=list)
 
     def metrics(self) -> dict[str, Any]:
-        """SPEC S11 keys (``rigid``, ``least_squares``, ``composite``, ``sindy`` with
+        """docs/formats.md#composite keys (``rigid``, ``least_squares``, ``composite``, ``sindy``
+        with
         trans/rot mean/std; ``gamma``, ``n_e``, ``horizon_steps``, ``n_windows``) and more."""
         m: dict[str, Any] = {name: e.summary() for name, e in self.models.items()}
         c = self.cfg

@@ -1,4 +1,5 @@
-"""The output map ĥ: joint angles -> y_rel and its inverse Ĥ (paper SIII-B, SPEC S4).
+"""The output map ĥ: joint angles -> y_rel and its inverse Ĥ (paper SIII-B,
+docs/methods.md#output-maps).
 
 ``encoding``: y_rel and back; ``mlp``: the network, its trainer and file format; ``tune``: the
 Optuna study; ``metrics``: Table I's errors; ``fit``: the stage (:func:`fit_maps`).

@@ -1,4 +1,5 @@
-"""The output encoding of paper SIII-B (SPEC S4): free terminals relative to the held one, sin/cos.
+"""The output encoding of paper SIII-B (docs/methods.md#output-maps): free terminals relative to
+the held one, sin/cos.
 
 y_rel = [(^h rho_t^sc)^T for every free terminal t, in terminal order], with ^h rho_t the pose of
 terminal t in the held terminal h's frame and rho^sc = [x, y, sin theta, cos theta]. Its inverse
@@ -106,7 +107,8 @@ def encoded_names(output_names: Sequence[str], held_terminal: int) -> tuple[str,
 
 
 def joint_angles(x: np.ndarray, state_names: Sequence[str]) -> tuple[np.ndarray, tuple[str, ...]]:
-    """Split the state x = [rho_h, theta_1 ... theta_nL] (SPEC S3) and return the joint angles.
+    """Split the state x = [rho_h, theta_1 ... theta_nL] (docs/methods.md#conventions) and return
+    the joint angles.
 
     Returns
     -------

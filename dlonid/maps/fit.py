@@ -96,7 +96,8 @@ def prepare(ds: Dataset, where: str = "dataset") -> MapsData:
 
 @dataclass
 class MapsResult:
-    """Fitted ĥ and Ĥ, the Table I metrics (SPEC S11 keys) and the trajectory figure's data."""
+    """Fitted ĥ and Ĥ, the Table I metrics (docs/formats.md#maps keys) and the trajectory figure's
+    data."""
 
     h: MapNet
     H: MapNet
@@ -186,7 +187,8 @@ def _baselines(data: MapsData) -> dict[str, Any]:
 
 
 def evaluate(h: MapNet, H: MapNet, data: MapsData) -> dict[str, Any]:
-    """Table I rows 1-3 on the test split (SPEC S4): ĥ(q) vs y, Ĥ(y) vs q, ĥ(Ĥ(y)) vs y."""
+    """Table I rows 1-3 on the test split (docs/methods.md#output-maps): ĥ(q) vs y, Ĥ(y) vs q,
+    ĥ(Ĥ(y)) vs y."""
     q_te, y_te = data.rows(2)
     h_err = pose_error_summary(h.predict(q_te), y_te)
     H_err = joint_error_summary(H.predict(y_te), q_te)

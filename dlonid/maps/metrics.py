@@ -1,4 +1,4 @@
-"""Table I error metrics (SPEC S4) on encoded outputs y_rel and on joint angles.
+"""Table I error metrics (docs/methods.md#output-maps) on encoded outputs y_rel and on joint angles.
 
 Translational error: mean over samples and free terminals of the Euclidean distance between
 predicted and recorded positions, m. Rotational error: mean absolute wrapped difference between

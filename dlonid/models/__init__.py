@@ -1,4 +1,5 @@
-"""Output-dynamics models shared by `eval-composite` and the MPC (paper SIV-B, SPEC S6).
+"""Output-dynamics models shared by `eval-composite` and the MPC (paper SIV-B,
+docs/methods.md#models).
 
 Every model is an :class:`OutputModel`: ``B(y)`` (3 n_t x 3), ``predict_ydot(y, u)``,
 ``step(y, u, dt) = y + dt B(y) u``, ``update(ydot, u)`` (online data), ``reset()`` (a new

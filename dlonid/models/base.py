@@ -1,4 +1,4 @@
-"""The interface every output-dynamics model offers (paper SIV-B, SPEC S6).
+"""The interface every output-dynamics model offers (paper SIV-B, docs/methods.md#models).
 
 An output-dynamics model predicts the terminal velocities from the terminal poses and the input:
 ydot = f(y, u), with y = [rho_0, ..., rho_{n_t-1}] (rho = [x, y, theta], m and rad) and

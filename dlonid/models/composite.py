@@ -1,4 +1,5 @@
-"""The composite model B_hat = alpha B_rb(y) + (1 - alpha) B_ls (paper eq. composite, SPEC S6).
+"""The composite model B_hat = alpha B_rb(y) + (1 - alpha) B_ls (paper eq. composite,
+docs/methods.md#composite).
 
 At the start of a manipulation there is no data: alpha_0 = 1 and the model is the rigid body.
 Every control step discounts alpha_{k+1} = gamma alpha_k and adds the measured sample to the

@@ -1,4 +1,5 @@
-"""Least-squares output dynamics B_ls over the last N_e samples (paper eq. LS, SPEC S6).
+"""Least-squares output dynamics B_ls over the last N_e samples (paper eq. LS,
+docs/methods.md#least-squares).
 
     B_ls = argmin_B  sum_{j=1}^{N_e} || ydot_{k-j} - B u_{k-j} ||^2
 

@@ -1,4 +1,4 @@
-"""Rigid-body output dynamics B_rb (paper eq. for B_rb, SPEC S6).
+"""Rigid-body output dynamics B_rb (paper eq. for B_rb, docs/methods.md#models).
 
 If the DLON moved as one rigid body with its held terminal h, a terminal t would move as
 

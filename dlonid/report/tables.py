@@ -1,7 +1,7 @@
 """The report's tables: the paper's Tables I–III with our value beside the paper's in every cell,
 the SINDy coefficients and C estimates, and provenance. Pure: artifacts in, :class:`Table` out.
 
-Paper values are those of SPEC §4–§7 (the paper's Tables I–III and §III-C text).
+Paper values are those of docs/methods.md#paper-values (the paper's Tables I–III and §III-C text).
 """
 
 from __future__ import annotations
@@ -257,7 +257,7 @@ def table2(a: Artifacts) -> Table | None:
              f"{general(m.get('gamma'))} ({m.get('gamma_rule', MISSING)}), α = "
              f"{general(m.get('alpha'))}; per window the maximum over the horizon of the worst "
              f"free terminal's error ({m.get('terminal_reduce', MISSING)}).",
-             "Rows without a paper value are our additions (SPEC §6)."]
+             "Rows without a paper value are our additions (docs/methods.md#eval-composite)."]
     notes += [str(n) for n in m.get("notes", []) if isinstance(n, str)]
     return Table("table-2", "Table II. Maximum trajectory prediction error (mean ± std)", cols,
                  rows, notes)
@@ -266,7 +266,7 @@ def table2(a: Artifacts) -> Table | None:
 # ----------------------------------------------------------------------------- Table III
 def table3(a: Artifacts) -> Table | None:
     """Table III (constraint satisfaction of Install-DLON) per problem × model, with the
-    extra columns of SPEC §7."""
+    extra columns of docs/methods.md#table-iii-columns."""
     if a.install is None:
         return None
     cols = [Column("Problem", "problem"), Column("Model", "model")]

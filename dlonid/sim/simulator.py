@@ -1,6 +1,7 @@
 """The PyBullet DLON simulator: one planar multibody with explicit joint springs.
 
-Construction (SPEC S2): the junction is the base, cable segments are rigid cylinders joined by
+Construction (docs/methods.md#simulator): the junction is the base, cable segments are rigid
+cylinders joined by
 revolute-z joints, so with gravity off the motion is exactly planar and a tree maps onto
 ``linkParentIndices``. Each step the springs ``tau = -k (q - q_rest) - c qdot`` are sent with
 ``TORQUE_CONTROL`` (the default velocity motors are replaced by zero-target motors whose small

@@ -1,5 +1,5 @@
 """``fit-sindy``: sparse polynomial output dynamics ẏ = Θ(y, u)Ξ and its rigid-body term
-(paper §III-C, SPEC §5).
+(paper §III-C, docs/methods.md#sindy-optimizers).
 
 * :mod:`~dlonid.sindy.library` — the polynomial library and feature lookups by exponents;
 * :mod:`~dlonid.sindy.optimizer` — the paper's objective (:class:`STLasso`), STLSQ, and the

@@ -1,4 +1,5 @@
-"""The ``fit-sindy`` stage (paper §III-C, SPEC §5): tune λ and T, fit, score, extract f_rb.
+"""The ``fit-sindy`` stage (paper §III-C, docs/methods.md#sindy-optimizers): tune λ and T, fit,
+score, extract f_rb.
 
 ``fit_sindy`` is a function of a :class:`~dlonid.dataset.Dataset` and a
 :class:`~dlonid.config.SindyConfig`; its only side effect is the Optuna study in the SQLite

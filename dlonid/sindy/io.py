@@ -1,6 +1,6 @@
 """Files of the ``fit-sindy`` stage (all in ``WORKDIR/sindy/``, each written atomically).
 
-* ``metrics.json``: SPEC §11 keys as nested objects (``one_step.trans_err_m`` is
+* ``metrics.json``: docs/formats.md#sindy keys as nested objects (``one_step.trans_err_m`` is
   ``{"one_step": {"trans_err_m": …}}``), non-finite numbers as null, plus provenance.
 * ``model.json``: the fitted model (Ξ, exponent rows, names, Δt, λ, T): :func:`load_model`.
 * ``coefficients.csv``: Ξ, one row per feature (``feature`` column, then one per output).

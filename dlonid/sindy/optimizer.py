@@ -5,7 +5,8 @@ The paper (eq. ``sindy``) solves
 
     min_Ξ  Σ_k ‖ẏ_k − Θ(y_k, u_k) Ξ‖²  +  lam ‖Ξ‖₁   s.t.  |Ξ_ij| ≥ T for every non-zero Ξ_ij.
 
-No pysindy 2.1 optimizer is "L1 + hard threshold" (SPEC §5), so :class:`STLasso` does it
+No pysindy 2.1 optimizer is "L1 + hard threshold" (docs/methods.md#sindy-optimizers), so
+:class:`STLasso` does it
 literally: a Lasso on the current support, then every |ξ| < T is dropped, until the support no
 longer changes. Units of lam:
 
@@ -19,7 +20,8 @@ T is in both cases the smallest kept |Ξ_ij|, in the raw (un-normalised) units o
 feature.
 
 Both optimizers depend on the data only through ΘᵀΘ, ΘᵀẎ and ẎᵀẎ: the "cached Gram matrix" of
-SPEC §5, kept here as the R factor of a QR decomposition of [Θ Ẏ] (RᵀR = [Θ Ẏ]ᵀ[Θ Ẏ], without
+docs/methods.md#sindy-optimizers, kept here as the R factor of a QR decomposition of [Θ Ẏ] (RᵀR =
+[Θ Ẏ]ᵀ[Θ Ẏ], without
 squaring the condition number as forming ΘᵀΘ would; cond(Θ) ≈ 1e10 on the paper's library).
 Both fit on that (p + m) × p problem (:class:`CompressedFit`), inside pysindy's ``SINDy.fit``
 as in an Optuna trial on the cached :class:`CompressedProblem`: the same arithmetic, so the

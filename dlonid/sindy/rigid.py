@@ -1,7 +1,7 @@
 """The rigid-body term of the SINDy model: f_s = C·f_rb + f_res (paper eq. ``sindy_rb_residual``).
 
 Planar rigid-body motion of terminal t with the held terminal h (paper eq. ``rigid body
-dynamics``, SPEC §5):
+dynamics``, docs/methods.md#rigid-body-extraction):
 
     ẋ_t = v_x + (y_h − y_t) ω_z,   ẏ_t = v_y + (x_t − x_h) ω_z,   θ̇_t = ω_z,
 
@@ -11,7 +11,7 @@ so that Θ(y, u) P = f_rb(y, u) whenever the library has degree ≥ 2. A degree-
 v_x, v_y, ω_z: the bilinear features are absent, the bilinear C estimate is then undefined
 (None) and the pattern estimate uses the pure-input coefficient alone.
 
-Three estimates of the diagonal C, one value per output i (SPEC §5):
+Three estimates of the diagonal C, one value per output i (docs/methods.md#rigid-body-extraction):
 
 * ``input``: the coefficient of the pure-input feature (v_x for ẋ, v_y for ẏ, ω_z for θ̇);
 * ``bilinear``: half the difference of the bilinear pair, (ξ[y_h ω_z] − ξ[y_t ω_z]) / 2 for ẋ_t,
