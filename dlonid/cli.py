@@ -110,6 +110,9 @@ def _parse_sets(ctx: click.Context, param: click.Parameter, values: tuple[str, .
         except yaml.YAMLError as exc:
             raise click.BadParameter(f"{item!r}: the value is not YAML ({exc})", ctx=ctx,
                                      param=param) from exc
+        except RecursionError as exc:
+            raise click.BadParameter(f"{key.strip()}: the value is nested too deeply",
+                                     ctx=ctx, param=param) from exc
     ctx.meta["dlonid.sets"] = sets
     return sets
 
@@ -143,6 +146,20 @@ def _load_study(study_name: str, overrides: dict[str, Any] | None = None) -> Any
             raise
         raise ConfigError(f"{exc}\n  (set on the command line: "
                           + ", ".join(f"--set {k}=..." for k in culprits) + ")") from exc
+
+
+class FiniteFloatRange(click.FloatRange):
+    """click's FloatRange without ``nan`` and ``inf`` (which its bounds let through)."""
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None
+                ) -> Any:
+        """The float, refused (naming the option) when it is not finite."""
+        import math
+
+        rv = super().convert(value, param, ctx)
+        if not math.isfinite(rv):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return rv
 
 
 seed_option = click.option("--seed", type=click.IntRange(0, 2**32 - 1),
@@ -225,10 +242,7 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     if scheduler is not None and executor != "dask":
         raise click.UsageError("--scheduler needs --executor dask")
     from dlonid.collect import CollectJob, check_size, decimation
-    from dlonid.collect import collect as run_collect
-    from dlonid.dataset import TrajectoryStore, write_dataset
-    from dlonid.progress import progress
-    from dlonid.provenance import provenance
+    from dlonid.locks import exclusive
 
     study = _load_study(study_name, {"seed": seed, "collect.jobs": jobs,
                                     "collect.n_trajectories": n_trajectories})
@@ -237,6 +251,20 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     job = CollectJob(study.dlon, cfg.sim, cfg.collect, cfg.seed)
     decimation(cfg.sim.rate_hz, cfg.collect.sample_rate_hz)
     check_size(job, cfg.collect.jobs, str(study.path))
+    with exclusive(out / ".collect.lock", "collect"):  # one collect per work directory
+        _collect_locked(ctx, study, out, job, executor, scheduler)
+
+
+def _collect_locked(ctx: click.Context, study: Any, out: Path, job: Any, executor: str,
+                    scheduler: str | None) -> None:
+    """collect's work, under the work directory's collect lock: simulate (resuming from
+    ``.collect-partial``), write the dataset and collect.json."""
+    from dlonid.collect import collect as run_collect
+    from dlonid.dataset import TrajectoryStore, write_dataset
+    from dlonid.progress import progress
+    from dlonid.provenance import provenance
+
+    cfg = study.config
     store = TrajectoryStore(out / ".collect-partial", job.key()).open()
     where = (f"{cfg.collect.jobs} process(es)" if executor == "local" else
              f"Dask at {scheduler}" if scheduler else
@@ -270,7 +298,7 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
 @jobs_option
 @click.option("--trials", type=click.IntRange(1), help="Override maps.n_trials (Optuna trials "
               "per network).")
-@click.option("--timeout", type=click.FloatRange(0, min_open=True),
+@click.option("--timeout", type=FiniteFloatRange(0, min_open=True),
               help="Override maps.timeout_s (wall-time budget of the stage, s).")
 @click.pass_context
 def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: int | None,
@@ -354,7 +382,7 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
 # ----------------------------------------------------------------------------- eval-composite
 @cli.command("eval-composite")
 @study_options
-@click.option("--gamma", type=click.FloatRange(0, 1, min_open=True),
+@click.option("--gamma", type=FiniteFloatRange(0, 1, min_open=True),
               help="Use this gamma (sets composite.gamma_rule=fixed) instead of choosing it on "
               "the validation split.")
 @click.pass_context

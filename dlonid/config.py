@@ -586,6 +586,9 @@ def read_yaml(path: Path) -> Any:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    except RecursionError as exc:  # the parser recurses once per nesting level
+        raise ConfigError(f"{path}: the YAML is nested too deeply to read; a config needs a "
+                          "few levels, so flatten it") from exc
 
 
 def load_model(path: Path, model: type[M], data: Any = None) -> M:

@@ -358,3 +358,41 @@ def test_fit_sindy_refuses_terminals_that_never_move(tmp_path, smoke_dataset):
     refused(run("fit-sindy", "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w),
             "never move", "persistence")
     assert files(w) == before
+
+
+# ----------------------------------------------------------------------------- probe failures
+def test_a_huge_array_is_named_with_its_shape_and_size(tmp_path, smoke_dataset):
+    path = tmp_path / "d.h5"
+    shutil.copy(smoke_dataset, path)
+    with h5py.File(path, "r+") as f:
+        del f["y"]
+        f.create_dataset("y", shape=(10**6, 10**4, 9), dtype="f8", chunks=(1, 100, 9))
+    with pytest.raises(DataError) as e:
+        read_dataset(path)
+    assert "/y (1000000, 10000, 9)" in str(e.value) and "GiB" in str(e.value)
+
+
+def test_a_deeply_nested_yaml_is_exit_2(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("name: s\nx: " + "[" * 100000 + "]" * 100000 + "\n")
+    refused(run("collect", "--study", p, "--workdir", tmp_path / "w"), str(p),
+            "nested too deeply")
+    assert not (tmp_path / "w").exists()
+
+
+@pytest.mark.parametrize("args", [["fit-maps", "--timeout", "nan"],
+                                  ["fit-maps", "--timeout", "inf"],
+                                  ["eval-composite", "--gamma", "nan"]])
+def test_non_finite_float_options_name_the_option(tmp_path, args):
+    r = run(*args, "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", tmp_path / "w")
+    assert r.exit_code == 2 and "Traceback" not in r.output, r.output
+    assert args[1] in r.output and "finite" in r.output, r.output
+    assert not (tmp_path / "w").exists()
+
+
+def test_a_collect_partial_that_is_a_file_is_exit_2(tmp_path, tiny_study):
+    w = tmp_path / "w"
+    w.mkdir()
+    (w / ".collect-partial").write_text("x")
+    refused(run("collect", "--study", tiny_study, "--workdir", w), str(w / ".collect-partial"))
+    assert (w / ".collect-partial").read_text() == "x" and not (w / "dataset.h5").exists()

@@ -536,3 +536,18 @@ def test_fit_maps_workers_stop_when_the_stage_is_killed(tmp_path, smoke_dataset,
     assert kids and not any(_alive(k) for k in kids)
     _run(*args)
     _same_maps(w / "maps", maps_ref)
+
+
+# ----------------------------------------------------------------------------- busy work dirs
+def test_a_collect_on_a_busy_workdir_is_refused(tmp_path, tiny_study):
+    from click.testing import CliRunner
+
+    from dlonid.cli import cli
+    from dlonid.locks import exclusive
+
+    w = tmp_path / "w"
+    with exclusive(w / ".collect.lock", "collect"):  # another collect holds the work dir
+        r = CliRunner().invoke(cli, ["collect", "--study", str(tiny_study), "--workdir",
+                                     str(w)])
+    assert r.exit_code == 2 and "another collect is running" in r.output, r.output
+    assert sorted(p.name for p in w.iterdir()) == [".collect.lock"]

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from dlonid.atomic import atomic_path, write_text
+from dlonid.errors import InputError
 from dlonid.paths import make_dir
 
 log = logging.getLogger(__name__)
@@ -31,6 +32,10 @@ class TrajectoryStore:
     def open(self) -> TrajectoryStore:
         """Create the folder, or reuse it when its key matches (else discard it)."""
         key_file = self.folder / "key.json"
+        if self.folder.is_symlink() or (self.folder.exists() and not self.folder.is_dir()):
+            raise InputError(f"{self.folder}: expected the folder of finished trajectories "
+                             "(it is where an interrupted collect resumes), found a file or a "
+                             "link; move or delete it and re-run")
         if self.folder.exists():
             try:
                 old = json.loads(key_file.read_text())["key"]

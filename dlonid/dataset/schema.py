@@ -264,7 +264,7 @@ def _check_attrs(attrs: dict[str, Any]) -> list[str]:
 def _check_arrays(f: h5py.File) -> list[str]:
     """What is wrong with the arrays' kinds (datasets, of numbers) and total size, before
     any of them is read."""
-    problems, total = [], 0
+    problems, total, sizes = [], 0, []
     for name, kinds in _ARRAYS.items():
         if name not in f:
             continue
@@ -278,10 +278,14 @@ def _check_arrays(f: h5py.File) -> list[str]:
         if obj.ndim != _NDIM.get(name, 1):
             problems.append(f"/{name} has shape {obj.shape}, expected {_NDIM.get(name, 1)} "
                             "dimension(s)")
-        total += int(np.prod(obj.shape, dtype=np.float64)) * 8
+        size = int(np.prod(obj.shape, dtype=np.float64)) * 8
+        total += size
+        sizes.append((size, name, obj.shape))
     if total > MAX_DATASET_BYTES:
-        problems.append(f"its arrays would take {total / 2**30:.3g} GiB in memory, above the "
-                        f"limit of {MAX_DATASET_BYTES / 2**30:.3g} GiB")
+        largest = ", ".join(f"/{name} {shape} {size / 2**30:.3g} GiB" for size, name, shape
+                            in sorted(sizes, reverse=True)[:2] if size > 0)
+        problems.append(f"its arrays would take {total / 2**30:.3g} GiB in memory (largest: "
+                        f"{largest}), above the limit of {MAX_DATASET_BYTES / 2**30:.3g} GiB")
     return problems
 
 
