@@ -457,10 +457,24 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     runs whose file was made with the same install configuration and problem are kept
     (--force redoes them).
     """
+    from dlonid.control.run import claiming, plan_jobs, read_metrics
+
+    study = _load_study(study_name, {"seed": seed, "install.jobs": jobs})
+    out = _workdir(study.config.name, workdir) / "install"
+    job_list = plan_jobs(study, list(problems) or None, list(models) or None)
+    listed = None if problems or models else {j.key for j in job_list}
+    read_metrics(out / "metrics.json")  # refused now if it is not ours, before any run
+    with claiming(out, job_list):
+        _install_claimed(ctx, study, out, job_list, listed, force)
+
+
+def _install_claimed(ctx: click.Context, study: Any, out: Path, job_list: list, listed: Any,
+                     force: bool) -> None:
+    """run-install's work once its runs are claimed: keep the finished ones (unless
+    ``force``), run the others (each file written as it ends), merge metrics.json."""
     from dlonid.control.run import (
         finished_runs,
         install_key,
-        plan_jobs,
         run_file,
         run_jobs,
         update_metrics,
@@ -469,11 +483,7 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     from dlonid.progress import progress
     from dlonid.provenance import provenance
 
-    study = _load_study(study_name, {"seed": seed, "install.jobs": jobs})
     cfg = study.config
-    out = _workdir(cfg.name, workdir) / "install"
-    job_list = plan_jobs(study, list(problems) or None, list(models) or None)
-    listed = None if problems or models else {j.key for j in job_list}
     key = install_key(study)
     kept = {} if force else finished_runs(out, key, job_list)
     if kept:

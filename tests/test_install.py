@@ -205,3 +205,45 @@ def test_a_four_terminal_tree_is_installed_whatever_the_terminal_order():
     assert run.metrics()["max_c_all"] < 0
     for t in (0, 1, 3):  # every installed terminal ends at its goal (5 mm)
         assert np.hypot(*(run.y[-1, t, :2] - np.array(run.goals[t][:2]))) < 5e-3
+
+
+def test_a_problem_or_model_given_twice_is_run_once(tmp_path):
+    from dlonid.control.run import plan_jobs
+
+    study = load_study("smoke")
+    jobs = plan_jobs(study, ["tiny", "tiny", str(TINY)], ["rigid", "composite", "rigid"])
+    assert [j.key for j in jobs] == ["tiny.rigid", "tiny.composite"]
+    other = tmp_path / "other.yaml"  # another problem that is also named tiny
+    data = yaml.safe_load(TINY.read_text())
+    data["dlon"] = str(ROOT / "configs" / "dlon" / f"{data['dlon']}.yaml")
+    data["r_t"] = data.get("r_t", 0.05) * 1.01
+    other.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match="also named 'tiny'"):
+        plan_jobs(study, ["tiny", str(other)], ["rigid"])
+
+
+@pytest.mark.parametrize("text", ["[1, 2]\n", '"x"\n'])
+def test_a_metrics_json_that_is_not_an_object_is_refused_before_any_run(tmp_path, text):
+    ins = tmp_path / "w" / "install"
+    ins.mkdir(parents=True)
+    (ins / "metrics.json").write_text(text)
+    r = CliRunner().invoke(cli, ["run-install", "--study", "smoke", "--workdir",
+                                 str(tmp_path / "w"), "--model", "rigid"])
+    assert r.exit_code == 2 and "Traceback" not in r.output, r.output
+    assert str(ins / "metrics.json") in r.output and "move or delete it" in r.output
+    assert (ins / "metrics.json").read_text() == text and not list(ins.glob("*.h5"))
+
+
+def test_a_run_being_run_elsewhere_is_refused_and_other_runs_are_not(tmp_path):
+    from dlonid.locks import exclusive
+
+    wd = tmp_path / "w"
+    with exclusive(wd / "install" / ".tiny.rigid.lock", "run-install"):  # another process
+        r = CliRunner().invoke(cli, ["run-install", "--study", "smoke", "--workdir", str(wd)])
+        assert r.exit_code == 2 and "tiny.rigid is running" in r.output, r.output
+        assert not list((wd / "install").glob("*.h5"))
+        assert not (wd / "install" / "metrics.json").exists()
+        r = CliRunner().invoke(cli, ["-q", "run-install", "--study", "smoke", "--workdir",
+                                     str(wd), "--model", "composite"])
+        assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in (wd / "install").glob("*.h5")) == ["tiny.composite.h5"]

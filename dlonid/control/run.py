@@ -9,9 +9,11 @@ install configuration; entries of another configuration are dropped.
 from __future__ import annotations
 
 import json
+import logging
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import as_completed
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,12 +33,14 @@ from dlonid.config import (
     resolve_config_path,
 )
 from dlonid.control.install import MODELS, InstallRun, install_dlon
-from dlonid.errors import ConfigError
+from dlonid.errors import ConfigError, DataError, InputError
 from dlonid.interrupts import process_pool
 from dlonid.locks import exclusive
 from dlonid.paths import safe_child
 from dlonid.sim.model import build_model
 from dlonid.sim.scene import check_problem
+
+log = logging.getLogger(__name__)
 
 SCHEMA = "dlonid.install"
 SCHEMA_VERSION = 1
@@ -104,12 +108,34 @@ def plan_jobs(study: Study, problems: list[str] | None = None,
     for m in models:
         if m not in MODELS:
             raise ConfigError(f"unknown model {m!r}; choose from {', '.join(MODELS)}")
-    jobs = []
+    jobs: dict[str, InstallJob] = {}
     for name in problems:
-        problem, dlon, _ = load_problem(name, base=study.path.parent)
-        for m in models:
-            jobs.append(InstallJob(problem, dlon, cfg.sim, cfg.install, m, cfg.seed))
-    return jobs
+        problem, dlon, path = load_problem(name, base=study.path.parent)
+        for m in dict.fromkeys(models):  # a model given twice runs once
+            job = InstallJob(problem, dlon, cfg.sim, cfg.install, m, cfg.seed)
+            if job.key not in jobs:
+                jobs[job.key] = job
+            elif jobs[job.key].problem != problem:
+                raise ConfigError(f"{path}: another problem of this run-install is also "
+                                  f"named {problem.name!r} (its runs would share the file "
+                                  f"{job.key}.h5); rename one")
+            else:
+                log.info("run-install: problem %s is given twice; running %s once", name,
+                         job.key)
+    return list(jobs.values())
+
+
+@contextmanager
+def claiming(out: Path, jobs: list[InstallJob]) -> Iterator[None]:
+    """Hold ``out/.<problem>.<model>.lock`` of every job inside the block, taken at once
+    before any run starts: a second run-install of one of these runs on the folder is refused
+    (InputError, exit 2) before it alters anything; runs of other problems or models are
+    not (their metrics are merged under the metrics lock)."""
+    with ExitStack() as stack:
+        for job in jobs:
+            stack.enter_context(exclusive(safe_child(out, f".{job.key}.lock"),
+                                          f"run-install of {job.key}"))
+        yield
 
 
 def _run_job(job: InstallJob) -> InstallRun:
@@ -205,6 +231,29 @@ def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict
     return done
 
 
+def read_metrics(path: Path) -> dict:
+    """The previous ``metrics.json`` at ``path``: {} when missing or unparsable (it is then
+    rewritten); a folder, or a JSON value that is not an object (not ours), is refused
+    (InputError naming it) so that nothing is run and nothing overwritten."""
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        raise InputError(f"{path}: is not a regular file where run-install writes its "
+                         "metrics; move or delete it and re-run")
+    if not path.exists():
+        return {}
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        return {}
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the install metrics ({exc.strerror or exc}); "
+                         "fix its permissions or move it, and re-run") from exc
+    if not isinstance(old, dict):
+        raise DataError(f"{path}: not a run-install metrics file (a JSON "
+                        f"{type(old).__name__}, expected an object); move or delete it and "
+                        "re-run")
+    return old
+
+
 META_KEYS = ("install_config_sha256", "paper_table3", "provenance")
 
 
@@ -215,12 +264,7 @@ def merge_metrics(path: Path, key: str, runs: dict[str, InstallRun | dict],
     ``key``, updated with ``runs`` (runs or their metrics); plus the paper's Table III.
     ``only``: keep just these ``<problem>.<model>`` entries (a full run of the study drops
     problems and models it no longer lists)."""
-    old: dict = {}
-    if path.is_file():
-        try:
-            old = json.loads(path.read_text())
-        except json.JSONDecodeError:
-            old = {}
+    old = read_metrics(path)
     out: dict = {}
     if old.get("install_config_sha256") == key:
         out = {k: dict(v) for k, v in old.items() if k not in META_KEYS and isinstance(v, dict)}
