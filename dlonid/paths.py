@@ -102,20 +102,44 @@ def sqlite_url(path: Path | str) -> str:
     return url.render_as_string(hide_password=False)
 
 
+#: Tables (and some of their columns) every Optuna RDB storage has; a database with tables
+#: but not these is another program's.
+OPTUNA_TABLES = {"studies": {"study_id", "study_name"}, "trials": {"trial_id", "study_id"},
+                 "version_info": {"schema_version"}, "alembic_version": {"version_num"}}
+
+
+def _sqlite_problem(con: sqlite3.Connection) -> str | None:
+    """What makes the open database not an Optuna storage (None: it is one, or is empty)."""
+    check = con.execute("PRAGMA quick_check").fetchall()
+    if check != [("ok",)]:
+        return str(check[0][0])
+    tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    if not tables:
+        return None  # a new database: Optuna creates its tables
+    for table, columns in OPTUNA_TABLES.items():
+        have = ({r[1] for r in con.execute(f'PRAGMA table_info("{table}")')}
+                if table in tables else set())
+        if not columns <= have:
+            return (f"another program's SQLite file: it has no Optuna table {table} with "
+                    f"columns {', '.join(sorted(columns))}")
+    return None
+
+
 def check_sqlite(path: Path | str, command: str) -> None:
-    """Refuse (DataError) an existing ``path`` that is not a readable SQLite database (an
-    Optuna storage); the message says to delete it. A missing file is fine (it is created)."""
+    """Refuse (DataError) an existing ``path`` that is not a readable SQLite database with
+    Optuna's tables (an Optuna storage; an empty database is fine); the message says to
+    delete or move it. A missing file is fine (it is created)."""
     path = Path(path)
     if not path.exists():
         return
     try:
         con = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
         try:
-            check = con.execute("PRAGMA quick_check").fetchall()
+            problem = _sqlite_problem(con)
         finally:
             con.close()
     except (sqlite3.Error, UnicodeDecodeError) as exc:  # the check's text can be garbage too
-        check = [(str(exc),)]
-    if check != [("ok",)]:
-        raise DataError(f"{path}: not a readable Optuna database ({check[0][0]}); delete it "
-                        f"and run `{command}` again (its tuning starts afresh)")
+        problem = str(exc)
+    if problem is not None:
+        raise DataError(f"{path}: not a readable Optuna database ({problem}); delete it (or "
+                        f"move it away) and run `{command}` again (its tuning starts afresh)")

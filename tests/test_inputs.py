@@ -140,13 +140,28 @@ def test_fit_sindy_and_fit_maps_in_a_workdir_with_special_characters(tmp_path, s
     assert {p.name for p in tmp_path.iterdir()} == {sub}
 
 
+def _foreign_db(path: Path) -> None:
+    """Another program's SQLite database, with a table that Optuna's also has."""
+    import sqlite3
+
+    with sqlite3.connect(path) as con:
+        con.execute("create table studies (x text)")
+        con.execute("insert into studies values ('not optuna')")
+    con.close()
+
+
+@pytest.mark.parametrize("foreign", [False, True])
 @pytest.mark.parametrize("stage", ["fit-sindy", "fit-maps"])
-def test_a_corrupt_optuna_db_is_exit_2_saying_to_delete_it(tmp_path, smoke_dataset, stage):
+def test_a_corrupt_optuna_db_is_exit_2_saying_to_delete_it(tmp_path, smoke_dataset, stage,
+                                                           foreign):
     w = tmp_path / "w"
     sub = w / ("sindy" if stage == "fit-sindy" else "maps")
     sub.mkdir(parents=True)
     shutil.copy(smoke_dataset, w / "dataset.h5")
-    (sub / "optuna.db").write_bytes(b"this is not a database" * 100)
+    if foreign:
+        _foreign_db(sub / "optuna.db")
+    else:
+        (sub / "optuna.db").write_bytes(b"this is not a database" * 100)
     before = files(w)
     out = refused(run(stage, "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w),
                   str(sub / "optuna.db"), "delete it", f"--workdir {w}")
