@@ -243,6 +243,7 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
         raise click.UsageError("--scheduler needs --executor dask")
     from dlonid.collect import CollectJob, check_size, decimation
     from dlonid.locks import exclusive
+    from dlonid.paths import check_final_paths
 
     study = _load_study(study_name, {"seed": seed, "collect.jobs": jobs,
                                     "collect.n_trajectories": n_trajectories})
@@ -251,6 +252,7 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     job = CollectJob(study.dlon, cfg.sim, cfg.collect, cfg.seed)
     decimation(cfg.sim.rate_hz, cfg.collect.sample_rate_hz)
     check_size(job, cfg.collect.jobs, str(study.path))
+    check_final_paths([out / "dataset.h5", out / "collect.json"])
     with exclusive(out / ".collect.lock", "collect"):  # one collect per work directory
         _collect_locked(ctx, study, out, job, executor, scheduler)
 
@@ -310,14 +312,16 @@ def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: in
     run continues when re-run, and `optuna-dashboard sqlite:///WORKDIR/maps/optuna.db` shows
     it. Writes h.pt, H.pt, trajectory.csv and metrics.json (Table I rows 1-3, test split).
     """
+    from dlonid.maps.fit import MAPS_FILES, write_maps
     from dlonid.maps.fit import fit_maps as run_fit_maps
-    from dlonid.maps.fit import write_maps
+    from dlonid.paths import check_final_paths
     from dlonid.progress import progress
 
     study, out, path, ds = _dataset_stage(study_name, workdir, {
         "seed": seed, "maps.jobs": jobs, "maps.n_trials": trials, "maps.timeout_s": timeout})
     cfg = study.config
     _check_storage(out / "maps" / "optuna.db", "fit-maps", study_name, workdir)
+    check_final_paths(out / "maps" / name for name in MAPS_FILES)
     with progress("fit-maps trials", quiet=ctx.obj["quiet"]) as update:
         result = run_fit_maps(ds, cfg.maps, cfg.seed, out / "maps", progress=update,
                               where=str(path))
@@ -353,11 +357,11 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
     coefficients.csv, residual_coefficients.csv, rigid_body.csv, equations.txt, rollout.csv
     (one test trajectory, 11 s or the trajectory's length if shorter) and trials.csv.
     """
-    from dlonid.paths import make_dir, sqlite_url
+    from dlonid.paths import check_final_paths, make_dir, sqlite_url
     from dlonid.progress import progress
     from dlonid.sindy.fit import check_dataset
     from dlonid.sindy.fit import fit_sindy as run_fit_sindy
-    from dlonid.sindy.io import write_artifacts
+    from dlonid.sindy.io import SINDY_FILES, write_artifacts
 
     study, out, path, ds = _dataset_stage(study_name, workdir, {
         "seed": seed, "sindy.degree": degree, "sindy.optimizer": optimizer,
@@ -365,6 +369,7 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
     cfg = study.config
     sdir = out / "sindy"
     _check_storage(sdir / "optuna.db", "fit-sindy", study_name, workdir)
+    check_final_paths(sdir / name for name in SINDY_FILES)
     check_dataset(ds, str(path))  # before sindy/ is made
     make_dir(sdir)
     with progress("fit-sindy trials", quiet=ctx.obj["quiet"]) as update:
@@ -400,13 +405,15 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
     """
     from dlonid.errors import command_hint
     from dlonid.evaluate.composite import evaluate_composite
-    from dlonid.evaluate.io import load_sindy, write_composite
+    from dlonid.evaluate.io import COMPOSITE_FILES, load_sindy, write_composite
+    from dlonid.paths import check_final_paths
     from dlonid.progress import progress
 
     overrides = {} if gamma is None else {"composite.gamma": gamma,
                                           "composite.gamma_rule": "fixed"}
     study, out, path, ds = _dataset_stage(study_name, workdir, overrides)
     cfg = study.config
+    check_final_paths(out / "composite" / name for name in COMPOSITE_FILES)
     sindy = (load_sindy(out / "sindy", ds, made_by=command_hint("fit-sindy", study_name,
                                                                 workdir))
              if cfg.composite.include_sindy else None)
@@ -457,13 +464,15 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     runs whose file was made with the same install configuration and problem are kept
     (--force redoes them).
     """
-    from dlonid.control.run import claiming, plan_jobs, read_metrics
+    from dlonid.control.run import claiming, plan_jobs, read_metrics, run_file
+    from dlonid.paths import check_final_paths
 
     study = _load_study(study_name, {"seed": seed, "install.jobs": jobs})
     out = _workdir(study.config.name, workdir) / "install"
     job_list = plan_jobs(study, list(problems) or None, list(models) or None)
     listed = None if problems or models else {j.key for j in job_list}
     read_metrics(out / "metrics.json")  # refused now if it is not ours, before any run
+    check_final_paths([*(run_file(out, j.key) for j in job_list), out / "metrics.json"])
     with claiming(out, job_list):
         _install_claimed(ctx, study, out, job_list, listed, force)
 
@@ -529,7 +538,7 @@ def report(study_name: str, workdir: Path | None, out: Path | None, no_gifs: boo
     and provenance. Reads only what the stages wrote (it never re-fits); a stage that has not
     run gets a "not run yet" section. Same artifacts, same bytes.
     """
-    from dlonid.paths import check_output_dir, safe_child
+    from dlonid.paths import check_final_paths, check_output_dir, safe_child
     from dlonid.report.build import build_report, write_report
 
     study = _load_study(study_name)
@@ -537,6 +546,7 @@ def report(study_name: str, workdir: Path | None, out: Path | None, no_gifs: boo
     wd = _workdir(cfg.name, workdir, check=False)
     out = out or safe_child(Path("reports") / cfg.name, "index.html")
     check_output_dir(out.parent, "folder of --out")
+    check_final_paths([out])
     log.debug("report: building the page from %s", wd)
     rep = build_report(wd, study_name, cfg.description, study.resolved(), study.path.parent,
                        workdir_option=str(workdir) if workdir else None, gifs=not no_gifs,

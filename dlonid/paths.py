@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import re
 import sqlite3
+from collections.abc import Iterable
 from pathlib import Path
 
 from dlonid.errors import DataError, InputError
@@ -91,6 +92,26 @@ def make_dir(path: Path | str, what: str = "output folder") -> Path:
         raise InputError(f"{path}: cannot make the {what}: {exc.strerror or exc}; give "
                          "another path") from exc
     return path
+
+
+def check_final_paths(paths: Iterable[Path | str]) -> None:
+    """Refuse (InputError naming it) any of a stage's final artifact paths that could not be
+    written: a folder (or a link to one) or another non-regular file at the path, or a folder
+    that cannot hold it (:func:`check_output_dir`). Called before a stage writes any of
+    them, so that a refusal leaves every artifact as it was. Creates nothing.
+
+    Parameters
+    ----------
+    paths : every file the stage writes at the end (its metrics, CSVs, networks, ...).
+    """
+    for path in map(Path, paths):
+        if path.is_dir():
+            raise InputError(f"{path}: is a folder where a file is to be written; remove it "
+                             "or give another path")
+        if path.exists() and not path.is_file():
+            raise InputError(f"{path}: is not a regular file where a file is to be written; "
+                             "remove it or give another path")
+        check_output_dir(path.parent, f"folder of {path.name}")
 
 
 def sqlite_url(path: Path | str) -> str:

@@ -411,3 +411,22 @@ def test_a_collect_partial_that_is_a_file_is_exit_2(tmp_path, tiny_study):
     (w / ".collect-partial").write_text("x")
     refused(run("collect", "--study", tiny_study, "--workdir", w), str(w / ".collect-partial"))
     assert (w / ".collect-partial").read_text() == "x" and not (w / "dataset.h5").exists()
+
+
+@pytest.mark.parametrize("stage,where", [
+    ("collect", "dataset.h5"), ("collect", "collect.json"), ("fit-maps", "maps/metrics.json"),
+    ("fit-maps", "maps/h.pt"), ("fit-sindy", "sindy/metrics.json"),
+    ("fit-sindy", "sindy/rollout.csv"), ("eval-composite", "composite/metrics.json"),
+    ("run-install", "install/metrics.json"), ("run-install", "install/tiny.rigid.h5"),
+    ("report", "page/table-provenance.csv")])
+def test_a_folder_at_a_final_path_is_refused_before_anything_is_written(
+        tmp_path, smoke_dataset, stage, where):
+    w = tmp_path / "w"
+    (w / where).mkdir(parents=True)
+    if stage != "collect":
+        shutil.copy(smoke_dataset, w / "dataset.h5")
+    before = {p: p.stat().st_mtime_ns for p in files(tmp_path)}
+    extra = ["--out", w / "page" / "index.html", "--no-gifs"] if stage == "report" else []
+    refused(run(stage, "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w, *extra),
+            str(w / where), "is a folder")
+    assert {p: p.stat().st_mtime_ns for p in files(tmp_path)} == before

@@ -36,7 +36,7 @@ from dlonid.control.install import MODELS, InstallRun, install_dlon
 from dlonid.errors import ConfigError, DataError, InputError
 from dlonid.interrupts import process_pool
 from dlonid.locks import exclusive
-from dlonid.paths import safe_child
+from dlonid.paths import check_final_paths, safe_child
 from dlonid.sim.model import build_model
 from dlonid.sim.scene import check_problem
 
@@ -235,9 +235,7 @@ def read_metrics(path: Path) -> dict:
     """The previous ``metrics.json`` at ``path``: {} when missing or unparsable (it is then
     rewritten); a folder, or a JSON value that is not an object (not ours), is refused
     (InputError naming it) so that nothing is run and nothing overwritten."""
-    if path.is_symlink() or (path.exists() and not path.is_file()):
-        raise InputError(f"{path}: is not a regular file where run-install writes its "
-                         "metrics; move or delete it and re-run")
+    check_final_paths([path])
     if not path.exists():
         return {}
     try:

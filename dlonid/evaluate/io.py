@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from dlonid.atomic import write_text
+from dlonid.paths import check_final_paths
 
 
 def _fmt(v: Any) -> Any:
@@ -52,11 +53,16 @@ def write_json(path: Path, obj: Any) -> None:
                  + "\n")
 
 
+#: The files eval-composite writes into ``WORKDIR/composite`` (metrics.json last).
+COMPOSITE_FILES = ("windows.csv", "error_vs_time.csv", "gamma_sweep.csv", "metrics.json")
+
+
 def write_composite(result: Any, out_dir: Path, provenance: dict[str, Any]) -> Path:
     """Write an eval-composite result into ``out_dir``: windows.csv (per-window errors),
     error_vs_time.csv, gamma_sweep.csv, then metrics.json (last, so its presence means the
     stage is complete). Returns the metrics path."""
     out_dir = Path(out_dir)
+    check_final_paths(out_dir / name for name in COMPOSITE_FILES)
     write_csv(out_dir / "windows.csv", result.window_rows())
     write_csv(out_dir / "error_vs_time.csv", result.time_rows())
     write_csv(out_dir / "gamma_sweep.csv", result.sweep)

@@ -31,7 +31,7 @@ from dlonid.maps import encoding
 from dlonid.maps.metrics import joint_error_summary, pose_error_summary, pose_errors
 from dlonid.maps.mlp import MapNet, save_map
 from dlonid.maps.tune import TuneResult, TuneTask, collect_result, prepare_study, run_trials
-from dlonid.paths import make_dir, sqlite_url
+from dlonid.paths import check_final_paths, make_dir, sqlite_url
 from dlonid.se2 import wrap_angle
 
 log = logging.getLogger("dlonid")
@@ -274,10 +274,16 @@ def _fit_maps(data: MapsData, cfg: MapsConfig, seed: int, maps_dir: Path, jobs: 
     return MapsResult(h=h, H=H, metrics=metrics, trajectory=traj["arrays"], tuning=tuning)
 
 
+#: The files fit-maps writes into ``WORKDIR/maps`` (metrics.json last).
+MAPS_FILES = ("h.pt", "H.pt", "trajectory.csv", "metrics.json")
+
+
 def write_maps(result: MapsResult, maps_dir: Path, provenance: dict[str, Any]) -> None:
     """Write ``h.pt``, ``H.pt``, ``trajectory.csv`` and ``metrics.json`` (last, so its presence
-    means the rest is there) into ``maps_dir``, each atomically."""
+    means the rest is there) into ``maps_dir``, each atomically, after checking every path
+    (a refusal changes none of them)."""
     maps_dir = Path(maps_dir)
+    check_final_paths(maps_dir / name for name in MAPS_FILES)
     make_dir(maps_dir)
     m = result.metrics
     for role, net in (("h", result.h), ("H", result.H)):

@@ -19,6 +19,7 @@ import numpy as np
 from dlonid import __version__
 from dlonid.atomic import write_bytes
 from dlonid.errors import command_hint
+from dlonid.paths import check_final_paths
 from dlonid.report import tables as T
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
 from dlonid.report.pipeline import STAGES, config_part, normalise_resolved, recorded_config
@@ -387,6 +388,7 @@ def write_report(report: Report, out: Path) -> list[Path]:
     its presence means the CSVs are there). CSVs of tables no longer in the report are
     removed. Returns the paths written."""
     out = Path(out)
+    check_final_paths([*(out.parent / f"{t.id}.csv" for t in report.tables), out])
     written = []
     names = set()
     for t in report.tables:

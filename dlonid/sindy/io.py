@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from dlonid.atomic import write_text
+from dlonid.paths import check_final_paths
 from dlonid.sindy.fit import SindyResult
 from dlonid.sindy.rigid import ESTIMATES
 
@@ -72,10 +73,17 @@ def equations_text(result: SindyResult, precision: int = 4) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The files fit-sindy writes into ``WORKDIR/sindy`` (metrics.json last).
+SINDY_FILES = ("model.json", "coefficients.csv", "residual_coefficients.csv", "rigid_body.csv",
+               "equations.txt", "rollout.csv", "trials.csv", "metrics.json")
+
+
 def write_artifacts(result: SindyResult, out: Path, extra_metrics: dict[str, Any]) -> None:
     """Write every artifact of the stage into ``out`` (``WORKDIR/sindy``); metrics.json last,
-    so its presence means the others are complete."""
+    so its presence means the others are complete. Each path is checked first, so a refusal
+    (InputError) changes none of them."""
     out = Path(out)
+    check_final_paths(out / name for name in SINDY_FILES)
     model, rigid = result.model, result.rigid
     names = model.feature_names
     outs = list(model.output_names)
