@@ -318,7 +318,7 @@ def test_circle_rect_distance_is_exact():
 def test_an_obstacle_over_a_terminal_cubes_corner_is_refused(tmp_path, heading):
     problem = yaml.safe_load((CONFIGS / "problems" / "tiny.yaml").read_text())
     problem["initial_pose"] = [0.0, 0.0, heading]
-    problem["receptacles"] = [{"terminal": 0, "pose": [5.0, 5.0, 0.0], "r": 0.02,
+    problem["receptacles"] = [{"terminal": 0, "pose": [-0.5, 0.4, 0.0], "r": 0.02,
                                "offset": [0.0, 0.05, 0.0]}]
     dlon, _ = load_dlon("paper3")
     model = build_model(dlon, 1 / 240)
@@ -430,3 +430,79 @@ def test_a_folder_at_a_final_path_is_refused_before_anything_is_written(
     refused(run(stage, "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w, *extra),
             str(w / where), "is a folder")
     assert {p: p.stat().st_mtime_ns for p in files(tmp_path)} == before
+
+
+def _tiny_with(change: dict) -> ProblemConfig:
+    problem = yaml.safe_load((CONFIGS / "problems" / "tiny.yaml").read_text())
+    for dotted, value in change.items():
+        *parents, last = dotted.split(".")
+        d = problem
+        for k in parents:
+            d = d[int(k)] if isinstance(d, list) else d[k]
+        d[int(last) if isinstance(d, list) else last] = value
+    return ProblemConfig.model_validate(problem)
+
+
+#: tiny's receptacle 1 is at (0.4968, -0.1137), its goal 0.0465 m left and 0.0338 m above.
+BAD_GEOMETRY = {
+    "goal-outside": ({"receptacles.1.offset": [0.3, 0.0, 0.0]},
+                     "receptacles.1.offset: terminal 1's goal .* outside the workspace"),
+    "receptacle-outside": ({"receptacles.1.pose": [0.9, -0.1137, 0.0]},
+                           "receptacles.1.pose: .* outside the workspace"),
+    "start-outside": ({"workspace": {"x_min": 0.5, "x_max": 0.9, "y_min": -0.4, "y_max": 0.5}},
+                      "initial_pose: terminal 0 starts .* outside the workspace"),
+    "obstacle-on-goal": ({"obstacles": [{"x": 0.4503, "y": -0.0799, "r": 0.01}]},
+                         "obstacles.0: lies over or next to terminal 1's goal"),
+    "obstacle-near-goal": ({"obstacles": [{"x": 0.4503 + 0.06, "y": -0.0799, "r": 0.01}]},
+                           "obstacles.0: .* r \\+ r_t \\+ r_eps = 0.062 m"),
+    "receptacles-overlap": ({"receptacles.1.pose": [-0.1063, -0.2421, 3.1416]},
+                            "receptacles.1: its cylinder overlaps receptacles.0"),
+    "obstacle-on-receptacle": ({"obstacles": [{"x": 0.52, "y": -0.1137, "r": 0.01}]},
+                               "receptacles.0: .* overlaps obstacles.0|receptacles.1: its "
+                               "cylinder overlaps obstacles.0"),
+    "goal-in-own-receptacle": ({"receptacles.1.offset": [-0.02, 0.0, 0.0]},
+                               "receptacles.1.offset: .* inside its own receptacle"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_GEOMETRY))
+def test_an_impossible_problem_geometry_is_refused_naming_the_field(case):
+    change, match = BAD_GEOMETRY[case]
+    model = build_model(load_dlon("paper3")[0], 1 / 240)
+    check_problem(_tiny_with({}), model, "tiny.yaml")  # tiny itself is fine
+    with pytest.raises(ConfigError, match="tiny.yaml: " + match):
+        check_problem(_tiny_with(change), model, "tiny.yaml")
+
+
+def test_goals_whose_cubes_overlap_are_refused():
+    model = build_model(load_dlon("paper3")[0], 1 / 240)
+    # terminal 2's goal moved onto terminal 1's (0.4503, -0.0799), its receptacle beside it
+    cfg = _tiny_with({"receptacles.2.pose": [0.4503 + 0.03, -0.0799 + 0.06, 0.0],
+                      "receptacles.2.offset": [-0.03 + 0.02, -0.06 + 0.01, 0.3],
+                      "r_eps": 0.0, "r_t": 0.001})
+    with pytest.raises(ConfigError, match="receptacles.2: .* overlaps terminal 1's goal"):
+        check_problem(cfg, model, "tiny.yaml")
+
+
+def test_rects_overlap_is_exact():
+    from dlonid.sim.scene import rects_overlap
+
+    sq = ((0.0, 0.0), 0.0, (0.5, 0.5))
+    assert rects_overlap(sq, ((0.99, 0.0), 0.0, (0.5, 0.5)))
+    assert not rects_overlap(sq, ((1.01, 0.0), 0.0, (0.5, 0.5)))
+    # turned by 45 degrees, its corner at 0.5 * sqrt(2) from its centre along x
+    d = 0.5 + 0.5 * math.sqrt(2)
+    assert rects_overlap(sq, ((d - 0.01, 0.0), math.pi / 4, (0.5, 0.5)))
+    assert not rects_overlap(sq, ((d + 0.01, 0.0), math.pi / 4, (0.5, 0.5)))
+    assert not rects_overlap(sq, ((0.9, 0.9), math.pi / 4, (0.5, 0.5)))  # corners miss
+
+
+def test_run_install_refuses_a_goal_outside_the_workspace_before_running(tmp_path):
+    p = tmp_path / "bad.yaml"
+    data = yaml.safe_load((CONFIGS / "problems" / "tiny.yaml").read_text())
+    data["dlon"] = str(CONFIGS / "dlon" / "paper3.yaml")
+    data["receptacles"][1]["offset"] = [0.3, 0.0, 0.0]
+    p.write_text(yaml.safe_dump(data))
+    refused(run("run-install", "--study", "smoke", "--workdir", tmp_path / "w", "--problem", p),
+            str(p), "receptacles.1.offset", "workspace")
+    assert not (tmp_path / "w").exists()
