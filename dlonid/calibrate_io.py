@@ -15,6 +15,7 @@ from optuna.trial import TrialState
 
 from dlonid.atomic import write_json, write_text
 from dlonid.calibrate import CalibrateResult
+from dlonid.paths import check_final_paths
 
 TRIAL_COLUMNS = ("number", "state", "value", "feasible", "r2_trans", "r2_rot",
                  "joint_excursion_rad", "stdlo_worst_m", "seconds_total", "reason")
@@ -116,11 +117,20 @@ def metrics(result: CalibrateResult, command: str) -> dict[str, Any]:
     }
 
 
+def calibrate_files(folder: Path, name: str, out: Path | None = None) -> list[Path]:
+    """The files :func:`write_outputs` writes for the calibrated DLON ``name`` (metrics.json
+    last), for checking them before anything is run or written."""
+    folder = Path(folder)
+    return [folder / f"{name}.yaml", *([Path(out)] if out is not None else []),
+            folder / "trials.csv", folder / "metrics.json"]
+
+
 def write_outputs(result: CalibrateResult, folder: Path, command: str,
                   out: Path | None = None) -> Path:
     """Write ``<folder>/<name>.yaml`` (and ``out`` if given), ``trials.csv`` and
     ``metrics.json`` (last). Returns the DLON file in ``folder``."""
     folder = Path(folder)
+    check_final_paths(calibrate_files(folder, result.dlon.name, out))
     text = dlon_yaml(result, command)
     path = folder / f"{result.dlon.name}.yaml"
     write_text(path, text)

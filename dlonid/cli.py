@@ -110,6 +110,9 @@ def _parse_sets(ctx: click.Context, param: click.Parameter, values: tuple[str, .
         except yaml.YAMLError as exc:
             raise click.BadParameter(f"{item!r}: the value is not YAML ({exc})", ctx=ctx,
                                      param=param) from exc
+        except RecursionError as exc:
+            raise click.BadParameter(f"{key.strip()}: the value is nested too deeply",
+                                     ctx=ctx, param=param) from exc
     ctx.meta["dlonid.sets"] = sets
     return sets
 
@@ -143,6 +146,20 @@ def _load_study(study_name: str, overrides: dict[str, Any] | None = None) -> Any
             raise
         raise ConfigError(f"{exc}\n  (set on the command line: "
                           + ", ".join(f"--set {k}=..." for k in culprits) + ")") from exc
+
+
+class FiniteFloatRange(click.FloatRange):
+    """click's FloatRange without ``nan`` and ``inf`` (which its bounds let through)."""
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None
+                ) -> Any:
+        """The float, refused (naming the option) when it is not finite."""
+        import math
+
+        rv = super().convert(value, param, ctx)
+        if not math.isfinite(rv):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return rv
 
 
 seed_option = click.option("--seed", type=click.IntRange(0, 2**32 - 1),
@@ -225,10 +242,8 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     if scheduler is not None and executor != "dask":
         raise click.UsageError("--scheduler needs --executor dask")
     from dlonid.collect import CollectJob, check_size, decimation
-    from dlonid.collect import collect as run_collect
-    from dlonid.dataset import TrajectoryStore, write_dataset
-    from dlonid.progress import progress
-    from dlonid.provenance import provenance
+    from dlonid.locks import exclusive
+    from dlonid.paths import check_final_paths
 
     study = _load_study(study_name, {"seed": seed, "collect.jobs": jobs,
                                     "collect.n_trajectories": n_trajectories})
@@ -237,6 +252,21 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     job = CollectJob(study.dlon, cfg.sim, cfg.collect, cfg.seed)
     decimation(cfg.sim.rate_hz, cfg.collect.sample_rate_hz)
     check_size(job, cfg.collect.jobs, str(study.path))
+    check_final_paths([out / "dataset.h5", out / "collect.json"])
+    with exclusive(out / ".collect.lock", "collect"):  # one collect per work directory
+        _collect_locked(ctx, study, out, job, executor, scheduler)
+
+
+def _collect_locked(ctx: click.Context, study: Any, out: Path, job: Any, executor: str,
+                    scheduler: str | None) -> None:
+    """collect's work, under the work directory's collect lock: simulate (resuming from
+    ``.collect-partial``), write the dataset and collect.json."""
+    from dlonid.collect import collect as run_collect
+    from dlonid.dataset import TrajectoryStore, write_dataset
+    from dlonid.progress import progress
+    from dlonid.provenance import provenance
+
+    cfg = study.config
     store = TrajectoryStore(out / ".collect-partial", job.key()).open()
     where = (f"{cfg.collect.jobs} process(es)" if executor == "local" else
              f"Dask at {scheduler}" if scheduler else
@@ -270,7 +300,7 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
 @jobs_option
 @click.option("--trials", type=click.IntRange(1), help="Override maps.n_trials (Optuna trials "
               "per network).")
-@click.option("--timeout", type=click.FloatRange(0, min_open=True),
+@click.option("--timeout", type=FiniteFloatRange(0, min_open=True),
               help="Override maps.timeout_s (wall-time budget of the stage, s).")
 @click.pass_context
 def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: int | None,
@@ -282,14 +312,16 @@ def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: in
     run continues when re-run, and `optuna-dashboard sqlite:///WORKDIR/maps/optuna.db` shows
     it. Writes h.pt, H.pt, trajectory.csv and metrics.json (Table I rows 1-3, test split).
     """
+    from dlonid.maps.fit import MAPS_FILES, write_maps
     from dlonid.maps.fit import fit_maps as run_fit_maps
-    from dlonid.maps.fit import write_maps
+    from dlonid.paths import check_final_paths
     from dlonid.progress import progress
 
     study, out, path, ds = _dataset_stage(study_name, workdir, {
         "seed": seed, "maps.jobs": jobs, "maps.n_trials": trials, "maps.timeout_s": timeout})
     cfg = study.config
     _check_storage(out / "maps" / "optuna.db", "fit-maps", study_name, workdir)
+    check_final_paths(out / "maps" / name for name in MAPS_FILES)
     with progress("fit-maps trials", quiet=ctx.obj["quiet"]) as update:
         result = run_fit_maps(ds, cfg.maps, cfg.seed, out / "maps", progress=update,
                               where=str(path))
@@ -325,11 +357,11 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
     coefficients.csv, residual_coefficients.csv, rigid_body.csv, equations.txt, rollout.csv
     (one test trajectory, 11 s or the trajectory's length if shorter) and trials.csv.
     """
-    from dlonid.paths import make_dir, sqlite_url
+    from dlonid.paths import check_final_paths, make_dir, sqlite_url
     from dlonid.progress import progress
     from dlonid.sindy.fit import check_dataset
     from dlonid.sindy.fit import fit_sindy as run_fit_sindy
-    from dlonid.sindy.io import write_artifacts
+    from dlonid.sindy.io import SINDY_FILES, write_artifacts
 
     study, out, path, ds = _dataset_stage(study_name, workdir, {
         "seed": seed, "sindy.degree": degree, "sindy.optimizer": optimizer,
@@ -337,6 +369,7 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
     cfg = study.config
     sdir = out / "sindy"
     _check_storage(sdir / "optuna.db", "fit-sindy", study_name, workdir)
+    check_final_paths(sdir / name for name in SINDY_FILES)
     check_dataset(ds, str(path))  # before sindy/ is made
     make_dir(sdir)
     with progress("fit-sindy trials", quiet=ctx.obj["quiet"]) as update:
@@ -354,7 +387,7 @@ def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: i
 # ----------------------------------------------------------------------------- eval-composite
 @cli.command("eval-composite")
 @study_options
-@click.option("--gamma", type=click.FloatRange(0, 1, min_open=True),
+@click.option("--gamma", type=FiniteFloatRange(0, 1, min_open=True),
               help="Use this gamma (sets composite.gamma_rule=fixed) instead of choosing it on "
               "the validation split.")
 @click.pass_context
@@ -372,13 +405,15 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
     """
     from dlonid.errors import command_hint
     from dlonid.evaluate.composite import evaluate_composite
-    from dlonid.evaluate.io import load_sindy, write_composite
+    from dlonid.evaluate.io import COMPOSITE_FILES, load_sindy, write_composite
+    from dlonid.paths import check_final_paths
     from dlonid.progress import progress
 
     overrides = {} if gamma is None else {"composite.gamma": gamma,
                                           "composite.gamma_rule": "fixed"}
     study, out, path, ds = _dataset_stage(study_name, workdir, overrides)
     cfg = study.config
+    check_final_paths(out / "composite" / name for name in COMPOSITE_FILES)
     sindy = (load_sindy(out / "sindy", ds, made_by=command_hint("fit-sindy", study_name,
                                                                 workdir))
              if cfg.composite.include_sindy else None)
@@ -429,10 +464,26 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     runs whose file was made with the same install configuration and problem are kept
     (--force redoes them).
     """
+    from dlonid.control.run import claiming, plan_jobs, read_metrics, run_file
+    from dlonid.paths import check_final_paths
+
+    study = _load_study(study_name, {"seed": seed, "install.jobs": jobs})
+    out = _workdir(study.config.name, workdir) / "install"
+    job_list = plan_jobs(study, list(problems) or None, list(models) or None)
+    listed = None if problems or models else {j.key for j in job_list}
+    read_metrics(out / "metrics.json")  # refused now if it is not ours, before any run
+    check_final_paths([*(run_file(out, j.key) for j in job_list), out / "metrics.json"])
+    with claiming(out, job_list):
+        _install_claimed(ctx, study, out, job_list, listed, force)
+
+
+def _install_claimed(ctx: click.Context, study: Any, out: Path, job_list: list, listed: Any,
+                     force: bool) -> None:
+    """run-install's work once its runs are claimed: keep the finished ones (unless
+    ``force``), run the others (each file written as it ends), merge metrics.json."""
     from dlonid.control.run import (
         finished_runs,
         install_key,
-        plan_jobs,
         run_file,
         run_jobs,
         update_metrics,
@@ -441,11 +492,7 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     from dlonid.progress import progress
     from dlonid.provenance import provenance
 
-    study = _load_study(study_name, {"seed": seed, "install.jobs": jobs})
     cfg = study.config
-    out = _workdir(cfg.name, workdir) / "install"
-    job_list = plan_jobs(study, list(problems) or None, list(models) or None)
-    listed = None if problems or models else {j.key for j in job_list}
     key = install_key(study)
     kept = {} if force else finished_runs(out, key, job_list)
     if kept:
@@ -482,10 +529,10 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
               "[default: the study's].")
 @click.option("--targets", "targets_file", metavar="FILE", help="Calibration settings: NAME "
               "(configs/calibrate/NAME.yaml) or a path: targets, search ranges, protocol.")
-@click.option("--r2-trans", type=float, help="Target translational rigid-body R² (overrides "
-              "the file).")
-@click.option("--r2-rot", type=float, help="Target rotational rigid-body R².")
-@click.option("--excursion", type=float, help="Target median joint peak-to-peak, rad.")
+@click.option("--r2-trans", type=FiniteFloatRange(), help="Target translational rigid-body "
+              "R² (overrides the file).")
+@click.option("--r2-rot", type=FiniteFloatRange(), help="Target rotational rigid-body R².")
+@click.option("--excursion", type=FiniteFloatRange(), help="Target median joint peak-to-peak, rad.")
 @click.option("--trials", type=click.IntRange(1), help="Trials in total (a re-run with more "
               "continues the same study).")
 @click.option("--n-trajectories", type=click.IntRange(3), help="Trajectories per trial.")
@@ -514,9 +561,9 @@ def calibrate(ctx: click.Context, study_name: str, workdir: Path | None, dlon_na
 
     from dlonid.calibrate import CalibrateProblem, load_config, protocol_collect
     from dlonid.calibrate import calibrate as run_calibrate
-    from dlonid.calibrate_io import write_outputs
+    from dlonid.calibrate_io import calibrate_files, write_outputs
     from dlonid.config import load_dlon
-    from dlonid.paths import check_output_dir
+    from dlonid.paths import check_final_paths
     from dlonid.progress import progress
 
     cfg = load_config(targets_file, {"targets.r2_trans": r2_trans, "targets.r2_rot": r2_rot,
@@ -528,8 +575,8 @@ def calibrate(ctx: click.Context, study_name: str, workdir: Path | None, dlon_na
     problem = CalibrateProblem(base=base, sim=study.config.sim,
                                collect=protocol_collect(study.config.collect, cfg), cfg=cfg)
     folder = _workdir(study.config.name, workdir) / "calibrate"
-    if out is not None:  # before the first trial, not after an hour of them
-        check_output_dir(out.parent, "folder of --out")
+    # before the first trial, not after an hour of them
+    check_final_paths(calibrate_files(folder, cfg.name or f"{base.name}_cal", out))
     command = (shlex.join(["dlonid", *sys.argv[1:]]) if Path(sys.argv[0]).name == "dlonid"
                else f"dlonid calibrate (called from {Path(sys.argv[0]).name})")
     log.info("calibrating %s for R² %g / %g on %d trajectories x %g s per trial, %d trials, "
@@ -561,7 +608,7 @@ def report(study_name: str, workdir: Path | None, out: Path | None, no_gifs: boo
     and provenance. Reads only what the stages wrote (it never re-fits); a stage that has not
     run gets a "not run yet" section. Same artifacts, same bytes.
     """
-    from dlonid.paths import check_output_dir, safe_child
+    from dlonid.paths import check_final_paths, check_output_dir, safe_child
     from dlonid.report.build import build_report, write_report
 
     study = _load_study(study_name)
@@ -569,6 +616,7 @@ def report(study_name: str, workdir: Path | None, out: Path | None, no_gifs: boo
     wd = _workdir(cfg.name, workdir, check=False)
     out = out or safe_child(Path("reports") / cfg.name, "index.html")
     check_output_dir(out.parent, "folder of --out")
+    check_final_paths([out])
     log.debug("report: building the page from %s", wd)
     rep = build_report(wd, study_name, cfg.description, study.resolved(), study.path.parent,
                        workdir_option=str(workdir) if workdir else None, gifs=not no_gifs,

@@ -140,13 +140,28 @@ def test_fit_sindy_and_fit_maps_in_a_workdir_with_special_characters(tmp_path, s
     assert {p.name for p in tmp_path.iterdir()} == {sub}
 
 
+def _foreign_db(path: Path) -> None:
+    """Another program's SQLite database, with a table that Optuna's also has."""
+    import sqlite3
+
+    with sqlite3.connect(path) as con:
+        con.execute("create table studies (x text)")
+        con.execute("insert into studies values ('not optuna')")
+    con.close()
+
+
+@pytest.mark.parametrize("foreign", [False, True])
 @pytest.mark.parametrize("stage", ["fit-sindy", "fit-maps"])
-def test_a_corrupt_optuna_db_is_exit_2_saying_to_delete_it(tmp_path, smoke_dataset, stage):
+def test_a_corrupt_optuna_db_is_exit_2_saying_to_delete_it(tmp_path, smoke_dataset, stage,
+                                                           foreign):
     w = tmp_path / "w"
     sub = w / ("sindy" if stage == "fit-sindy" else "maps")
     sub.mkdir(parents=True)
     shutil.copy(smoke_dataset, w / "dataset.h5")
-    (sub / "optuna.db").write_bytes(b"this is not a database" * 100)
+    if foreign:
+        _foreign_db(sub / "optuna.db")
+    else:
+        (sub / "optuna.db").write_bytes(b"this is not a database" * 100)
     before = files(w)
     out = refused(run(stage, "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w),
                   str(sub / "optuna.db"), "delete it", f"--workdir {w}")
@@ -303,7 +318,7 @@ def test_circle_rect_distance_is_exact():
 def test_an_obstacle_over_a_terminal_cubes_corner_is_refused(tmp_path, heading):
     problem = yaml.safe_load((CONFIGS / "problems" / "tiny.yaml").read_text())
     problem["initial_pose"] = [0.0, 0.0, heading]
-    problem["receptacles"] = [{"terminal": 0, "pose": [5.0, 5.0, 0.0], "r": 0.02,
+    problem["receptacles"] = [{"terminal": 0, "pose": [-0.5, 0.4, 0.0], "r": 0.02,
                                "offset": [0.0, 0.05, 0.0]}]
     dlon, _ = load_dlon("paper3")
     model = build_model(dlon, 1 / 240)
@@ -358,3 +373,136 @@ def test_fit_sindy_refuses_terminals_that_never_move(tmp_path, smoke_dataset):
     refused(run("fit-sindy", "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w),
             "never move", "persistence")
     assert files(w) == before
+
+
+# ----------------------------------------------------------------------------- probe failures
+def test_a_huge_array_is_named_with_its_shape_and_size(tmp_path, smoke_dataset):
+    path = tmp_path / "d.h5"
+    shutil.copy(smoke_dataset, path)
+    with h5py.File(path, "r+") as f:
+        del f["y"]
+        f.create_dataset("y", shape=(10**6, 10**4, 9), dtype="f8", chunks=(1, 100, 9))
+    with pytest.raises(DataError) as e:
+        read_dataset(path)
+    assert "/y (1000000, 10000, 9)" in str(e.value) and "GiB" in str(e.value)
+
+
+def test_a_deeply_nested_yaml_is_exit_2(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("name: s\nx: " + "[" * 100000 + "]" * 100000 + "\n")
+    refused(run("collect", "--study", p, "--workdir", tmp_path / "w"), str(p),
+            "nested too deeply")
+    assert not (tmp_path / "w").exists()
+
+
+@pytest.mark.parametrize("args", [["fit-maps", "--timeout", "nan"],
+                                  ["fit-maps", "--timeout", "inf"],
+                                  ["eval-composite", "--gamma", "nan"]])
+def test_non_finite_float_options_name_the_option(tmp_path, args):
+    r = run(*args, "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", tmp_path / "w")
+    assert r.exit_code == 2 and "Traceback" not in r.output, r.output
+    assert args[1] in r.output and "finite" in r.output, r.output
+    assert not (tmp_path / "w").exists()
+
+
+def test_a_collect_partial_that_is_a_file_is_exit_2(tmp_path, tiny_study):
+    w = tmp_path / "w"
+    w.mkdir()
+    (w / ".collect-partial").write_text("x")
+    refused(run("collect", "--study", tiny_study, "--workdir", w), str(w / ".collect-partial"))
+    assert (w / ".collect-partial").read_text() == "x" and not (w / "dataset.h5").exists()
+
+
+@pytest.mark.parametrize("stage,where", [
+    ("collect", "dataset.h5"), ("collect", "collect.json"), ("fit-maps", "maps/metrics.json"),
+    ("fit-maps", "maps/h.pt"), ("fit-sindy", "sindy/metrics.json"),
+    ("fit-sindy", "sindy/rollout.csv"), ("eval-composite", "composite/metrics.json"),
+    ("run-install", "install/metrics.json"), ("run-install", "install/tiny.rigid.h5"),
+    ("report", "page/table-provenance.csv")])
+def test_a_folder_at_a_final_path_is_refused_before_anything_is_written(
+        tmp_path, smoke_dataset, stage, where):
+    w = tmp_path / "w"
+    (w / where).mkdir(parents=True)
+    if stage != "collect":
+        shutil.copy(smoke_dataset, w / "dataset.h5")
+    before = {p: p.stat().st_mtime_ns for p in files(tmp_path)}
+    extra = ["--out", w / "page" / "index.html", "--no-gifs"] if stage == "report" else []
+    refused(run(stage, "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w, *extra),
+            str(w / where), "is a folder")
+    assert {p: p.stat().st_mtime_ns for p in files(tmp_path)} == before
+
+
+def _tiny_with(change: dict) -> ProblemConfig:
+    problem = yaml.safe_load((CONFIGS / "problems" / "tiny.yaml").read_text())
+    for dotted, value in change.items():
+        *parents, last = dotted.split(".")
+        d = problem
+        for k in parents:
+            d = d[int(k)] if isinstance(d, list) else d[k]
+        d[int(last) if isinstance(d, list) else last] = value
+    return ProblemConfig.model_validate(problem)
+
+
+#: tiny's receptacle 1 is at (0.4968, -0.1137), its goal 0.0465 m left and 0.0338 m above.
+BAD_GEOMETRY = {
+    "goal-outside": ({"receptacles.1.offset": [0.3, 0.0, 0.0]},
+                     "receptacles.1.offset: terminal 1's goal .* outside the workspace"),
+    "receptacle-outside": ({"receptacles.1.pose": [0.9, -0.1137, 0.0]},
+                           "receptacles.1.pose: .* outside the workspace"),
+    "start-outside": ({"workspace": {"x_min": 0.5, "x_max": 0.9, "y_min": -0.4, "y_max": 0.5}},
+                      "initial_pose: terminal 0 starts .* outside the workspace"),
+    "obstacle-on-goal": ({"obstacles": [{"x": 0.4503, "y": -0.0799, "r": 0.01}]},
+                         "obstacles.0: lies over or next to terminal 1's goal"),
+    "obstacle-near-goal": ({"obstacles": [{"x": 0.4503 + 0.06, "y": -0.0799, "r": 0.01}]},
+                           "obstacles.0: .* r \\+ r_t \\+ r_eps = 0.062 m"),
+    "receptacles-overlap": ({"receptacles.1.pose": [-0.1063, -0.2421, 3.1416]},
+                            "receptacles.1: its cylinder overlaps receptacles.0"),
+    "obstacle-on-receptacle": ({"obstacles": [{"x": 0.52, "y": -0.1137, "r": 0.01}]},
+                               "receptacles.0: .* overlaps obstacles.0|receptacles.1: its "
+                               "cylinder overlaps obstacles.0"),
+    "goal-in-own-receptacle": ({"receptacles.1.offset": [-0.02, 0.0, 0.0]},
+                               "receptacles.1.offset: .* inside its own receptacle"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_GEOMETRY))
+def test_an_impossible_problem_geometry_is_refused_naming_the_field(case):
+    change, match = BAD_GEOMETRY[case]
+    model = build_model(load_dlon("paper3")[0], 1 / 240)
+    check_problem(_tiny_with({}), model, "tiny.yaml")  # tiny itself is fine
+    with pytest.raises(ConfigError, match="tiny.yaml: " + match):
+        check_problem(_tiny_with(change), model, "tiny.yaml")
+
+
+def test_goals_whose_cubes_overlap_are_refused():
+    model = build_model(load_dlon("paper3")[0], 1 / 240)
+    # terminal 2's goal moved onto terminal 1's (0.4503, -0.0799), its receptacle beside it
+    cfg = _tiny_with({"receptacles.2.pose": [0.4503 + 0.03, -0.0799 + 0.06, 0.0],
+                      "receptacles.2.offset": [-0.03 + 0.02, -0.06 + 0.01, 0.3],
+                      "r_eps": 0.0, "r_t": 0.001})
+    with pytest.raises(ConfigError, match="receptacles.2: .* overlaps terminal 1's goal"):
+        check_problem(cfg, model, "tiny.yaml")
+
+
+def test_rects_overlap_is_exact():
+    from dlonid.sim.scene import rects_overlap
+
+    sq = ((0.0, 0.0), 0.0, (0.5, 0.5))
+    assert rects_overlap(sq, ((0.99, 0.0), 0.0, (0.5, 0.5)))
+    assert not rects_overlap(sq, ((1.01, 0.0), 0.0, (0.5, 0.5)))
+    # turned by 45 degrees, its corner at 0.5 * sqrt(2) from its centre along x
+    d = 0.5 + 0.5 * math.sqrt(2)
+    assert rects_overlap(sq, ((d - 0.01, 0.0), math.pi / 4, (0.5, 0.5)))
+    assert not rects_overlap(sq, ((d + 0.01, 0.0), math.pi / 4, (0.5, 0.5)))
+    assert not rects_overlap(sq, ((0.9, 0.9), math.pi / 4, (0.5, 0.5)))  # corners miss
+
+
+def test_run_install_refuses_a_goal_outside_the_workspace_before_running(tmp_path):
+    p = tmp_path / "bad.yaml"
+    data = yaml.safe_load((CONFIGS / "problems" / "tiny.yaml").read_text())
+    data["dlon"] = str(CONFIGS / "dlon" / "paper3.yaml")
+    data["receptacles"][1]["offset"] = [0.3, 0.0, 0.0]
+    p.write_text(yaml.safe_dump(data))
+    refused(run("run-install", "--study", "smoke", "--workdir", tmp_path / "w", "--problem", p),
+            str(p), "receptacles.1.offset", "workspace")
+    assert not (tmp_path / "w").exists()
