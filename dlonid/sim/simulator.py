@@ -26,6 +26,7 @@ import numpy as np
 
 from dlonid.config import SimConfig
 from dlonid.errors import DivergenceError, InputError, SimulationError
+from dlonid.interrupts import deferred
 from dlonid.sim.model import DlonModel, base_pose_holding
 from dlonid.sim.scene import Scene
 
@@ -101,8 +102,9 @@ class DlonSim:
     def close(self) -> None:
         """Disconnect the physics client."""
         if self._p is not None:
-            self._p.disconnect()
-            self._p = None
+            with deferred():  # a half-disconnected client would fail again in its __del__
+                self._p.disconnect()
+                self._p = None
 
     def _client(self):  # noqa: ANN202 - pybullet's client has no public type
         if self._p is None:
@@ -110,7 +112,10 @@ class DlonSim:
                 import pybullet
                 from pybullet_utils.bullet_client import BulletClient
 
-                self._p = BulletClient(connection_mode=pybullet.DIRECT)
+                # A signal inside the constructor would leave a client without its id, whose
+                # __del__ then prints a traceback: hold it until the client exists.
+                with deferred():
+                    self._p = BulletClient(connection_mode=pybullet.DIRECT)
                 self._pb = pybullet
         return self._p
 

@@ -5,6 +5,7 @@ an uninterrupted run (the reference), and no Optuna trial may stay RUNNING."""
 
 from __future__ import annotations
 
+import shutil
 import signal
 import sqlite3
 from collections.abc import Callable
@@ -130,15 +131,32 @@ def _install_sweep(sb: Sandbox) -> Result:
     args = STAGES["run-install"][0]
     Refs.work("install")
     sb.rebase()
+    late = 0
     for i in range(12):
         delay = 0.1 + 0.2 * i
         p = sb.run_signalled(args, signal.SIGINT, stderr_has(r"run-install: 0/1"), delay=delay)
+        ended = (p.rc == 0 and not p.signalled) or (p.signalled and p.rc in CODES[
+            signal.SIGINT] and "Traceback (most recent call last)" not in p.stderr)
+        if ended and (sb.work / "install/metrics.json").exists():
+            # The run ended (and wrote its results) before the signal was sent or took effect:
+            # no swallowed interrupt as long as what was kept is the uninterrupted result.
+            d = compare_dirs(Refs.work("install"), sb.work, "install")
+            if d:
+                return failed(f"Ctrl-C {delay:.1f} s into the loop (exit {p.rc}) kept a result "
+                              f"that differs from an uninterrupted run: {d}")
+            late += 1
+            shutil.rmtree(sb.work / "install")
+            continue
         bad = judge_interrupted(sb, p, signal.SIGINT, "install/metrics.json")
         if bad:
             return failed(f"Ctrl-C {delay:.1f} s into the loop: {bad.reason}")
         for f in (sb.work / "install").glob("*.h5"):
             return failed(f"Ctrl-C {delay:.1f} s into the loop (exit {p.rc}) left {f.name}")
-    return judge_rerun(sb, sb.run(*args), "install", "install")
+    r = judge_rerun(sb, sb.run(*args), "install", "install")
+    if r.ok and late:
+        return passed(f"{r.reason} ({late} of 12 signals came after the run had ended; what "
+                      "it kept equals the uninterrupted run)")
+    return r
 
 
 def probes() -> list[Probe]:
