@@ -25,18 +25,9 @@ from dlonid.errors import ConfigError, InputError
 ROOT = Path(__file__).resolve().parent.parent
 STUDY = str(ROOT / "configs" / "study" / "paper.yaml")
 
-#: A tiny calibration (~10 s a trial): 3 trajectories of 5 s, 2 perturbations, a stiffness-only
-#: search. paper3 on this protocol: R² 0.61 / -1.17 (its start-up transient dominates 5 s);
-#: stiffer candidates move more rigidly, towards the target 0.99 / 0.95 (measured: EI x 3.5,
-#: 0.98 / 0.82). The base, two trials and a resumed third: 23 s at a load of 2, 49 s at 7.
-TINY = {
-    "name": "tiny_cal", "n_trials": 2, "n_startup_trials": 2, "seed": 1,
-    "targets": {"r2_trans": 0.99, "r2_rot": 0.95},
-    "search": {"stiffness_scale": [1.5, 4.0], "stiffness_ratio": None, "damping_scale": None,
-               "drag_linear": None, "friction_scale": None, "joint_limit_deg": None},
-    "protocol": {"n_trajectories": 3, "duration_s": 5.0, "trim_s": [1.0, 1.5]},
-    "stdlo": {"n_perturbations": 2},
-}
+#: A tiny calibration (~10 s a trial), the shipped configs/calibrate/tiny.yaml (its comment
+#: says what it does); the base, two trials and a resumed third: 23 s at a load of 2, 49 s at 7.
+TINY = yaml.safe_load((ROOT / "configs" / "calibrate" / "tiny.yaml").read_text())
 
 
 def _invoke(*args: str):

@@ -12,21 +12,13 @@ import signal
 from pathlib import Path
 from typing import Any
 
-from probes.cases.common import dump
+from probes.cases.common import dump, load
 from probes.cases.signals import CODES
 from probes.checks import cli, expect
 from probes.harness import Probe, Result, Sandbox, failed, passed, stderr_has
 
-#: A tiny calibration (~12 s on a quiet core): 3 trajectories of 5 s, 2 perturbations, a
-#: stiffness-only search, 2 trials.
-TINY: dict[str, Any] = {
-    "name": "tiny_cal", "n_trials": 2, "n_startup_trials": 2, "seed": 1,
-    "targets": {"r2_trans": 0.99, "r2_rot": 0.95},
-    "search": {"stiffness_scale": [1.5, 4.0], "stiffness_ratio": None, "damping_scale": None,
-               "drag_linear": None, "friction_scale": None, "joint_limit_deg": None},
-    "protocol": {"n_trajectories": 3, "duration_s": 5.0, "trim_s": [1.0, 1.5]},
-    "stdlo": {"n_perturbations": 2},
-}
+#: The shipped tiny calibration (configs/calibrate/tiny.yaml: 2 trials of seconds).
+TINY: dict[str, Any] = load("calibrate/tiny.yaml")
 C = ["calibrate", "--study", "probe"]
 #: Keys whose values depend on the clock or the command line, not on the result.
 VOLATILE = re.compile(r"^(seconds\w*|trial_seconds_median|command|created_utc|date|n_failed|"
