@@ -12,11 +12,16 @@ redone with the same seed.
 from __future__ import annotations
 
 import functools
+import inspect
 import logging
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import optuna
 from optuna.trial import TrialState
+
+from dlonid.interrupts import deferred
 
 log = logging.getLogger("dlonid")
 
@@ -38,11 +43,36 @@ def trial_index(trials: list[optuna.trial.FrozenTrial]) -> tuple[int, int]:
     return n_done, n_done + sum(t.state in ACTIVE for t in trials)
 
 
+def _signals_held(method: Callable[..., Any]) -> Callable[..., Any]:
+    @functools.wraps(method)
+    def held(*args: Any, **kwargs: Any) -> Any:
+        with deferred():
+            return method(*args, **kwargs)
+    return held
+
+
+class SignalSafeStorage(optuna.storages.RDBStorage):
+    """An RDBStorage whose every call runs with signals held (:func:`~dlonid.interrupts.deferred`).
+
+    A SIGINT or SIGTERM raised inside SQLAlchemy while it fetches rows leaves a cursor on a
+    closed connection, and SQLAlchemy then logs "Error closing cursor" with a traceback (seen
+    in CI); held, the signal is raised as soon as the database call has returned, so the
+    stage still stops within one query and the database is left consistent."""
+
+
+# Every method, the private ones too: Optuna's _CachedStorage (between a Study and its
+# RDBStorage) reads trials through ``_get_trials`` and creates them through ``_create_new_trial``.
+for _name, _member in list(vars(optuna.storages.RDBStorage).items()):
+    if inspect.isfunction(_member) and not _name.startswith("__"):
+        setattr(SignalSafeStorage, _name, _signals_held(_member))
+
+
 @functools.lru_cache(maxsize=8)
 def storage(url: str) -> optuna.storages.RDBStorage:
     """The Optuna storage at ``url``, one per process and URL (opening one costs ~0.5 s)."""
     # A generous lock timeout: several worker processes may write one SQLite file.
-    return optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": {"timeout": 120}})
+    with deferred():
+        return SignalSafeStorage(url, engine_kwargs={"connect_args": {"timeout": 120}})
 
 
 def fail_orphans(study: optuna.Study) -> int:

@@ -22,6 +22,7 @@ import subprocess
 import sys
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from pathlib import Path
 
@@ -485,6 +486,48 @@ def test_report_interrupted_reruns_to_the_same_page(tmp_path, report_ref, sig):
         _no_temp_files(out)
     _run(*args)
     assert _bytes(out, "*") == _bytes(ref, "*")
+
+
+# ----------------------------------------------------------------------------- Optuna storage
+@pytest.mark.parametrize("sig", [INT, TERM])
+@pytest.mark.parametrize("call", ["storage", "study"])
+def test_a_signal_inside_a_storage_query_waits_for_the_query(tmp_path, sig, call, caplog):
+    """A signal that lands while SQLAlchemy runs a query (sent here from inside it) is raised
+    when the storage call has returned: the write is complete, and no "Error closing cursor"
+    traceback is logged (CI saw one when a SIGTERM cut a fetch short). Both ways in: the
+    storage's own methods, and a Study's (through Optuna's cache and its private methods)."""
+    import optuna
+    import sqlalchemy
+
+    from dlonid.interrupts import Terminated, handling_signals
+    from dlonid.paths import sqlite_url
+    from dlonid.tuning import storage
+
+    st = storage(sqlite_url(tmp_path / "optuna.db"))
+    study = optuna.create_study(study_name="s", storage=st)
+    sent = []
+
+    def send(*_args: object) -> None:
+        if not sent:
+            sent.append(sig)
+            os.kill(os.getpid(), sig)
+
+    sqlalchemy.event.listen(st.engine, "after_cursor_execute", send)
+    try:
+        with pytest.raises(Terminated if sig == TERM else KeyboardInterrupt) as raised, \
+                handling_signals():
+            if call == "storage":
+                st.create_new_trial(study._study_id)
+            else:
+                study.get_trials()
+    finally:
+        sqlalchemy.event.remove(st.engine, "after_cursor_execute", send)
+    assert sent and "Error closing cursor" not in caplog.text
+    where = [f.filename for f in traceback.extract_tb(raised.value.__traceback__)]
+    assert not [f for f in where if "sqlalchemy" in f], where  # raised after the query, not in it
+    if call == "storage":  # the write that was under way is complete (read without the cache)
+        assert len(st.get_all_trials(study._study_id)) == 1
+    study.ask()  # and the storage goes on working
 
 
 # ----------------------------------------------------------------------------- the MPC
