@@ -1,5 +1,5 @@
 # dlonid: `make all` reproduces the study on a fresh clone; `make test` runs the tests.
-# STUDY selects configs/study/$(STUDY).yaml (default: paper); outputs go to data/$(STUDY)/.
+# STUDY selects the study NAME (dlonid/configs/study/$(STUDY).yaml, or a path) (default: paper); outputs go to data/$(STUDY)/.
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv

@@ -3,7 +3,7 @@
 Every obstacle of the problem is shifted by each ``--shift`` (dx, dy, m) and Install-DLON runs
 with each model of the study (the study's install settings, no noise). One line per (shift,
 model): finished, TMs, give-ups, max c(y) between TMs and over all steps. This is how the
-`wall` problem's height was chosen (see configs/problems/wall.yaml).
+`wall` problem's height was chosen (see dlonid/configs/problems/wall.yaml).
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/scan_problem.py --problem wall \
         --shift 0 0.03 --shift 0 0.02 --shift 0 0.01 --shift 0 0 [--models rigid composite]

@@ -331,9 +331,10 @@ def calibrate(problem: CalibrateProblem, folder: Path,
 
 
 def load_config(targets: str | None, overrides: dict[str, Any]) -> CalibrateConfig:
-    """The calibration settings: the file ``targets`` (NAME: configs/calibrate/NAME.yaml, or a
-    path; None: the defaults) with dotted ``overrides`` (``targets.r2_rot``, ``n_trials``) from
-    the command line. Errors (an R² target outside [0, 1], a missing target) are ConfigError."""
+    """The calibration settings: the file ``targets`` (a shipped NAME:
+    dlonid/configs/calibrate/NAME.yaml, or a path; None: the defaults) with dotted
+    ``overrides`` (``targets.r2_rot``, ``n_trials``) from the command line.
+    Errors (an R² target outside [0, 1], a missing target) are ConfigError."""
     from dlonid.config import load_model, read_yaml, resolve_config_path, set_dotted
 
     path = resolve_config_path(targets, "calibrate") if targets else Path("(command line)")
@@ -343,5 +344,5 @@ def load_config(targets: str | None, overrides: dict[str, Any]) -> CalibrateConf
     set_dotted(data, overrides)
     if "targets" not in data:
         raise InputError("calibrate needs targets: --r2-trans X --r2-rot Y, or --targets FILE "
-                         "with a `targets:` section (e.g. configs/calibrate/paper3.yaml)")
+                         "with a `targets:` section (e.g. dlonid/configs/calibrate/paper3.yaml)")
     return load_model(path, CalibrateConfig, data)

@@ -40,9 +40,36 @@ def _configure_logging(verbose: int, quiet: bool) -> None:
     root.setLevel(logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO)
 
 
+def _set_verbosity(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+    """Record a ``-v`` / ``-q`` in the root context's ``obj`` (where the commands and the error
+    handler read it) and reconfigure logging; called for the group's and the command's own."""
+    if value:
+        obj = ctx.find_root().ensure_object(dict)
+        if param.name == "verbose":
+            obj["verbose"] = obj.get("verbose", 0) + value
+        else:
+            obj["quiet"] = True
+        _configure_logging(obj.get("verbose", 0), obj.get("quiet", False))
+    return value
+
+
+def verbosity_options(f: Any) -> Any:
+    """``-v/--verbose`` and ``-q/--quiet``, defined once: the group and every command take them,
+    so ``dlonid -q collect`` and ``dlonid collect -q`` are the same (``-v`` counts add up)."""
+    f = click.option("-q", "--quiet", is_flag=True, expose_value=False, callback=_set_verbosity,
+                     help="Only warnings and errors.")(f)
+    return click.option("-v", "--verbose", count=True, expose_value=False,
+                        callback=_set_verbosity, help="More output; tracebacks on errors.")(f)
+
+
 class DlonidGroup(click.Group):
     """Maps dlonid's errors to one clear message and an exit code (traceback with ``-v``), and
-    SIGINT / SIGTERM to an interrupt (:mod:`dlonid.interrupts`): exit 130 / 143."""
+    SIGINT / SIGTERM to an interrupt (:mod:`dlonid.interrupts`): exit 130 / 143. Every command
+    added gets the shared :func:`verbosity_options`."""
+
+    def add_command(self, cmd: click.Command, name: str | None = None) -> None:
+        verbosity_options(cmd)
+        super().add_command(cmd, name)
 
     def invoke(self, ctx: click.Context) -> Any:
         from dlonid.interrupts import Terminated, handling_signals
@@ -66,10 +93,9 @@ class DlonidGroup(click.Group):
 
 @click.group(cls=DlonidGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="dlonid")
-@click.option("-v", "--verbose", count=True, help="More output; tracebacks on errors.")
-@click.option("-q", "--quiet", is_flag=True, help="Only warnings and errors.")
+@verbosity_options
 @click.pass_context
-def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
+def cli(ctx: click.Context) -> None:
     """dlonid: system identification and adaptive MPC of deformable linear object networks.
 
     Reproduces Toner et al. as a pipeline of stages, each reading and writing a work
@@ -85,12 +111,14 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
       report          one self-contained HTML page of the results -> reports/<study>/
       show            draw a DLON (and a problem) from above, to check a config
 
-    A study is one YAML file: --study NAME means configs/study/NAME.yaml; options given on
-    the command line override it.
+    A study is one YAML file: --study NAME means the shipped dlonid/configs/study/NAME.yaml
+    ($DLONID_CONFIGS/study/NAME.yaml when that is set), anything else is a path; options given
+    on the command line override it.
     """
-    ctx.ensure_object(dict)
-    ctx.obj.update(verbose=verbose, quiet=quiet)
-    _configure_logging(verbose, quiet)
+    obj = ctx.ensure_object(dict)
+    obj.setdefault("verbose", 0)
+    obj.setdefault("quiet", False)
+    _configure_logging(obj["verbose"], obj["quiet"])
 
 
 # ----------------------------------------------------------------------------- shared options
@@ -128,7 +156,8 @@ def study_options(f: Callable) -> Callable:
                      "'install.models=[rigid]'; give a --workdir so the default one keeps "
                      "the study's own results.")(f)
     f = click.option("--study", "--config", "study_name", default="paper", show_default=True,
-                     help="Study config: NAME (configs/study/NAME.yaml) or a path.")(f)
+                     help="Study config: a shipped NAME (dlonid/configs/study/) or a "
+                     "path.")(f)
     return f
 
 
@@ -525,10 +554,10 @@ def _install_claimed(ctx: click.Context, study: Any, out: Path, job_list: list, 
 # ----------------------------------------------------------------------------- calibrate
 @cli.command()
 @study_options
-@click.option("--dlon", "dlon_name", help="Base DLON: NAME (configs/dlon/NAME.yaml) or a path "
-              "[default: the study's].")
+@click.option("--dlon", "dlon_name", help="Base DLON: a shipped NAME (dlonid/configs/dlon/) or a "
+              "path [default: the study's].")
 @click.option("--targets", "targets_file", metavar="FILE", help="Calibration settings: NAME "
-              "(configs/calibrate/NAME.yaml) or a path: targets, search ranges, protocol.")
+              "(dlonid/configs/calibrate/) or a path: targets, search ranges, protocol.")
 @click.option("--r2-trans", type=FiniteFloatRange(), help="Target translational rigid-body "
               "R² (overrides the file).")
 @click.option("--r2-rot", type=FiniteFloatRange(), help="Target rotational rigid-body R².")
@@ -541,7 +570,7 @@ def _install_claimed(ctx: click.Context, study: Any, out: Path, job_list: list, 
 @click.option("--jobs", "-j", type=click.IntRange(1, 256), help="Worker processes of each "
               "trial's collection [default: the file's, 1].")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
-              help="Also write the calibrated DLON here (e.g. configs/dlon/NAME.yaml).")
+              help="Also write the calibrated DLON here (e.g. my_dlon.yaml).")
 @click.pass_context
 def calibrate(ctx: click.Context, study_name: str, workdir: Path | None, dlon_name: str | None,
               targets_file: str | None, r2_trans: float | None, r2_rot: float | None,
@@ -660,8 +689,8 @@ def config_hash(study_name: str, workdir: Path | None, stages: tuple[str, ...],
 # ----------------------------------------------------------------------------- show
 @cli.command()
 @click.option("--study", "study_name", help="Draw this study's DLON at its collect start pose.")
-@click.option("--dlon", "dlon_name", help="Draw this DLON: NAME (configs/dlon/NAME.yaml) or "
-              "a path.")
+@click.option("--dlon", "dlon_name", help="Draw this DLON: a shipped NAME (dlonid/configs/dlon/) "
+              "or a path.")
 @click.option("--problem", "problem_name", help="Draw this problem (its DLON at the start, "
               "workspace, obstacles, receptacles, goals): NAME or a path.")
 @click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path),
@@ -671,27 +700,20 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
     """Draw a DLON (and, with --problem, its scene) from above to a PNG, to check a config."""
     import numpy as np
 
-    from dlonid.config import (
-        ProblemConfig,
-        load_dlon,
-        load_model,
-        resolve_config_path,
-    )
+    from dlonid.config import load_dlon
+    from dlonid.control.run import load_problem
     from dlonid.paths import check_output_dir, safe_child
     from dlonid.report.draw import save_png, top_view
     from dlonid.sim.model import build_model
-    from dlonid.sim.scene import check_problem, problem_scene
+    from dlonid.sim.scene import problem_scene
 
     given = [n for n in (study_name, dlon_name, problem_name) if n]
     if len(given) != 1:
         raise click.UsageError("give exactly one of --study, --dlon, --problem")
     scene, r_clear = None, None
     if problem_name:
-        ppath = resolve_config_path(problem_name, "problems")
-        problem = load_model(ppath, ProblemConfig)
-        dlon, _ = load_dlon(problem.dlon, base=ppath.parent)
+        problem, dlon, _ = load_problem(problem_name)
         model = build_model(dlon, 1 / 240)
-        check_problem(problem, model, str(ppath))
         scene, r_clear = problem_scene(problem), problem.r_t + problem.r_eps
         pose, name = np.array(problem.initial_pose), problem.name
         title = f"problem {problem.name} ({dlon.name})"

@@ -1,7 +1,7 @@
 """The harness's core: a probe, its sandbox, running dlonid in it (with signals), and checks.
 
 A sandbox is a fresh folder ``<probe dir>/sb`` holding ``cwd/`` (the commands' working
-directory, with a copy of the repository's ``configs/`` and the probe study) and, inside it,
+directory, with a copy of the shipped ``dlonid/configs/`` and the probe study) and, inside it,
 ``work/``, the work directory every command is given. Everything under ``sb`` is snapshotted
 when the sandbox is made; a command may create or change files only under the directories a
 probe allows (``work/`` by default), so a write outside the work directory is caught. The
@@ -151,7 +151,7 @@ class Sandbox:
         self.cwd = self.root / "cwd"
         self.work = self.cwd / "work"
         self.logs.mkdir(parents=True)
-        shutil.copytree(REPO / "configs", self.cwd / "configs")
+        shutil.copytree(REPO / "dlonid" / "configs", self.cwd / "configs")
         (self.cwd / "configs" / "study" / "probe.yaml").write_text(PROBE_STUDY)
         self.work.mkdir()
         self.rebase()
@@ -197,7 +197,9 @@ class Sandbox:
         log = self.logs / f"run{self.n_runs}"
         e = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
              "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"}
-        e.pop("DLONID_CONFIGS", None)
+        # names resolve in the sandbox's copy of the configs (a name is never looked up in
+        # the current directory: dlonid/config/resolve.py)
+        e["DLONID_CONFIGS"] = str(self.cwd / "configs")
         e.update(env or {})
         cmd = [Settings.python, "-m", "dlonid.cli", *args]
         out = open(f"{log}.out", "wb")  # noqa: SIM115 - closed in finish()

@@ -40,7 +40,7 @@ class Refs:
     def key(cls) -> str:
         """Hash of dlonid's code, the configs and the probe study: when to redo references."""
         h = hashlib.sha256(PROBE_STUDY.encode())
-        for folder in ("dlonid", "configs"):
+        for folder in ("dlonid",):  # the shipped configs are dlonid/configs/
             for p in sorted((REPO / folder).rglob("*")):
                 if p.is_file() and p.suffix in {".py", ".yaml", ".j2"}:
                     h.update(str(p.relative_to(REPO)).encode() + p.read_bytes())

@@ -11,7 +11,7 @@ from dlonid.config import DlonConfig, SimConfig, load_model
 from dlonid.sim.model import build_model
 
 ROOT = Path(__file__).resolve().parent.parent
-CONFIGS = ROOT / "configs"
+CONFIGS = ROOT / "dlonid" / "configs"
 
 
 @pytest.fixture(scope="session")
@@ -52,7 +52,7 @@ def tiny_study(tmp_path) -> Path:
 
 @pytest.fixture(scope="session")
 def smoke_dataset(tmp_path_factory) -> Path:
-    """The smoke study's dataset (configs/study/smoke.yaml), made once per test session by
+    """The smoke study's dataset (dlonid/configs/study/smoke.yaml), made once per test session by
     `dlonid collect` into a temporary folder: tests never read or write data/ (~8 s)."""
     from click.testing import CliRunner
 

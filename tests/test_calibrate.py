@@ -23,11 +23,11 @@ from dlonid.config import CalibrateConfig, CollectConfig, DlonConfig, SimConfig,
 from dlonid.errors import ConfigError, InputError
 
 ROOT = Path(__file__).resolve().parent.parent
-STUDY = str(ROOT / "configs" / "study" / "paper.yaml")
+STUDY = str(ROOT / "dlonid" / "configs" / "study" / "paper.yaml")
 
-#: A tiny calibration (~10 s a trial), the shipped configs/calibrate/tiny.yaml (its comment
+#: A tiny calibration (~10 s a trial), the shipped dlonid/configs/calibrate/tiny.yaml (its comment
 #: says what it does); the base, two trials and a resumed third: 23 s at a load of 2, 49 s at 7.
-TINY = yaml.safe_load((ROOT / "configs" / "calibrate" / "tiny.yaml").read_text())
+TINY = yaml.safe_load((ROOT / "dlonid" / "configs" / "calibrate" / "tiny.yaml").read_text())
 
 
 def _invoke(*args: str):

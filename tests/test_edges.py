@@ -167,7 +167,7 @@ def test_impossible_value(cmd, w, tmp_path):
 
 def test_impossible_dlon_and_problem(w, tmp_path):
     study = study_with(tmp_path)
-    dlon = yaml.safe_load((Path(__file__).parent.parent / "configs/dlon/paper3.yaml")
+    dlon = yaml.safe_load((Path(__file__).parent.parent / "dlonid/configs/dlon/paper3.yaml")
                           .read_text())
     dlon["branches"][1]["length"] = -0.2
     (tmp_path / "study" / "neg.yaml").write_text(yaml.safe_dump(dlon))

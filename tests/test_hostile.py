@@ -54,7 +54,7 @@ def sandbox() -> Iterator[tuple[Path, Path]]:
         box = root / "a" / "b" / "c" / "box"
         box.mkdir(parents=True)
         os.chdir(box)
-        os.environ["DLONID_CONFIGS"] = str(CONFIGS)  # not ./configs (a work directory may be)
+        os.environ["DLONID_CONFIGS"] = str(CONFIGS)  # the shipped configs, explicitly
         try:
             yield root, box
         finally:

@@ -19,7 +19,7 @@ from dlonid.errors import ConfigError
 from dlonid.sim.model import build_model, terminal_poses
 
 ROOT = Path(__file__).resolve().parent.parent
-TINY = ROOT / "configs" / "problems" / "tiny.yaml"
+TINY = ROOT / "dlonid" / "configs" / "problems" / "tiny.yaml"
 
 
 @pytest.fixture(scope="module")
@@ -160,10 +160,10 @@ def test_run_install_cli_writes_runs_and_merges_metrics(tmp_path):
     m2 = json.loads((wd / "install" / "metrics.json").read_text())
     assert {k: m2["tiny"][k] for k in m2["tiny"]} == m["tiny"]
     # a study listing fewer models keeps those runs and drops the others from metrics.json
-    data = yaml.safe_load((ROOT / "configs" / "study" / "smoke.yaml").read_text())
+    data = yaml.safe_load((ROOT / "dlonid" / "configs" / "study" / "smoke.yaml").read_text())
     data["install"]["models"] = ["rigid"]
-    data["dlon"] = str(ROOT / "configs" / "dlon" / f"{data['dlon']}.yaml")
-    data["install"]["problems"] = [str(ROOT / "configs" / "problems" / f"{p}.yaml")
+    data["dlon"] = str(ROOT / "dlonid" / "configs" / "dlon" / f"{data['dlon']}.yaml")
+    data["install"]["problems"] = [str(ROOT / "dlonid" / "configs" / "problems" / f"{p}.yaml")
                                    for p in data["install"]["problems"]]
     fewer = tmp_path / "fewer.yaml"
     fewer.write_text(yaml.safe_dump(data))
@@ -215,7 +215,7 @@ def test_a_problem_or_model_given_twice_is_run_once(tmp_path):
     assert [j.key for j in jobs] == ["tiny.rigid", "tiny.composite"]
     other = tmp_path / "other.yaml"  # another problem that is also named tiny
     data = yaml.safe_load(TINY.read_text())
-    data["dlon"] = str(ROOT / "configs" / "dlon" / f"{data['dlon']}.yaml")
+    data["dlon"] = str(ROOT / "dlonid" / "configs" / "dlon" / f"{data['dlon']}.yaml")
     data["r_t"] = data.get("r_t", 0.05) * 1.01
     other.write_text(yaml.safe_dump(data))
     with pytest.raises(ConfigError, match="also named 'tiny'"):

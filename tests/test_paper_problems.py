@@ -1,5 +1,6 @@
-"""The paper's four problems (configs/problems easy, rotated, obstacles, wall) with the rigid and
-the composite model, as `dlonid run-install --study paper` runs them: what Table III shows.
+"""The paper's four problems (dlonid/configs/problems easy, rotated, obstacles, wall) with the
+rigid and the composite model, as `dlonid run-install --study paper` runs them: what Table III
+shows.
 
 Slow (`make test-slow`): eight Install-DLON runs, about 10 s of simulation here.
 

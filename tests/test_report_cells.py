@@ -341,11 +341,10 @@ def _check_provenance(tables, out: Path, art) -> None:
 # ----------------------------------------------------------------------------- tests
 @pytest.fixture(scope="module")
 def smoke_report(smoke_dataset, tmp_path_factory) -> tuple[Path, Path]:
-    """(work directory, page folder) of the smoke study (configs/study/smoke.yaml) run stage by
-    stage by the CLI on the session's smoke dataset, as `make smoke` does but with one fit-maps
-    trial per network (~25 s): its runs
-    finish, its windows differ (std > 0) and its C estimates are not all zero, which the tiny
-    study of tests/test_report.py does not show."""
+    """(work directory, page folder) of the smoke study (dlonid/configs/study/smoke.yaml) run
+    stage by stage by the CLI on the session's smoke dataset, as `make smoke` does but with one
+    fit-maps trial per network (~25 s): its runs finish, its windows differ (std > 0) and its C
+    estimates are not all zero, which the tiny study of tests/test_report.py does not show."""
     from click.testing import CliRunner
 
     from dlonid.cli import cli

@@ -18,7 +18,7 @@ from dlonid.config import DlonConfig, load_dlon
 from dlonid.errors import InputError
 from dlonid.stiffness import check_stiff_dlo
 
-CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+CONFIGS = Path(__file__).resolve().parent.parent / "dlonid" / "configs"
 #: Shipped DLONs that meet the paper's definition (10 s, 2 mm).
 STIFF = ["tree4", "paper3_cal"]
 #: Shipped DLONs that settle within 2 mm only in 30 s (relaxation times of about 4 s).

@@ -29,9 +29,7 @@ from dlonid.config import (
     SimConfig,
     Study,
     config_sha256,
-    load_dlon,
-    load_model,
-    resolve_config_path,
+    load_problem_config,
 )
 from dlonid.control.install import MODELS, InstallRun, install_dlon
 from dlonid.errors import ConfigError, DataError, InputError
@@ -78,13 +76,10 @@ def run_file(out: Path, key: str) -> Path:
 
 def load_problem(name_or_path: str, base: Path | None = None
                  ) -> tuple[ProblemConfig, DlonConfig, Path]:
-    """A problem and its DLON, validated (the DLON must fit the receptacles and must not start
-    inside an obstacle)."""
-    path = resolve_config_path(name_or_path, "problems")
-    if base is not None and not path.is_absolute() and not path.exists():
-        path = base / path
-    problem = load_model(path, ProblemConfig)
-    dlon, _ = load_dlon(problem.dlon, base=path.parent)
+    """A problem and its DLON (:func:`dlonid.config.load_problem_config`: ``base`` is the
+    study's folder), validated (the DLON must fit the receptacles and must not start inside an
+    obstacle)."""
+    problem, dlon, path = load_problem_config(name_or_path, base)
     check_problem(problem, build_model(dlon, 1 / 240), str(path))
     return problem, dlon, path
 

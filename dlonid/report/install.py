@@ -29,6 +29,9 @@ def _problem_and_dlon(run: InstallRecord, study_dir: Path | None) -> tuple[Any, 
     """The run's ProblemConfig and DlonConfig, and where they came from."""
     from dlonid.config import DlonConfig, ProblemConfig, load_dlon, resolve_config_path
 
+    # run-install's rule (dlonid.config.resolve): the problem against the study's folder, its
+    # DLON against the problem file's folder
+    path = resolve_config_path(run.problem, "problems", study_dir)
     pc = run.attrs.get("problem_config")
     problem, src = None, "the run file"
     if isinstance(pc, dict):
@@ -39,9 +42,6 @@ def _problem_and_dlon(run: InstallRecord, study_dir: Path | None) -> tuple[Any, 
     if problem is None:
         from dlonid.config import load_model
 
-        path = resolve_config_path(run.problem, "problems")
-        if study_dir is not None and not path.is_absolute() and not path.exists():
-            path = study_dir / path
         problem = load_model(path, ProblemConfig)
         src = str(path)
     prov = run.attrs.get("provenance")
@@ -52,7 +52,7 @@ def _problem_and_dlon(run: InstallRecord, study_dir: Path | None) -> tuple[Any, 
             return problem, DlonConfig.model_validate(rec), src
         except Exception:  # noqa: BLE001
             pass
-    dlon, _ = load_dlon(problem.dlon, base=study_dir)
+    dlon, _ = load_dlon(problem.dlon, base=path.parent)
     return problem, dlon, src
 
 

@@ -22,13 +22,10 @@ from typing import Any
 from dlonid.atomic import write_text
 from dlonid.config import (
     DlonConfig,
-    ProblemConfig,
     Study,
     StudyConfig,
     config_sha256,
-    load_dlon,
-    load_model,
-    resolve_config_path,
+    load_problem_config,
 )
 from dlonid.errors import DlonidError
 from dlonid.paths import make_dir
@@ -72,12 +69,8 @@ def _problems_part(names: list[str], base: Path | None) -> list[Any]:
     reports the error itself."""
     out: list[Any] = []
     for name in names:
-        path = resolve_config_path(name, "problems")
-        if base is not None and not path.is_absolute() and not path.exists():
-            path = base / path
         try:
-            problem = load_model(path, ProblemConfig)
-            dlon, _ = load_dlon(problem.dlon, base=path.parent)
+            problem, dlon, _ = load_problem_config(name, base)
         except DlonidError as exc:
             out.append({"name": name, "error": str(exc)})
             continue

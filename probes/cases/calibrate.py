@@ -17,7 +17,7 @@ from probes.cases.signals import CODES
 from probes.checks import cli, expect
 from probes.harness import Probe, Result, Sandbox, failed, passed, stderr_has
 
-#: The shipped tiny calibration (configs/calibrate/tiny.yaml: 2 trials of seconds).
+#: The shipped tiny calibration (dlonid/configs/calibrate/tiny.yaml: 2 trials of seconds).
 TINY: dict[str, Any] = load("calibrate/tiny.yaml")
 C = ["calibrate", "--study", "probe"]
 #: Keys whose values depend on the clock or the command line, not on the result.

@@ -17,8 +17,8 @@ QUICK_INSTALL = ["--set", "install.N_bar=5", "--set", "install.max_tms=1"]
 
 
 def load(rel: str) -> dict[str, Any]:
-    """A shipped config (``configs/<rel>``) as data."""
-    return yaml.safe_load((REPO / "configs" / rel).read_text())
+    """A shipped config (``dlonid/configs/<rel>``) as data."""
+    return yaml.safe_load((REPO / "dlonid" / "configs" / rel).read_text())
 
 
 def study_data() -> dict[str, Any]:

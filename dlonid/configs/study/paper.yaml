@@ -1,9 +1,8 @@
-# The paper study on the calibrated DLON paper3_cal (`dlonid calibrate --targets paper3`,
-# issue #11): identical to paper.yaml but its DLON. `make all STUDY=paper_cal`.
-name: paper_cal
-description: Toner et al. simulated study, full scale, on the calibrated DLON paper3_cal
+# The paper study at full scale: `make all` (or `make all STUDY=paper`).
+name: paper
+description: Toner et al. simulated study, full scale
 seed: 0
-dlon: paper3_cal
+dlon: paper3
 sim:
   rate_hz: 240               # F_s
   hold_max_force: 200.0      # N
@@ -59,7 +58,7 @@ sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   paper_trial: true          # evaluate the paper's lambda = 0.957, T = 0.108 first
   rollout_s: 11.0            # the figure's rollout; clipped to the 10.5 s trajectories
 install:                     # run-install (Table III): Install-DLON with the TM-MPC, docs/methods.md#install-dlon
-  problems: [easy, rotated, obstacles, wall]   # configs/problems/NAME.yaml
+  problems: [easy, rotated, obstacles, wall]   # dlonid/configs/problems/NAME.yaml
   models: [rigid, composite, composite_residual, composite_guarded]  # the last two are ours
   control_rate_hz: 30        # F_c
   eps_g: 2.5e-5              # goal tolerance on d_beta, m^2 (5 mm)

@@ -60,7 +60,7 @@ sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   paper_trial: true          # evaluate the paper's lambda = 0.957, T = 0.108 first
   rollout_s: 11.0            # the figure's rollout; clipped to the 10.5 s trajectories
 install:                     # run-install (Table III): Install-DLON with the TM-MPC, docs/methods.md#install-dlon
-  problems: [easy, rotated, obstacles, wall]   # configs/problems/NAME.yaml
+  problems: [easy, rotated, obstacles, wall]   # dlonid/configs/problems/NAME.yaml
   models: [rigid, composite, composite_residual, composite_guarded]  # the last two are ours
   control_rate_hz: 30        # F_c
   eps_g: 2.5e-5              # goal tolerance on d_beta, m^2 (5 mm)

@@ -1,0 +1,30 @@
+"""The building blocks of every config: bounded number types and the strict base model."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+
+from dlonid.paths import check_name
+
+PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+#: A coordinate in the plane, m, or an angle, rad: finite and within 1 km (or 1000 rad) of
+#: the origin, far beyond any robot's reach (PyBullet diverges on poses near 1e308).
+Coord = Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)]
+Pose = tuple[Coord, Coord, Coord]
+#: Worker processes: the same bound as the commands' --jobs.
+Jobs = Annotated[int, Field(ge=1, le=256)]
+#: A name that becomes a file name or a metrics key (:data:`dlonid.paths.NAME_PATTERN`).
+SafeName = Annotated[str, AfterValidator(check_name)]
+#: A [low, high] range of positive numbers (search ranges).
+PosRange = tuple[PosFloat, PosFloat]
+
+
+class Strict(BaseModel):
+    """Base of every config model: unknown keys are errors, values are validated on assignment."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+

@@ -1,0 +1,108 @@
+"""``calibrate``: search a DLON's material for target behaviour."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from pydantic import Field, model_validator
+
+from dlonid.config.base import (
+    FiniteFloat,
+    NonNegFloat,
+    PosFloat,
+    PosRange,
+    SafeName,
+    Strict,
+)
+
+
+class CalibrateTargets(Strict):
+    """Behaviour a calibrated DLON should show: the rigid-body R² of ẏ as fit-sindy reports it
+    (whole dataset, averaged over the free terminals), and optionally the joint excursion."""
+
+    r2_trans: FiniteFloat = Field(description="translational R² target (paper: 0.972)")
+    r2_rot: FiniteFloat = Field(description="rotational R² target (paper: 0.477)")
+    tol_trans: PosFloat = Field(0.02, description="translational tolerance (objective unit)")
+    tol_rot: PosFloat = Field(0.08, description="rotational tolerance (objective unit)")
+    joint_excursion_rad: PosFloat | None = Field(
+        None, description="median joint peak-to-peak over the collection, rad (None: no target)")
+    tol_excursion_rad: PosFloat = Field(0.05, description="joint-excursion tolerance, rad")
+
+    @model_validator(mode="after")
+    def _check(self) -> CalibrateTargets:
+        for name in ("r2_trans", "r2_rot"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"{name} = {v:g}: a rigid-body R² target must lie in [0, 1] "
+                                 "(1: the terminals move rigidly with the held one; 0: the "
+                                 "rigid-body model explains nothing)")
+        return self
+
+
+def _range_field(default: tuple[float, float] | None, what: str) -> Any:
+    return Field(default, description=f"{what}; [low, high], searched log-uniformly; null: "
+                 "kept at the base DLON's value")
+
+
+class CalibrateSearch(Strict):
+    """The material parameters `calibrate` searches (geometry and link counts stay fixed)."""
+
+    stiffness_scale: PosRange | None = _range_field((0.05, 2.0), "factor on every branch's EI")
+    stiffness_ratio: PosRange | None = _range_field(
+        (0.2, 5.0), "extra factor on the EI of each branch but the first (per-branch ratios)")
+    damping_scale: PosRange | None = _range_field((0.1, 10.0), "factor on every joint damping")
+    drag_linear: PosRange | None = _range_field((1.0, 40.0), "medium drag, linear")
+    drag_angular: PosRange | None = _range_field(
+        None, "medium drag, angular (null: it scales with the linear drag)")
+    friction_scale: PosRange | None = _range_field((0.1, 10.0), "factor on joint friction")
+    joint_limit_deg: PosRange | None = _range_field((10.0, 60.0), "every joint's limit, deg")
+
+    @model_validator(mode="after")
+    def _check(self) -> CalibrateSearch:
+        ranges = {k: v for k, v in self if v is not None}
+        if not ranges:
+            raise ValueError("every search range is null: there is nothing to calibrate")
+        for name, (lo, hi) in ranges.items():
+            if lo > hi:
+                raise ValueError(f"{name}: [low, high] needs low <= high")
+        if self.joint_limit_deg is not None and self.joint_limit_deg[1] > 180:
+            raise ValueError("joint_limit_deg: a joint limit is at most 180 degrees")
+        return self
+
+
+class CalibrateProtocol(Strict):
+    """The short collection each trial runs: the study's collect settings with these changes."""
+
+    n_trajectories: Annotated[int, Field(ge=3)] = 24
+    duration_s: PosFloat | None = Field(None, description="s (None: the study's)")
+    trim_s: tuple[NonNegFloat, NonNegFloat] | None = Field(None, description="None: the "
+                                                           "study's")
+    jobs: Annotated[int, Field(ge=1)] = Field(1, description="worker processes per collection")
+
+
+class StDloCheckConfig(Strict):
+    """The stiff-DLO constraint (dlonid.stiffness.check_stiff_dlo); the paper's definition."""
+
+    n_perturbations: Annotated[int, Field(ge=1)] = 3
+    amplitude_rad: PosFloat = 0.15
+    settle_s: PosFloat = 10.0
+    tol_m: PosFloat = 0.002
+    hold_s: NonNegFloat | None = Field(None, description="it must stay within tol_m this long "
+                                       "after settle_s, s (None: settle_s / 2)")
+    seed: Annotated[int, Field(ge=0)] = 0
+
+
+class CalibrateConfig(Strict):
+    """`dlonid calibrate`: search a DLON's material for target behaviour (issue #11)."""
+
+    name: SafeName | None = Field(None, description="name of the calibrated DLON (None: "
+                                  "<base>_cal); it becomes a file name")
+    n_trials: Annotated[int, Field(ge=1)] = 30
+    n_startup_trials: Annotated[int, Field(ge=0)] = Field(8, description="random trials "
+                                                          "before TPE models")
+    seed: Annotated[int, Field(ge=0, lt=2**32)] = 0
+    evaluate_base: bool = Field(True, description="also score the base DLON on the protocol")
+    targets: CalibrateTargets
+    search: CalibrateSearch = CalibrateSearch()
+    protocol: CalibrateProtocol = CalibrateProtocol()
+    stdlo: StDloCheckConfig = StDloCheckConfig()

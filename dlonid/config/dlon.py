@@ -1,0 +1,149 @@
+"""The DLON description (branches, junction, terminals) and the physics settings of the
+simulator (``sim``)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from pydantic import Field, model_validator
+
+from dlonid.config.base import (
+    FiniteFloat,
+    NonNegFloat,
+    PosFloat,
+    SafeName,
+    Strict,
+)
+
+
+class BranchMaterial(Strict):
+    """Per-branch geometry and material; every field may come from the DLON's ``defaults``."""
+
+    links: Annotated[int, Field(ge=1, le=200)] = Field(description="rigid links in the branch")
+    radius: PosFloat = Field(description="cable radius, m")
+    linear_density: PosFloat = Field(description="mass per length, kg/m")
+    bending_stiffness: PosFloat = Field(description="EI, N m^2; joint spring k = EI / link length")
+    damping: NonNegFloat = Field(description="joint damping c, N m s/rad")
+    joint_limit_deg: Annotated[float, Field(gt=0, le=180)] = Field(
+        description="max |q - q_rest| per joint, degrees"
+    )
+    joint_friction: NonNegFloat = Field(description="Coulomb joint friction torque, N m")
+    rest_curvature: FiniteFloat = Field(0.0, description="signed rest curvature, 1/m")
+
+
+class Branch(BranchMaterial):
+    """One stiff DLO of the network: it starts at the junction or part-way along another branch
+    and always ends in a terminal."""
+
+    name: str = Field(min_length=1)
+    parent: str | None = Field(None, description="branch it starts on; None: the junction")
+    at: float = Field(
+        0.0, description="where along the parent it starts, fraction of the parent's length"
+    )
+    heading_deg: FiniteFloat = Field(
+        description="start direction: from the junction's x axis, or from the parent's tangent"
+    )
+    length: PosFloat = Field(description="branch length, m (terminal not included)")
+
+    @model_validator(mode="after")
+    def _check_at(self) -> Branch:
+        if self.parent is None and self.at != 0.0:
+            raise ValueError("'at' is only meaningful with a 'parent' branch")
+        if self.parent is not None and not 0.0 < self.at < 1.0:
+            raise ValueError("'at' must lie strictly between 0 and 1 (a fraction of the parent)")
+        return self
+
+
+class Terminal(Strict):
+    size: PosFloat = Field(description="cube side length, m")
+    mass: PosFloat = Field(description="kg")
+
+
+class Junction(Strict):
+    radius: PosFloat = Field(description="collision sphere radius, m")
+    mass: PosFloat = Field(description="kg")
+
+
+class Drag(Strict):
+    """Medium drag, PyBullet's per-link ``linearDamping`` / ``angularDamping``."""
+
+    linear: NonNegFloat = 0.5
+    angular: NonNegFloat = 0.5
+
+
+class Stabiliser(Strict):
+    """Numerical stabiliser of the explicit joint springs at the simulation rate: every body's
+    rotational inertia is raised to at least ``spring_factor * k_max * dt^2`` and
+    ``damping_factor * c_max * dt``. It is not physics; it keeps the explicit spring stable."""
+
+    spring_factor: NonNegFloat = 5.0
+    damping_factor: NonNegFloat = 8.0
+
+
+class DlonConfig(Strict):
+    """A DLON: a tree of branches from one junction, each ending in a cube terminal.
+
+    Terminal ``i`` is at the end of branch ``i`` (the order of ``branches``)."""
+
+    name: SafeName
+    description: str = ""
+    junction: Junction
+    terminal: Terminal
+    drag: Drag = Drag()
+    stabiliser: Stabiliser = Stabiliser()
+    branches: list[Branch] = Field(min_length=2)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _apply_defaults(cls, data: Any) -> Any:
+        # Per-branch material may be given once under `defaults`; a branch's own value wins.
+        if isinstance(data, dict) and "defaults" in data:
+            data = dict(data)
+            defaults = data.pop("defaults") or {}
+            if not isinstance(defaults, dict):
+                raise ValueError("'defaults' must be a mapping of branch fields")
+            unknown = set(defaults) - set(BranchMaterial.model_fields)
+            if unknown:
+                raise ValueError(f"'defaults' has unknown branch fields: {sorted(unknown)}")
+            branches = data.get("branches")
+            if isinstance(branches, list):
+                data["branches"] = [
+                    {**defaults, **b} if isinstance(b, dict) else b for b in branches
+                ]
+        return data
+
+    @model_validator(mode="after")
+    def _check_tree(self) -> DlonConfig:
+        seen: set[str] = set()
+        for i, b in enumerate(self.branches):
+            if b.name in seen:
+                raise ValueError(f"branches[{i}]: duplicate branch name {b.name!r}")
+            if b.parent is not None and b.parent not in seen:
+                raise ValueError(
+                    f"branches[{i}] ({b.name!r}): parent {b.parent!r} must be a branch listed "
+                    "before it"
+                )
+            seen.add(b.name)
+        return self
+
+    @property
+    def n_terminals(self) -> int:
+        return len(self.branches)
+
+
+
+class SimConfig(Strict):
+    """Physics settings shared by every stage that simulates."""
+
+    rate_hz: Annotated[int, Field(ge=30, le=10000)] = 240
+    hold_max_force: PosFloat = Field(200.0, description="N, bound of the holding constraint")
+    hold_lead: NonNegFloat = Field(
+        5.0,
+        description="pivot lead in steps of u*dt: PyBullet's fixed constraint lags the pivot by "
+        "about 5 steps (its internal ERP is 0.2 and changeConstraint's erp does not reach a "
+        "multibody constraint), so leading by 5 removes the lag",
+    )
+    max_joint_speed: PosFloat = Field(
+        90.0, description="rad/s; above this the simulation is declared diverged"
+    )
+

@@ -1,0 +1,172 @@
+"""Installation problems and ``run-install``: the TM-MPC and Install-DLON (Table III)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, get_args
+
+from pydantic import Field, model_validator
+
+from dlonid.config.base import (
+    Coord,
+    FiniteFloat,
+    Jobs,
+    NonNegFloat,
+    Pose,
+    PosFloat,
+    SafeName,
+    Strict,
+)
+from dlonid.config.collect import NoiseConfig
+
+
+class WorkspaceConfig(Strict):
+    x_min: Coord
+    x_max: Coord
+    y_min: Coord
+    y_max: Coord
+
+    @model_validator(mode="after")
+    def _check(self) -> WorkspaceConfig:
+        if self.x_min >= self.x_max or self.y_min >= self.y_max:
+            raise ValueError("workspace needs x_min < x_max and y_min < y_max")
+        return self
+
+
+class ObstacleConfig(Strict):
+    x: Coord
+    y: Coord
+    r: PosFloat = Field(description="radius, m")
+
+
+class ReceptacleConfig(Strict):
+    terminal: Annotated[int, Field(ge=0)] = Field(description="the terminal that mates here")
+    pose: Pose = Field(description="receptacle pose [x, y, theta] in the world")
+    r: PosFloat = Field(description="radius of the receptacle's cylinder, m")
+    offset: Pose = Field(description="insertion offset: the terminal's goal in the receptacle "
+                         "frame [x, y, theta]")
+
+
+class ProblemConfig(Strict):
+    """An installation problem (docs/methods.md#install-dlon): a DLON, where it starts, and what
+    surrounds it."""
+
+    name: SafeName
+    description: str = ""
+    dlon: str
+    initial_pose: Pose = Field(description="junction pose at the start [x, y, theta]")
+    workspace: WorkspaceConfig
+    r_t: PosFloat = Field(description="circumscribed terminal radius, m")
+    r_eps: NonNegFloat = Field(description="grasping clearance r_epsilon, m")
+    receptacles: list[ReceptacleConfig] = Field(min_length=1)
+    obstacles: list[ObstacleConfig] = []
+
+    @model_validator(mode="after")
+    def _check(self) -> ProblemConfig:
+        terms = [r.terminal for r in self.receptacles]
+        if len(set(terms)) != len(terms):
+            raise ValueError("receptacles: each terminal may have one receptacle only")
+        return self
+
+
+# ----------------------------------------------------------------------------- run-install
+Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+NonNegVec3 = tuple[NonNegFloat, NonNegFloat, NonNegFloat]
+
+
+#: The output models run-install can run (one definition: config, CLI and the install loop).
+InstallModel = Literal["rigid", "composite", "composite_residual", "composite_guarded"]
+INSTALL_MODELS: tuple[str, ...] = get_args(InstallModel)
+
+
+class MpcConfig(Strict):
+    """TM-MPC (paper eq. TM-MPC, docs/methods.md#install-dlon): horizon, weights, input box U, soft
+    constraints and
+    the solver backend. Costs are in SI units: d_beta in m^2, u in m/s and rad/s."""
+
+    N: Annotated[int, Field(ge=1, le=200)] = Field(20, description="horizon, control steps")
+    Q: NonNegVec3 = Field((0.25, 0.25, 0.0125), description="diagonal input weight, s^2 "
+                          "(m^2/(m/s)^2): sqrt(Q/1) is the approach time constant, s")
+    Q_delta: NonNegVec3 = Field((1.0, 1.0, 0.05), description="diagonal input-increment weight")
+    p: NonNegFloat = Field(10.0, description="terminal-cost factor on d_beta")
+    beta: NonNegFloat = Field(0.05, description="rotational weight of d_beta, m^2")
+    u_low: Vec3 = Field((-0.05, -0.05, -0.3), description="box U, lower [vx, vy, wz]")
+    u_high: Vec3 = Field((0.05, 0.05, 0.3), description="box U, upper [vx, vy, wz]")
+    backend: Literal["rti", "fatrop", "ipopt"] = Field(
+        "rti", description="rti: sqpmethod, one Gauss-Newton SQP iteration per step (real "
+        "time); fatrop: converged interior point exploiting the stage structure; ipopt: the "
+        "same NLP with IPOPT (a do-mpc-style baseline)")
+    qpsol: Literal["piqp", "qpoases"] = Field(
+        "piqp", description="QP solver of the rti backend (bench/bench_mpc.py: piqp 3 ms, "
+        "qpoases as accurate but ~15x slower; osqp and daqp were inaccurate here and hpipm "
+        "does not accept this stage layout)")
+    rti_cold_iters: Annotated[int, Field(ge=1)] = Field(
+        3, description="SQP iterations of a cold-started rti solve (first step of a TM)")
+    clearance_margin: NonNegFloat = Field(0.001, description="tightening of every clearance "
+                                          "radius and of the workspace box, m")
+    workspace_scale: PosFloat = Field(0.05, description="workspace rows are divided by this "
+                                      "length, m, to be dimensionless like the clearance rows")
+    slack_l1: PosFloat = Field(1000.0, description="exact L1 penalty on constraint slacks")
+    slack_l2: NonNegFloat = Field(100.0, description="quadratic penalty on constraint slacks")
+    own_receptacle: Literal["exclude", "collision"] = Field(
+        "collision", description="the held terminal's own receptacle, excluded from c(y) while "
+        "it is inserted: exclude it from the MPC too, or keep a collision-only row of radius "
+        "r_o + r_t (no r_eps) so the cube goes around the cylinder, not into it")
+    reach_fraction: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.995, description="the held terminal stays within this fraction of the cable length "
+        "from every mated terminal (pulling the cable taut jams the simulated DLON)")
+    fallback_steps: Annotated[int, Field(ge=0)] = Field(
+        3, description="after a solver failure, steps of the shifted previous plan before "
+        "zero velocity")
+    tol: PosFloat = Field(1e-6, description="fatrop / ipopt tolerance")
+    max_iter: Annotated[int, Field(ge=0)] = Field(200, description="fatrop / ipopt iterations")
+    mu_init: PosFloat = Field(1e-4, description="fatrop initial barrier parameter")
+
+    @model_validator(mode="after")
+    def _check(self) -> MpcConfig:
+        if any(lo >= hi for lo, hi in zip(self.u_low, self.u_high, strict=True)):
+            raise ValueError("u_low must be below u_high in every component")
+        if any(lo > 0 or hi < 0 for lo, hi in zip(self.u_low, self.u_high, strict=True)):
+            raise ValueError("the box U must contain u = 0 (the fallback command)")
+        return self
+
+
+class InstallConfig(Strict):
+    """`dlonid run-install`: Install-DLON (paper Algorithm 1) in simulation
+    (docs/methods.md#install-dlon, Table
+    III)."""
+
+    problems: list[str] = Field(["easy", "rotated", "obstacles", "wall"], min_length=1,
+                                description="problem names (configs/problems/NAME.yaml) or "
+                                "paths")
+    models: list[InstallModel] = Field(
+        ["rigid", "composite"], min_length=1, description="rigid: alpha = 1; composite: the "
+        "paper's alpha B_rb + (1 - alpha) B_ls; composite_residual: ours, B_rb + (1 - alpha) "
+        "B_res; composite_guarded: ours, the paper's form with alpha kept up while the least "
+        "squares predicts worse than the rigid body")
+    control_rate_hz: Annotated[int, Field(ge=1)] = Field(30, description="F_c; must divide "
+                                                         "sim.rate_hz")
+    eps_g: PosFloat = Field(2.5e-5, description="goal tolerance on d_beta, m^2")
+    N_bar: Annotated[int, Field(ge=1)] = Field(1800, description="max control steps of one TM")
+    max_tms: Annotated[int, Field(ge=1)] = Field(12, description="max TMs of one run")
+    gamma: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.99, description="alpha discount per control step of the composite model (0.95 drops "
+        "alpha below 0.05 in 2 s and the min-norm B_ls of a few samples makes the MPC chatter)")
+    gamma_residual: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.99, description="alpha discount of composite_residual, as for the composite (on "
+        "`obstacles` 0.98 and 0.93 let a free terminal violate its clearance by 25 and 17 mm)")
+    n_e_s: PosFloat = Field(1.0, description="least-squares window N_e, s")
+    ls_rcond: PosFloat = 1e-3
+    ls_lam: NonNegFloat = 0.0
+    settle_tol: PosFloat = Field(2e-5, description="after a release: settled when no terminal "
+                                 "moves more than this per control period, m (measured)")
+    settle_max_s: PosFloat = Field(4.0, description="longest wait for the DLON to settle, s")
+    hold_max_force: PosFloat | None = Field(
+        20.0, description="force limit of the gripper and of the mating constraints during "
+        "installation, N (None: sim.hold_max_force, 200 N). A gripper of 100 N or more "
+        "pulling a taut cable away from a mated terminal makes PyBullet diverge "
+        "(tests/test_sim.py); 20 N yields instead")
+    noise: NoiseConfig = NoiseConfig()
+    mpc: MpcConfig = MpcConfig()
+    jobs: Jobs = Field(1, description="runs in parallel processes "
+                                              "(solve times are measured under that load)")
+

@@ -1,0 +1,63 @@
+"""``fit-maps``: the output map ĥ and its inverse Ĥ (MLPs tuned by Optuna)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from dlonid.config.base import (
+    Jobs,
+    PosFloat,
+    PosRange,
+    Strict,
+)
+
+# Bounds on the network sizes (far above any useful value): a width of 10^9 would allocate
+# exabytes of weights before the first epoch.
+LayersRange = tuple[Annotated[int, Field(ge=1, le=32)], Annotated[int, Field(ge=1, le=32)]]
+WidthRange = tuple[Annotated[int, Field(ge=1, le=8192)], Annotated[int, Field(ge=1, le=8192)]]
+
+
+class MapsSearchSpace(Strict):
+    """Optuna search space of each output-map MLP (ĥ and Ĥ); [low, high] ranges."""
+
+    n_layers: LayersRange = Field((1, 4), description="hidden layers")
+    width: WidthRange = Field((16, 128), description="units per hidden layer (log-uniform)")
+    activations: list[Literal["tanh", "silu", "relu"]] = Field(["tanh", "silu"], min_length=1)
+    lr: PosRange = Field((1e-3, 2e-2), description="AdamW learning rate (log-uniform)")
+    weight_decay: PosRange = Field((1e-8, 1e-3), description="AdamW weight decay (log-uniform)")
+    batch_sizes: list[Annotated[int, Field(ge=1, le=2**20)]] = Field([256, 512, 1024],
+                                                                     min_length=1)
+
+    @model_validator(mode="after")
+    def _check(self) -> MapsSearchSpace:
+        for name in ("n_layers", "width", "lr", "weight_decay"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ValueError(f"{name}: [low, high] needs low <= high")
+        return self
+
+
+class MapsConfig(Strict):
+    """`dlonid fit-maps`: the output map ĥ and its inverse Ĥ (paper SIII-B,
+    docs/methods.md#output-maps)."""
+
+    n_trials: Annotated[int, Field(ge=1)] = Field(30, description="Optuna trials per network")
+    timeout_s: PosFloat | None = Field(None, description="wall-time budget of the whole stage, "
+                                       "s: no trial starts after it (None: trials only)")
+    max_epochs: Annotated[int, Field(ge=1)] = 300
+    patience: Annotated[int, Field(ge=1)] = Field(20, description="early-stopping patience, "
+                                                  "epochs without a better validation loss")
+    lr_patience: Annotated[int, Field(ge=1)] = Field(8, description="epochs without improvement "
+                                                     "before the learning rate is halved")
+    n_startup_trials: Annotated[int, Field(ge=0)] = Field(8, description="random trials before "
+                                                          "TPE starts modelling")
+    pruner_startup_trials: Annotated[int, Field(ge=0)] = Field(
+        4, description="complete trials before the median pruner prunes")
+    pruner_warmup_epochs: Annotated[int, Field(ge=0)] = Field(
+        10, description="epochs of a trial before it may be pruned")
+    search: MapsSearchSpace = MapsSearchSpace()
+    jobs: Jobs = Field(1, description="worker processes (>= 2: ĥ and Ĥ "
+                                              "in parallel; more: parallel trials)")
+

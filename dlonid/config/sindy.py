@@ -1,0 +1,48 @@
+"""``fit-sindy``: sparse polynomial output dynamics and the rigid-body term."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from dlonid.config.base import (
+    PosFloat,
+    PosRange,
+    Strict,
+)
+
+
+class SindyConfig(Strict):
+    """`dlonid fit-sindy`: sparse output dynamics and the rigid-body term (paper SIII-C,
+    docs/methods.md#sindy-optimizers). Units of lambda: see dlonid/sindy/optimizer.py (both
+    optimizers weigh their
+    penalty against the sum of squared residuals over the training samples)."""
+
+    degree: Annotated[int, Field(ge=1, le=4)] = Field(2, description="polynomial library "
+                                                      "degree on [y, u]")
+    optimizer: Literal["stlasso", "stlsq"] = Field(
+        "stlasso", description="stlasso: the paper's least squares + lambda*L1 with minimum "
+        "magnitude T (sequentially thresholded Lasso); stlsq: pysindy's STLSQ (ridge + T)")
+    n_trials: Annotated[int, Field(ge=1)] = Field(200, description="Optuna trials (lambda, T)")
+    lam_range: PosRange = Field((1e-3, 1e3), description="lambda search range (log-uniform)")
+    threshold_range: PosRange = Field((1e-3, 1.0), description="T search range (log-uniform), "
+                                      "raw coefficient units")
+    paper_trial: bool = Field(True, description="evaluate the paper's (0.957, 0.108) first")
+    max_iter: Annotated[int, Field(ge=1)] = Field(20, description="threshold rounds")
+    unbias: bool = Field(False, description="refit each final support by least squares")
+    lasso_max_steps: Annotated[int, Field(ge=1)] = Field(2000, description="stlasso: cap on "
+                                                         "feature-sign steps per Lasso solve")
+    rollout_s: PosFloat = Field(11.0, description="open-loop rollout length for the figure, s "
+                                "(clipped to the trajectory length)")
+    rollout_trajectory: Annotated[int, Field(ge=0)] = Field(
+        0, description="which test trajectory to roll out (index within the test split)")
+
+    @model_validator(mode="after")
+    def _check(self) -> SindyConfig:
+        for name in ("lam_range", "threshold_range"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ValueError(f"{name}: [low, high] needs low <= high")
+        return self
+
