@@ -686,6 +686,26 @@ def config_hash(study_name: str, workdir: Path | None, stages: tuple[str, ...],
         click.echo(f"{name} {part_sha256(study, name)}")
 
 
+# ----------------------------------------------------------------------------- config-reference
+@cli.command("config-reference")
+@click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the page here (e.g. docs/configuration.md) [default: print it].")
+def config_reference(out: Path | None) -> None:
+    """Print (or write) the configuration reference: every key of the study, DLON, problem
+    and calibration files with its type, bounds, default and description."""
+    from dlonid.atomic import write_text
+    from dlonid.config.reference import render
+    from dlonid.paths import check_output_dir
+
+    text = render()
+    if out is None:
+        click.echo(text, nl=False)
+        return
+    check_output_dir(out.parent, "folder of --out")
+    write_text(out, text)
+    log.info("wrote %s", out)
+
+
 # ----------------------------------------------------------------------------- show
 @cli.command()
 @click.option("--study", "study_name", help="Draw this study's DLON at its collect start pose.")

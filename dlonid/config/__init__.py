@@ -68,6 +68,7 @@ from dlonid.config.resolve import (
     is_path,
     load_dlon,
     load_problem_config,
+    problem_file,
     resolve_config_path,
     shipped_configs,
 )
@@ -83,6 +84,7 @@ __all__ = [
     "PosRange", "Pose", "ProblemConfig", "ReceptacleConfig", "SafeName", "SimConfig",
     "SindyConfig", "StDloCheckConfig", "Stabiliser", "Strict", "Study", "StudyConfig",
     "Terminal", "WorkspaceConfig", "config_sha256", "configs_dir", "is_path", "load_dlon",
-    "load_model", "load_problem_config", "load_study", "read_yaml", "resolve_config_path",
+    "load_model", "load_problem_config", "load_study", "problem_file", "read_yaml",
+    "resolve_config_path",
     "set_dotted", "shipped_configs",
 ]

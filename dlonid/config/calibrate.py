@@ -73,7 +73,8 @@ class CalibrateSearch(Strict):
 class CalibrateProtocol(Strict):
     """The short collection each trial runs: the study's collect settings with these changes."""
 
-    n_trajectories: Annotated[int, Field(ge=3)] = 24
+    n_trajectories: Annotated[int, Field(ge=3)] = Field(24, description="trajectories per "
+                                                        "trial")
     duration_s: PosFloat | None = Field(None, description="s (None: the study's)")
     trim_s: tuple[NonNegFloat, NonNegFloat] | None = Field(None, description="None: the "
                                                            "study's")
@@ -83,13 +84,15 @@ class CalibrateProtocol(Strict):
 class StDloCheckConfig(Strict):
     """The stiff-DLO constraint (dlonid.stiffness.check_stiff_dlo); the paper's definition."""
 
-    n_perturbations: Annotated[int, Field(ge=1)] = 3
-    amplitude_rad: PosFloat = 0.15
-    settle_s: PosFloat = 10.0
-    tol_m: PosFloat = 0.002
+    n_perturbations: Annotated[int, Field(ge=1)] = Field(3, description="random joint "
+                                                         "perturbations tried")
+    amplitude_rad: PosFloat = Field(0.15, description="largest perturbation per joint, rad")
+    settle_s: PosFloat = Field(10.0, description="time to return to the rest shape, s")
+    tol_m: PosFloat = Field(0.002, description="terminal distance from rest counted as "
+                            "returned, m")
     hold_s: NonNegFloat | None = Field(None, description="it must stay within tol_m this long "
                                        "after settle_s, s (None: settle_s / 2)")
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Annotated[int, Field(ge=0)] = Field(0, description="seed of the perturbations")
 
 
 class CalibrateConfig(Strict):
@@ -97,12 +100,15 @@ class CalibrateConfig(Strict):
 
     name: SafeName | None = Field(None, description="name of the calibrated DLON (None: "
                                   "<base>_cal); it becomes a file name")
-    n_trials: Annotated[int, Field(ge=1)] = 30
+    n_trials: Annotated[int, Field(ge=1)] = Field(30, description="Optuna trials in total")
     n_startup_trials: Annotated[int, Field(ge=0)] = Field(8, description="random trials "
                                                           "before TPE models")
-    seed: Annotated[int, Field(ge=0, lt=2**32)] = 0
+    seed: Annotated[int, Field(ge=0, lt=2**32)] = Field(0, description="root seed of the "
+                                                        "trials")
     evaluate_base: bool = Field(True, description="also score the base DLON on the protocol")
-    targets: CalibrateTargets
-    search: CalibrateSearch = CalibrateSearch()
-    protocol: CalibrateProtocol = CalibrateProtocol()
-    stdlo: StDloCheckConfig = StDloCheckConfig()
+    targets: CalibrateTargets = Field(description="the behaviour to reach")
+    search: CalibrateSearch = Field(CalibrateSearch(), description="the parameters searched")
+    protocol: CalibrateProtocol = Field(CalibrateProtocol(), description="each trial's "
+                                        "collection")
+    stdlo: StDloCheckConfig = Field(StDloCheckConfig(), description="the stiff-DLO check of "
+                                    "a candidate")

@@ -18,35 +18,48 @@ from dlonid.config.base import (
 
 
 class FilterConfig(Strict):
-    cutoff_hz: PosFloat = 5.0
-    order: Annotated[int, Field(ge=1, le=10)] = 4
+    cutoff_hz: PosFloat = Field(5.0, description="cut-off of the zero-phase Butterworth "
+                                "low-pass, Hz")
+    order: Annotated[int, Field(ge=1, le=10)] = Field(4, description="Butterworth filter "
+                                                      "order")
 
 
 class NoiseConfig(Strict):
-    pos_std_m: NonNegFloat = 0.0
-    rot_std_rad: NonNegFloat = 0.0
+    pos_std_m: NonNegFloat = Field(0.0, description="std of Gaussian noise on measured "
+                                   "positions, m (0: none)")
+    rot_std_rad: NonNegFloat = Field(0.0, description="std of Gaussian noise on measured "
+                                     "angles, rad (0: none)")
 
 
 class CollectConfig(Strict):
     """`dlonid collect`: paper SIII-A, docs/methods.md#collection."""
 
-    n_trajectories: Annotated[int, Field(ge=3)] = 300
-    duration_s: PosFloat = 15.0
-    sample_rate_hz: Annotated[int, Field(ge=1)] = 30
-    held_terminal: Annotated[int, Field(ge=0)] = 0
+    n_trajectories: Annotated[int, Field(ge=3)] = Field(300, description="trajectories "
+                                                        "simulated (at least one per split)")
+    duration_s: PosFloat = Field(15.0, description="simulated length of one trajectory, s")
+    sample_rate_hz: Annotated[int, Field(ge=1)] = Field(30, description="stored sample "
+                                                        "rate F_c, Hz")
+    held_terminal: Annotated[int, Field(ge=0)] = Field(0, description="index of the terminal "
+                                                       "held and driven")
     initial_pose: Pose = Field((0.0, 0.0, 0.0), description="junction pose [x, y, theta]")
-    u_low: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (-0.05, -0.05, -0.15)
-    u_high: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.05, 0.05, 0.15)
+    u_low: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = Field(
+        (-0.05, -0.05, -0.15), description="input box U, lower [vx m/s, vy m/s, wz rad/s]")
+    u_high: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = Field(
+        (0.05, 0.05, 0.15), description="input box U, upper [vx m/s, vy m/s, wz rad/s]")
     trim_s: tuple[NonNegFloat, NonNegFloat] = Field(
         (1.0, 4.0), description="per-trajectory trim drawn uniformly from [min, max], s"
     )
     end_margin_s: NonNegFloat = Field(
         0.5, description="dropped at the end, where the zero-phase filter has edge effects"
     )
-    filter: FilterConfig = FilterConfig()
-    noise: NoiseConfig = NoiseConfig()
-    splits: tuple[PosFloat, PosFloat, PosFloat] = (0.70, 0.15, 0.15)
-    jobs: Jobs = 1
+    filter: FilterConfig = Field(FilterConfig(), description="low-pass filter of the poses "
+                                 "before differentiation")
+    noise: NoiseConfig = Field(NoiseConfig(), description="measurement noise added to the "
+                               "poses")
+    splits: tuple[PosFloat, PosFloat, PosFloat] = Field(
+        (0.70, 0.15, 0.15), description="train / validation / test fractions of the "
+        "trajectories; they sum to 1")
+    jobs: Jobs = Field(1, description="worker processes (the dataset does not depend on it)")
 
     @model_validator(mode="after")
     def _check(self) -> CollectConfig:

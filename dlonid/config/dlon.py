@@ -35,7 +35,8 @@ class Branch(BranchMaterial):
     """One stiff DLO of the network: it starts at the junction or part-way along another branch
     and always ends in a terminal."""
 
-    name: str = Field(min_length=1)
+    name: str = Field(min_length=1, description="branch name (other branches name it as "
+                      "parent)")
     parent: str | None = Field(None, description="branch it starts on; None: the junction")
     at: float = Field(
         0.0, description="where along the parent it starts, fraction of the parent's length"
@@ -67,8 +68,8 @@ class Junction(Strict):
 class Drag(Strict):
     """Medium drag, PyBullet's per-link ``linearDamping`` / ``angularDamping``."""
 
-    linear: NonNegFloat = 0.5
-    angular: NonNegFloat = 0.5
+    linear: NonNegFloat = Field(0.5, description="PyBullet linearDamping of every link")
+    angular: NonNegFloat = Field(0.5, description="PyBullet angularDamping of every link")
 
 
 class Stabiliser(Strict):
@@ -76,8 +77,8 @@ class Stabiliser(Strict):
     rotational inertia is raised to at least ``spring_factor * k_max * dt^2`` and
     ``damping_factor * c_max * dt``. It is not physics; it keeps the explicit spring stable."""
 
-    spring_factor: NonNegFloat = 5.0
-    damping_factor: NonNegFloat = 8.0
+    spring_factor: NonNegFloat = Field(5.0, description="inertia floor factor on k_max dt^2")
+    damping_factor: NonNegFloat = Field(8.0, description="inertia floor factor on c_max dt")
 
 
 class DlonConfig(Strict):
@@ -85,13 +86,15 @@ class DlonConfig(Strict):
 
     Terminal ``i`` is at the end of branch ``i`` (the order of ``branches``)."""
 
-    name: SafeName
-    description: str = ""
-    junction: Junction
-    terminal: Terminal
-    drag: Drag = Drag()
-    stabiliser: Stabiliser = Stabiliser()
-    branches: list[Branch] = Field(min_length=2)
+    name: SafeName = Field(description="DLON name; it becomes a file name and a metrics key")
+    description: str = Field("", description="free text")
+    junction: Junction = Field(description="the junction body where the branches meet")
+    terminal: Terminal = Field(description="the cube at the end of every branch")
+    drag: Drag = Field(Drag(), description="medium drag on every link")
+    stabiliser: Stabiliser = Field(Stabiliser(), description="numerical stabiliser of the "
+                                   "joint springs")
+    branches: list[Branch] = Field(min_length=2, description="the branches; a parent is "
+                                   "listed before its children")
 
     @model_validator(mode="before")
     @classmethod
@@ -135,7 +138,8 @@ class DlonConfig(Strict):
 class SimConfig(Strict):
     """Physics settings shared by every stage that simulates."""
 
-    rate_hz: Annotated[int, Field(ge=30, le=10000)] = 240
+    rate_hz: Annotated[int, Field(ge=30, le=10000)] = Field(240, description="physics "
+                                                            "steps per second, Hz")
     hold_max_force: PosFloat = Field(200.0, description="N, bound of the holding constraint")
     hold_lead: NonNegFloat = Field(
         5.0,

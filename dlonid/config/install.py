@@ -20,10 +20,10 @@ from dlonid.config.collect import NoiseConfig
 
 
 class WorkspaceConfig(Strict):
-    x_min: Coord
-    x_max: Coord
-    y_min: Coord
-    y_max: Coord
+    x_min: Coord = Field(description="lower x bound, m")
+    x_max: Coord = Field(description="upper x bound, m")
+    y_min: Coord = Field(description="lower y bound, m")
+    y_max: Coord = Field(description="upper y bound, m")
 
     @model_validator(mode="after")
     def _check(self) -> WorkspaceConfig:
@@ -33,8 +33,8 @@ class WorkspaceConfig(Strict):
 
 
 class ObstacleConfig(Strict):
-    x: Coord
-    y: Coord
+    x: Coord = Field(description="centre x, m")
+    y: Coord = Field(description="centre y, m")
     r: PosFloat = Field(description="radius, m")
 
 
@@ -50,15 +50,18 @@ class ProblemConfig(Strict):
     """An installation problem (docs/methods.md#install-dlon): a DLON, where it starts, and what
     surrounds it."""
 
-    name: SafeName
-    description: str = ""
-    dlon: str
+    name: SafeName = Field(description="problem name; it becomes a file name and a metrics "
+                           "key")
+    description: str = Field("", description="free text")
+    dlon: str = Field(description="DLON name or path (a relative path resolves against "
+                      "the current directory, else this problem file's folder)")
     initial_pose: Pose = Field(description="junction pose at the start [x, y, theta]")
-    workspace: WorkspaceConfig
+    workspace: WorkspaceConfig = Field(description="box the terminals must stay in")
     r_t: PosFloat = Field(description="circumscribed terminal radius, m")
     r_eps: NonNegFloat = Field(description="grasping clearance r_epsilon, m")
-    receptacles: list[ReceptacleConfig] = Field(min_length=1)
-    obstacles: list[ObstacleConfig] = []
+    receptacles: list[ReceptacleConfig] = Field(min_length=1, description="where terminals "
+                                                "mate (one per terminal at most)")
+    obstacles: list[ObstacleConfig] = Field([], description="circular obstacles")
 
     @model_validator(mode="after")
     def _check(self) -> ProblemConfig:
@@ -96,9 +99,8 @@ class MpcConfig(Strict):
         "time); fatrop: converged interior point exploiting the stage structure; ipopt: the "
         "same NLP with IPOPT (a do-mpc-style baseline)")
     qpsol: Literal["piqp", "qpoases"] = Field(
-        "piqp", description="QP solver of the rti backend (bench/bench_mpc.py: piqp 3 ms, "
-        "qpoases as accurate but ~15x slower; osqp and daqp were inaccurate here and hpipm "
-        "does not accept this stage layout)")
+        "piqp", description="QP solver of the rti backend (the choice: "
+        "docs/methods.md#the-tm-mpc)")
     rti_cold_iters: Annotated[int, Field(ge=1)] = Field(
         3, description="SQP iterations of a cold-started rti solve (first step of a TM)")
     clearance_margin: NonNegFloat = Field(0.001, description="tightening of every clearance "
@@ -136,8 +138,9 @@ class InstallConfig(Strict):
     III)."""
 
     problems: list[str] = Field(["easy", "rotated", "obstacles", "wall"], min_length=1,
-                                description="problem names (configs/problems/NAME.yaml) or "
-                                "paths")
+                                description="problem names (dlonid/configs/problems/NAME.yaml) "
+                                "or paths (relative: against the current directory, else the "
+                                "study's folder)")
     models: list[InstallModel] = Field(
         ["rigid", "composite"], min_length=1, description="rigid: alpha = 1; composite: the "
         "paper's alpha B_rb + (1 - alpha) B_ls; composite_residual: ours, B_rb + (1 - alpha) "
@@ -149,24 +152,25 @@ class InstallConfig(Strict):
     N_bar: Annotated[int, Field(ge=1)] = Field(1800, description="max control steps of one TM")
     max_tms: Annotated[int, Field(ge=1)] = Field(12, description="max TMs of one run")
     gamma: Annotated[float, Field(gt=0, le=1)] = Field(
-        0.99, description="alpha discount per control step of the composite model (0.95 drops "
-        "alpha below 0.05 in 2 s and the min-norm B_ls of a few samples makes the MPC chatter)")
+        0.99, description="alpha discount per control step of the composite model (why not "
+        "faster: docs/methods.md#install-dlon)")
     gamma_residual: Annotated[float, Field(gt=0, le=1)] = Field(
-        0.99, description="alpha discount of composite_residual, as for the composite (on "
-        "`obstacles` 0.98 and 0.93 let a free terminal violate its clearance by 25 and 17 mm)")
+        0.99, description="alpha discount of composite_residual, as for the composite "
+        "(docs/methods.md#install-dlon)")
     n_e_s: PosFloat = Field(1.0, description="least-squares window N_e, s")
-    ls_rcond: PosFloat = 1e-3
-    ls_lam: NonNegFloat = 0.0
+    ls_rcond: PosFloat = Field(1e-3, description="singular-value cut-off of the minimum-norm "
+                               "least squares, relative to the largest")
+    ls_lam: NonNegFloat = Field(0.0, description="ridge weight per sample (0: minimum-norm)")
     settle_tol: PosFloat = Field(2e-5, description="after a release: settled when no terminal "
                                  "moves more than this per control period, m (measured)")
     settle_max_s: PosFloat = Field(4.0, description="longest wait for the DLON to settle, s")
     hold_max_force: PosFloat | None = Field(
         20.0, description="force limit of the gripper and of the mating constraints during "
-        "installation, N (None: sim.hold_max_force, 200 N). A gripper of 100 N or more "
-        "pulling a taut cable away from a mated terminal makes PyBullet diverge "
-        "(tests/test_sim.py); 20 N yields instead")
-    noise: NoiseConfig = NoiseConfig()
-    mpc: MpcConfig = MpcConfig()
+        "installation, N (None: sim.hold_max_force); why 20 N: "
+        "docs/methods.md#gripper-force")
+    noise: NoiseConfig = Field(NoiseConfig(), description="noise on the measured terminal "
+                               "poses the controller reads")
+    mpc: MpcConfig = Field(MpcConfig(), description="the TM-MPC")
     jobs: Jobs = Field(1, description="runs in parallel processes "
                                               "(solve times are measured under that load)")
 

@@ -24,10 +24,13 @@ class MapsSearchSpace(Strict):
 
     n_layers: LayersRange = Field((1, 4), description="hidden layers")
     width: WidthRange = Field((16, 128), description="units per hidden layer (log-uniform)")
-    activations: list[Literal["tanh", "silu", "relu"]] = Field(["tanh", "silu"], min_length=1)
+    activations: list[Literal["tanh", "silu", "relu"]] = Field(
+        ["tanh", "silu"], min_length=1, description="hidden-layer activations to choose from")
     lr: PosRange = Field((1e-3, 2e-2), description="AdamW learning rate (log-uniform)")
     weight_decay: PosRange = Field((1e-8, 1e-3), description="AdamW weight decay (log-uniform)")
     batch_sizes: list[Annotated[int, Field(ge=1, le=2**20)]] = Field([256, 512, 1024],
+                                                                     description="mini-batch "
+                                                                     "sizes to choose from",
                                                                      min_length=1)
 
     @model_validator(mode="after")
@@ -46,7 +49,8 @@ class MapsConfig(Strict):
     n_trials: Annotated[int, Field(ge=1)] = Field(30, description="Optuna trials per network")
     timeout_s: PosFloat | None = Field(None, description="wall-time budget of the whole stage, "
                                        "s: no trial starts after it (None: trials only)")
-    max_epochs: Annotated[int, Field(ge=1)] = 300
+    max_epochs: Annotated[int, Field(ge=1)] = Field(300, description="epochs per trial at "
+                                                    "most")
     patience: Annotated[int, Field(ge=1)] = Field(20, description="early-stopping patience, "
                                                   "epochs without a better validation loss")
     lr_patience: Annotated[int, Field(ge=1)] = Field(8, description="epochs without improvement "
@@ -57,7 +61,7 @@ class MapsConfig(Strict):
         4, description="complete trials before the median pruner prunes")
     pruner_warmup_epochs: Annotated[int, Field(ge=0)] = Field(
         10, description="epochs of a trial before it may be pruned")
-    search: MapsSearchSpace = MapsSearchSpace()
+    search: MapsSearchSpace = Field(MapsSearchSpace(), description="the Optuna search space")
     jobs: Jobs = Field(1, description="worker processes (>= 2: ĥ and Ĥ "
                                               "in parallel; more: parallel trials)")
 

@@ -26,7 +26,8 @@ from typing import Literal
 
 from dlonid.config.dlon import DlonConfig
 from dlonid.config.install import ProblemConfig
-from dlonid.config.loading import load_model
+from dlonid.config.loading import load_model, read_yaml
+from dlonid.errors import ConfigError
 from dlonid.paths import safe_child
 
 #: The folders of ``<configs>``: one per kind of config file.
@@ -99,3 +100,18 @@ def load_problem_config(ref: str | os.PathLike[str], base: Path | None = None
     problem = load_model(path, ProblemConfig)
     dlon, _ = load_dlon(problem.dlon, base=path.parent)
     return problem, dlon, path
+
+
+def problem_file(name: str, refs: list[str], base: Path | None = None) -> Path:
+    """The file of the problem called ``name`` among a study's ``install.problems`` references
+    ``refs`` (resolved against the study's folder ``base``), for a reader that knows a run's
+    problem by its name only (the report); else the name resolved as a config name."""
+    for ref in refs:
+        path = resolve_config_path(str(ref), "problems", base)
+        try:
+            data = read_yaml(path)
+        except ConfigError:
+            continue
+        if isinstance(data, dict) and data.get("name") == name:
+            return path
+    return resolve_config_path(name, "problems", base)

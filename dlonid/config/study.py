@@ -25,16 +25,19 @@ from dlonid.errors import ConfigError
 class StudyConfig(Strict):
     """A study: the DLON, the simulation and every stage's settings, in one file."""
 
-    name: SafeName
-    description: str = ""
-    seed: Annotated[int, Field(ge=0, lt=2**32)] = 0
-    dlon: str = Field(description="DLON name (configs/dlon/NAME.yaml) or a path to a DLON file")
-    sim: SimConfig = SimConfig()
-    collect: CollectConfig = CollectConfig()
-    maps: MapsConfig = MapsConfig()
-    sindy: SindyConfig = SindyConfig()
-    composite: CompositeConfig = CompositeConfig()
-    install: InstallConfig = InstallConfig()
+    name: SafeName = Field(description="study name: the default work directory data/NAME "
+                           "and the report's")
+    description: str = Field("", description="free text")
+    seed: Annotated[int, Field(ge=0, lt=2**32)] = Field(0, description="root seed of every "
+                                                        "stage")
+    dlon: str = Field(description="DLON name (dlonid/configs/dlon/NAME.yaml) or a "
+                      "path (relative: against the current directory, else the study's folder)")
+    sim: SimConfig = Field(SimConfig(), description="physics of every simulating stage")
+    collect: CollectConfig = Field(CollectConfig(), description="dlonid collect")
+    maps: MapsConfig = Field(MapsConfig(), description="dlonid fit-maps")
+    sindy: SindyConfig = Field(SindyConfig(), description="dlonid fit-sindy")
+    composite: CompositeConfig = Field(CompositeConfig(), description="dlonid eval-composite")
+    install: InstallConfig = Field(InstallConfig(), description="dlonid run-install")
 
     @field_validator("dlon")
     @classmethod

@@ -27,11 +27,15 @@ MAX_FRAMES = 80
 
 def _problem_and_dlon(run: InstallRecord, study_dir: Path | None) -> tuple[Any, Any, str]:
     """The run's ProblemConfig and DlonConfig, and where they came from."""
-    from dlonid.config import DlonConfig, ProblemConfig, load_dlon, resolve_config_path
+    from dlonid.config import DlonConfig, ProblemConfig, load_dlon, problem_file
 
-    # run-install's rule (dlonid.config.resolve): the problem against the study's folder, its
-    # DLON against the problem file's folder
-    path = resolve_config_path(run.problem, "problems", study_dir)
+    # run-install's rule (dlonid.config.resolve): the problem as the study lists it, against
+    # the study's folder; its DLON against the problem file's folder
+    prov = run.attrs.get("provenance")
+    cfg = prov.get("config") if isinstance(prov, dict) else None
+    inst = cfg.get("install") if isinstance(cfg, dict) else None
+    refs = inst.get("problems") if isinstance(inst, dict) else None
+    path = problem_file(run.problem, refs if isinstance(refs, list) else [], study_dir)
     pc = run.attrs.get("problem_config")
     problem, src = None, "the run file"
     if isinstance(pc, dict):
@@ -44,8 +48,7 @@ def _problem_and_dlon(run: InstallRecord, study_dir: Path | None) -> tuple[Any, 
 
         problem = load_model(path, ProblemConfig)
         src = str(path)
-    prov = run.attrs.get("provenance")
-    rec = prov.get("config", {}).get("dlon") if isinstance(prov, dict) else None
+    rec = cfg.get("dlon") if isinstance(cfg, dict) else None
     name = Path(problem.dlon).stem if problem.dlon.endswith((".yaml", ".yml")) else problem.dlon
     if isinstance(rec, dict) and rec.get("name") == name:
         try:
