@@ -257,7 +257,7 @@ def test_cli_too_short_for_the_horizon(tmp_path):
 
 def test_cli_bad_config_value(tmp_path, smoke_dataset):
     study = tmp_path / "s.yaml"
-    data = yaml.safe_load(CONFIGS / "study" / "smoke.yaml".read_text())
+    data = yaml.safe_load((CONFIGS / "study" / "smoke.yaml").read_text())
     data.setdefault("composite", {})["gamma_grid"] = [0.5, 1.5]
     study.write_text(yaml.safe_dump(data))
     work = _work(tmp_path, smoke_dataset)
