@@ -3,6 +3,7 @@ stdout, and a few good calls (a harness that only expects errors could pass a br
 
 from __future__ import annotations
 
+import os
 import subprocess
 
 from probes.cases.common import S
@@ -37,7 +38,9 @@ def _closed_stdout(sb: Sandbox) -> Result:
     """``dlonid config-hash | head -0``: a closed pipe is no traceback."""
     sb.rebase()
     cmd = [Settings.python, "-m", "dlonid.cli", "config-hash", "--study", "probe"]
-    p = subprocess.Popen(cmd, cwd=sb.cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    env = {**os.environ, "DLONID_CONFIGS": str(sb.cwd / "configs")}  # as Sandbox.popen
+    p = subprocess.Popen(cmd, cwd=sb.cwd, env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
     p.stdout.close()
     try:
         _, err = p.communicate(timeout=Settings.timeout)
