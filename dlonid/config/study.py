@@ -73,7 +73,8 @@ def load_study(
 
     Parameters
     ----------
-    name_or_path : ``NAME`` (``configs/study/NAME.yaml``) or a path.
+    name_or_path : ``NAME`` (``dlonid/configs/study/NAME.yaml``) or a path
+        (:mod:`dlonid.config.resolve`).
     overrides : dotted keys (``collect.jobs``) to values of the command's own options; a None
         value means "not given" and is skipped. They win over ``sets`` and the file.
     sets : dotted keys to values of ``--set KEY=VALUE``, applied verbatim (None sets None).
