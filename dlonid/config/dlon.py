@@ -84,7 +84,9 @@ class Stabiliser(Strict):
 class DlonConfig(Strict):
     """A DLON: a tree of branches from one junction, each ending in a cube terminal.
 
-    Terminal ``i`` is at the end of branch ``i`` (the order of ``branches``)."""
+    Terminal ``i`` is at the end of branch ``i`` (the order of ``branches``). A key
+    ``defaults`` may give any of the branch material fields (``links`` ... ``rest_curvature``)
+    once for every branch; a branch's own value wins."""
 
     name: SafeName = Field(description="DLON name; it becomes a file name and a metrics key")
     description: str = Field("", description="free text")
