@@ -42,10 +42,10 @@ def main() -> None:
         base = median_us(lambda U=U, Yd=Yd: np.linalg.lstsq(U, Yd, rcond=1e-3))
         m = CompositeModel(n_t, 0, gamma=0.95, N_e=30)
         for k in range(30):
-            m.update(Yd[k], U[k])
+            m.update(Yd[k], U[k], None)
 
         def step(m=m, Yd=Yd, U=U, y=y):  # one MPC step: new sample, then the model at y
-            m.update(Yd[0], U[0])
+            m.update(Yd[0], U[0], None)
             return m.B(y)
 
         s = ca.SX.sym("y", d)

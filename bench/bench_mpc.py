@@ -48,25 +48,23 @@ def main() -> None:
     s = tm_setup(study, args.problem)
     problem, model, scene, geom, goals = s.problem, s.model, s.scene, s.geom, s.goals
     sim_cfg, dt, n_sub, n_t = s.sim_cfg, s.dt, s.n_sub, s.model.n_terminals
-    ctrl = {b: TmMpc(geom, n_t, dt, mcfg, backend=b, **s.mpc_kwargs())
-            for b in ("rti", "fatrop", "ipopt")}
-
     sim = DlonSim(model, sim_cfg, scene)
     y = sim.reset(base_pose=np.array(problem.initial_pose))
     t_h = select(geom, y, [], sorted(goals))
     dyn = make_model("composite", n_t, t_h, cfg, round(cfg.n_e_s * cfg.control_rate_hz))
+    ctrl = {b: TmMpc(geom, dyn, dt, mcfg, backend=b, **s.mpc_kwargs())
+            for b in ("rti", "fatrop", "ipopt")}  # one model, read by every backend
     sim.grasp(t_h)
     t0 = time.perf_counter()
     for c in ctrl.values():
-        c.start(t_h, [], goals[t_h])
-        c.problem(t_h, [])  # build outside the timed loop
+        c.start(goals[t_h])  # builds the problem outside the timed loop
     build_s = time.perf_counter() - t0
     times = {b: [] for b in ctrl}
     du, y_prev, u_prev = [], y, np.zeros(3)
     for k in range(args.steps):
         if k:
             dyn.update(((y - y_prev) / dt).ravel(), u_prev, y_prev.ravel())
-        steps = {b: c.control(y, dyn.alpha_, dyn.B_ls_) for b, c in ctrl.items()}
+        steps = {b: c.control(y) for b, c in ctrl.items()}
         u = steps["rti"].u
         for b, s in steps.items():
             times[b].append(s.solve_s * 1e3)

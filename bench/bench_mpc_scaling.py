@@ -36,21 +36,21 @@ def first_tm(study, problem_name: str, N: int, steps: int) -> dict:
     s = tm_setup(study, problem_name)
     problem, model, scene, geom, goals = s.problem, s.model, s.scene, s.geom, s.goals
     sim_cfg, dt, n_sub, n_t = s.sim_cfg, s.dt, s.n_sub, s.model.n_terminals
-    mpc = TmMpc(geom, n_t, dt, mcfg, **s.mpc_kwargs())
     with DlonSim(model, sim_cfg, scene) as sim:
         y = sim.reset(base_pose=np.array(problem.initial_pose))
         t_h = select(geom, y, [], sorted(goals))
         dyn = make_model("composite", n_t, t_h, cfg, round(cfg.n_e_s * cfg.control_rate_hz))
+        mpc = TmMpc(geom, dyn, dt, mcfg, **s.mpc_kwargs())
         sim.grasp(t_h)
         t0 = time.perf_counter()
-        pb = mpc.problem(t_h, [])
+        pb = mpc.problem()
         build_s = time.perf_counter() - t0
-        mpc.start(t_h, [], goals[t_h])
+        mpc.start(goals[t_h])
         times, y_prev, u_prev = [], y, np.zeros(3)
         for k in range(steps):
             if k:
                 dyn.update(((y - y_prev) / dt).ravel(), u_prev, y_prev.ravel())
-            st = mpc.control(y, dyn.alpha_, dyn.B_ls_)
+            st = mpc.control(y)
             times.append(st.solve_s * 1e3)
             sim.step(st.u, n_sub)
             y_prev, u_prev, y = y, st.u, sim.observe()

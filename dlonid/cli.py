@@ -17,8 +17,8 @@ from typing import Any
 import click
 
 from dlonid import __version__
-from dlonid.config import INSTALL_MODELS
 from dlonid.errors import DlonidError, InputError
+from dlonid.models import registry
 
 log = logging.getLogger("dlonid")
 
@@ -441,7 +441,7 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
 @click.option("--problem", "problems", multiple=True, help="Run only this problem (NAME or a "
               "path; repeatable) [default: the study's install.problems].")
 @click.option("--model", "models", multiple=True,
-              type=click.Choice(INSTALL_MODELS),
+              type=click.Choice(registry.names()),
               help="Run only this model (repeatable) [default: the study's install.models].")
 @click.option("--force", is_flag=True, help="Redo runs whose file was already made with the "
               "same configuration [default: keep them; an interrupted run-install resumes].")
@@ -468,8 +468,9 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     from dlonid.paths import check_final_paths
 
     study = _load_study(study_name, {"seed": seed, "install.jobs": jobs})
-    out = _workdir(study.config.name, workdir) / "install"
-    job_list = plan_jobs(study, list(problems) or None, list(models) or None)
+    wd = _workdir(study.config.name, workdir)
+    out = wd / "install"
+    job_list = plan_jobs(study, list(problems) or None, list(models) or None, workdir=wd)
     listed = None if problems or models else {j.key for j in job_list}
     read_metrics(out / "metrics.json")  # refused now if it is not ours, before any run
     check_final_paths([*(run_file(out, j.key) for j in job_list), out / "metrics.json"])

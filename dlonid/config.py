@@ -11,7 +11,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Annotated, Any, Literal, TypeVar, get_args
+from typing import Annotated, Any, Literal, TypeVar
 
 import yaml
 from pydantic import (
@@ -402,9 +402,17 @@ Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
 NonNegVec3 = tuple[NonNegFloat, NonNegFloat, NonNegFloat]
 
 
-#: The output models run-install can run (one definition: config, CLI and the install loop).
-InstallModel = Literal["rigid", "composite", "composite_residual", "composite_guarded"]
-INSTALL_MODELS: tuple[str, ...] = get_args(InstallModel)
+def _registered_model(name: str) -> str:
+    from dlonid.models.registry import UnknownModelError, check_name  # the registry lists them
+
+    try:
+        return check_name(name)
+    except UnknownModelError as exc:  # as a ValueError pydantic names the file and the field
+        raise ValueError(str(exc)) from None
+
+
+#: An output model of the registry (dlonid/models/registry.py); unknown names are refused.
+InstallModel = Annotated[str, AfterValidator(_registered_model)]
 
 
 class MpcConfig(Strict):
@@ -468,10 +476,11 @@ class InstallConfig(Strict):
                                 description="problem names (configs/problems/NAME.yaml) or "
                                 "paths")
     models: list[InstallModel] = Field(
-        ["rigid", "composite"], min_length=1, description="rigid: alpha = 1; composite: the "
-        "paper's alpha B_rb + (1 - alpha) B_ls; composite_residual: ours, B_rb + (1 - alpha) "
-        "B_res; composite_guarded: ours, the paper's form with alpha kept up while the least "
-        "squares predicts worse than the rigid body")
+        ["rigid", "composite"], min_length=1, description="registered output models "
+        "(dlonid/models/registry.py), e.g. rigid: alpha = 1; composite: the paper's alpha B_rb "
+        "+ (1 - alpha) B_ls; composite_residual: ours, B_rb + (1 - alpha) B_res; "
+        "composite_guarded: ours, the paper's form with alpha kept up while the least squares "
+        "predicts worse than the rigid body")
     control_rate_hz: Annotated[int, Field(ge=1)] = Field(30, description="F_c; must divide "
                                                          "sim.rate_hz")
     eps_g: PosFloat = Field(2.5e-5, description="goal tolerance on d_beta, m^2")

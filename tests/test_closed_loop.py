@@ -20,7 +20,7 @@ import pytest
 from dlonid.config import InstallConfig, MpcConfig
 from dlonid.control.constraints import c_value, d_beta
 from dlonid.control.mpc import TmMpc
-from dlonid.models import CompositeModel
+from dlonid.models import CompositeModel, RigidBodyModel
 from dlonid.models.rigid import B_rb
 
 from .test_control import Y0, _closed_loop, _geom
@@ -56,21 +56,21 @@ def run_lever(model: str, steps: int = STEPS) -> dict:
     """
     cfg = InstallConfig()
     geom = _geom(obstacles=(OBSTACLE,))
-    mpc = TmMpc(geom, 3, DT, MpcConfig())
-    mpc.start(0, [], GOAL)
     comp = CompositeModel(3, 0, gamma=cfg.gamma, N_e=round(cfg.n_e_s / DT), rcond=cfg.ls_rcond,
                           known_rows=True)
+    dyn = comp if model == "composite" else RigidBodyModel(3, 0)
+    mpc = TmMpc(geom, dyn, DT, MpcConfig())
+    mpc.start(GOAL)
     y, y_prev, u_prev = Y0.copy(), None, None
     cs, alphas, reached = [c_value(geom, y, held=0)], [1.0], False
     for _ in range(steps):
         if d_beta(y[0], GOAL, cfg.mpc.beta) < cfg.eps_g:
             reached = True
             break
-        if model == "composite" and y_prev is not None:
-            comp.update(((y - y_prev) / DT).ravel(), u_prev, y_prev.ravel())
-        alpha, B_ls = (comp.alpha_, comp.B_ls_) if model == "composite" else (1.0,
-                                                                              np.zeros((9, 3)))
-        u = mpc.control(y, alpha, B_ls).u
+        if y_prev is not None:
+            dyn.update(((y - y_prev) / DT).ravel(), u_prev, y_prev.ravel())
+        alpha = dyn.alpha_
+        u = mpc.control(y).u
         y_prev, u_prev = y, u
         y = (y.ravel() + DT * lever_plant_B(y) @ u).reshape(3, 3)
         cs.append(c_value(geom, y, held=0))
@@ -99,11 +99,16 @@ def test_the_composite_adapts_to_a_plant_that_is_not_rigid(rigid_on_lever):
 
 def test_a_composite_without_its_update_is_the_rigid_model(monkeypatch, rigid_on_lever):
     """The mutation check of the test above: with CompositeModel.update a no-op (no data,
-    alpha stays 1) the composite does exactly what the rigid model does, so the adaptation
-    test fails."""
+    alpha stays 1) the composite does what the rigid model does, so the adaptation test
+    fails. Equal up to the QP's round-off: the composite's NLP carries alpha and B_ls as
+    parameters (structurally non-zero Jacobian entries that are 0 at alpha = 1), the rigid
+    body's has none, so the sparse factorisations differ (measured: 2e-12 m in max_c)."""
     monkeypatch.setattr(CompositeModel, "update", lambda self, *a, **k: self)
     broken = run_lever("composite")
-    assert broken == rigid_on_lever
+    exact = ("reached", "steps", "alpha_min", "failures")
+    assert {k: broken[k] for k in exact} == {k: rigid_on_lever[k] for k in exact}
+    for k in ("max_c", "d_final"):
+        assert broken[k] == pytest.approx(rigid_on_lever[k], rel=1e-6, abs=1e-9), k
     assert not broken["reached"] and broken["max_c"] > 0
 
 
@@ -116,7 +121,8 @@ def test_rti_and_converged_backends_agree_where_both_reach_the_goal():
     box = np.array(cfg.u_high)
     runs = {}
     for backend in ("rti", "fatrop"):
-        U, Y = _closed_loop(TmMpc(g, 3, DT, cfg, backend=backend), Y0.copy(), goal, 90)
+        U, Y = _closed_loop(TmMpc(g, RigidBodyModel(3, 0), DT, cfg, backend=backend),
+                            Y0.copy(), goal, 90)
         d = np.array([d_beta(y[0], goal, cfg.beta) for y in Y])
         assert d[-1] < InstallConfig().eps_g / 100, backend
         assert np.abs(U / box).max() < 0.95, backend     # not saturated

@@ -19,6 +19,7 @@ from dlonid.control.constraints import (
 )
 from dlonid.control.mpc import TmMpc, TmMpcProblem
 from dlonid.control.select import graspable, select
+from dlonid.models import CompositeModel, RigidBodyModel
 from dlonid.models.rigid import B_rb
 from dlonid.sim.scene import Circle, Receptacle, Scene, Workspace
 
@@ -131,10 +132,11 @@ Y0 = np.array([[-0.3225, 0.0, np.pi], [0.3025, 0.0, 0.0], [-0.022, 0.221, 1.75]]
 def _closed_loop(mpc: TmMpc, y: np.ndarray, goal: np.ndarray, steps: int,
                  held: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """The MPC against a rigid-body plant (its own model): applied inputs, poses."""
-    mpc.start(held, [], goal)
+    mpc.model.reset(held=held, mated=[])
+    mpc.start(goal)
     U, Y = [], [y]
     for _ in range(steps):
-        s = mpc.control(y, 1.0, np.zeros((9, 3)))
+        s = mpc.control(y)
         y = (y.ravel() + mpc.dt * B_rb(y.ravel(), held) @ s.u).reshape(3, 3)
         U.append(s.u)
         Y.append(y)
@@ -145,7 +147,7 @@ def test_mpc_brings_a_free_terminal_back_from_inside_a_clearance():
     # terminal 1 starts 15 mm inside an obstacle's clearance circle: infeasible start
     g = _geom(obstacles=((0.3025, -0.135, 0.1),))
     assert c_value(g, Y0, held=0) == pytest.approx(0.015, abs=1e-9)
-    mpc = TmMpc(g, 3, 1 / 30, MpcConfig(N=15))
+    mpc = TmMpc(g, RigidBodyModel(3, 0), 1 / 30, MpcConfig(N=15))
     U, Y = _closed_loop(mpc, Y0.copy(), np.array([-0.3225, 0.0, np.pi]), 40)
     c = np.array([c_value(g, y, held=0) for y in Y])
     assert c[-1] < -0.001 and np.argmax(c < 0) <= 10  # escaped within a third of a second
@@ -155,18 +157,19 @@ def test_mpc_brings_a_free_terminal_back_from_inside_a_clearance():
 
 def test_after_a_failure_the_shifted_plan_then_zero_velocity_is_applied():
     g = _geom(obstacles=((0.0, -0.3, 0.05),))
-    mpc = TmMpc(g, 3, 1 / 30, MpcConfig(N=8, fallback_steps=3))
-    mpc.start(0, [], np.array([0.2, -0.6, 0.5]))
-    ok = mpc.control(Y0, 1.0, np.zeros((9, 3)))
+    model = CompositeModel(3, 0)
+    mpc = TmMpc(g, model, 1 / 30, MpcConfig(N=8, fallback_steps=3))
+    mpc.start(np.array([0.2, -0.6, 0.5]))
+    ok = mpc.control(Y0)
     assert ok.ok
-    bad = np.zeros((9, 3))
-    bad[4, 2] = np.nan  # a NaN model parameter never reaches the solver
-    steps = [mpc.control(Y0, 1.0, bad) for _ in range(4)]
+    bad = model.param_vector()
+    bad[1 + 9 * 2 + 4] = np.nan  # a NaN model parameter (B_ls[4, 2]) never reaches the solver
+    steps = [mpc.control(Y0, bad) for _ in range(4)]
     assert [s.fallback for s in steps] == ["shifted"] * 3 + ["zero"]
     for k in range(3):
         np.testing.assert_allclose(steps[k].u, ok.plan[k + 1])  # the previous plan, shifted
     assert np.all(steps[3].u == 0) and mpc.failures_ == 4
-    again = mpc.control(Y0, 1.0, np.zeros((9, 3)))  # cold-started, recovers
+    again = mpc.control(Y0)  # cold-started, recovers
     assert again.ok and again.iterations >= 1
 
 
@@ -177,17 +180,17 @@ def test_after_a_failure_the_shifted_plan_then_zero_velocity_is_applied():
 ])
 def test_a_real_solver_failure_falls_back_not_crashes(backend, nlp, qp):
     g = _geom(obstacles=((0.0, -0.3, 0.05),))
-    mpc = TmMpc(g, 3, 1 / 30, MpcConfig(N=6, backend=backend), qp_options=qp,
-                nlp_options=nlp)
-    mpc.start(0, [], np.array([0.2, -0.6, 0.5]))
-    s = mpc.control(Y0, 1.0, np.zeros((9, 3)))
+    mpc = TmMpc(g, RigidBodyModel(3, 0), 1 / 30, MpcConfig(N=6, backend=backend),
+                qp_options=qp, nlp_options=nlp)
+    mpc.start(np.array([0.2, -0.6, 0.5]))
+    s = mpc.control(Y0)
     assert not s.ok and s.fallback == "zero" and np.all(s.u == 0)
     assert s.plan is None and mpc.failures_ == 1  # the failed iterate is never applied
 
 
 def test_problem_layout_is_stage_structured():
     g = _geom(obstacles=((0.0, -0.3, 0.05),), receptacles=((0.5, -0.5, 0.02, 1),))
-    pb = TmMpcProblem(g, 3, held=1, mated=[0], dt=1 / 30, cfg=MpcConfig(N=4))
+    pb = TmMpcProblem(g, RigidBodyModel(3, 1, mated=[0]), dt=1 / 30, cfg=MpcConfig(N=4))
     assert pb.active == [1, 2] and pb.nx == 9
     # 2 active terminals: each has its circles and 4 workspace rows; the held terminal's own
     # receptacle is a collision-only row here (cfg.own_receptacle = collision)

@@ -542,13 +542,14 @@ def test_a_signal_during_a_solve_is_an_interrupt_not_a_failure(backend, ours):
     from dlonid.config import MpcConfig
     from dlonid.control.mpc import TmMpc
     from dlonid.interrupts import handling_signals
+    from dlonid.models import RigidBodyModel
 
     from .test_control import Y0, _geom
 
-    mpc = TmMpc(_geom(obstacles=((0.0, -0.3, 0.05),)), 3, 1 / 30,
+    mpc = TmMpc(_geom(obstacles=((0.0, -0.3, 0.05),)), RigidBodyModel(3, 0), 1 / 30,
                 MpcConfig(N=30, backend=backend))
-    mpc.start(0, [], np.array([0.2, -0.6, 0.5]))
-    mpc.control(Y0, 1.0, np.zeros((9, 3)))
+    mpc.start(np.array([0.2, -0.6, 0.5]))
+    mpc.control(Y0)
     timer = threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT))
     # Python's own handler (an earlier test's library may have left another one installed)
     before = signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -556,7 +557,7 @@ def test_a_signal_during_a_solve_is_an_interrupt_not_a_failure(backend, ours):
         with pytest.raises(KeyboardInterrupt), (handling_signals() if ours else nullcontext()):
             timer.start()
             for _ in range(2000):
-                mpc.control(Y0, 1.0, np.zeros((9, 3)))
+                mpc.control(Y0)
     finally:
         timer.join()
         signal.signal(signal.SIGINT, before)

@@ -206,7 +206,7 @@ def test_ls_ring_buffer_keeps_last_N_e():
     U, Ydot = rng.uniform(-1, 1, (47, 3)), rng.normal(size=(47, 9))
     ls = LeastSquaresModel(3, 0, N_e=10, known_rows=False)
     for yd, u in zip(Ydot, U, strict=True):
-        ls.update(yd, u)
+        ls.update(yd, u, None)
         _ = ls.B_ls_  # interleaved reads (the MPC reads every step)
     np.testing.assert_allclose(ls.B_ls_, fit_B_ls(Ydot[-10:], U[-10:]), atol=1e-12)
     yb, ub = ls.samples()
@@ -231,7 +231,7 @@ def test_ls_known_rows_fix_held_and_mated():
 def test_ls_rejects_bad_samples():
     ls = LeastSquaresModel(3, 0)
     with pytest.raises(ValueError, match="update needs"):
-        ls.update(np.zeros(6), np.zeros(3))
+        ls.update(np.zeros(6), np.zeros(3), None)
     with pytest.raises(ValueError, match="N_e"):
         LeastSquaresModel(3, 0, N_e=0)
 
@@ -243,7 +243,7 @@ def test_composite_alpha_schedule_and_formula():
     y = rng.normal(size=9)
     np.testing.assert_array_equal(m.B(y), B_rb(y, 0))  # alpha_0 = 1: the rigid body
     for k in range(1, 41):
-        m.update(rng.normal(size=9), rng.uniform(-1, 1, 3))
+        m.update(rng.normal(size=9), rng.uniform(-1, 1, 3), None)
         assert m.alpha_ == pytest.approx(0.9 ** k, rel=1e-12)
     a = 0.9 ** 40
     np.testing.assert_allclose(m.B(y), a * B_rb(y, 0) + (1 - a) * m.ls.B_ls_, atol=1e-15)
@@ -256,7 +256,7 @@ def test_composite_reset_starts_a_new_manipulation():
     rng = np.random.default_rng(8)
     m = CompositeModel(3, 0, gamma=0.5)
     for _ in range(5):
-        m.update(rng.normal(size=9), rng.uniform(-1, 1, 3))
+        m.update(rng.normal(size=9), rng.uniform(-1, 1, 3), None)
     m.reset(held=2, mated=(0,))
     assert m.alpha_ == 1.0 and m.ls.n_samples_ == 0
     assert (m.held, m.mated, m.ls.held, m.ls.mated) == (2, {0}, 2, {0})
@@ -270,7 +270,7 @@ def test_composite_gamma_one_stays_rigid():
     rng = np.random.default_rng(9)
     m = CompositeModel(3, 1, gamma=1.0)
     for _ in range(50):
-        m.update(rng.normal(size=9), rng.uniform(-1, 1, 3))
+        m.update(rng.normal(size=9), rng.uniform(-1, 1, 3), None)
     y = rng.normal(size=9)
     np.testing.assert_array_equal(m.B(y), B_rb(y, 1))
 
@@ -285,7 +285,7 @@ def test_composite_residual_on_rigid_data_is_rigid():
     y = rng.normal(size=9)
     np.testing.assert_allclose(m.B(y), B_rb(y, 0), atol=1e-12)
     with pytest.raises(ValueError, match="needs y"):
-        m.update(np.zeros(9), np.zeros(3))
+        m.update(np.zeros(9), np.zeros(3), None)
 
 
 def test_guarded_alpha_follows_the_paper_when_least_squares_predicts_better():
@@ -318,7 +318,7 @@ def test_guarded_alpha_keeps_the_rigid_body_while_least_squares_predicts_worse()
     m.reset()
     assert m.alpha_ == 1.0 and m.err_rb_ == m.err_ls_ == 0.0
     with pytest.raises(ValueError, match="needs y"):
-        m.update(np.zeros(9), np.zeros(3))
+        m.update(np.zeros(9), np.zeros(3), None)
     with pytest.raises(ValueError, match="guarded"):
         CompositeModel(3, 0, form="residual", alpha_rule="guarded")
 
@@ -327,15 +327,16 @@ def test_composite_casadi_matches_numpy():
     rng = np.random.default_rng(11)
     m = CompositeModel(3, 0, gamma=0.9)
     for _ in range(12):
-        m.update(rng.normal(size=9), rng.uniform(-1, 1, 3))
+        m.update(rng.normal(size=9), rng.uniform(-1, 1, 3), None)
     s = ca.SX.sym("y", 9)
     y = rng.normal(size=9)
     f = ca.Function("B", [s], [m.B_casadi(s)])
     np.testing.assert_allclose(np.array(f(y)), m.B(y), atol=1e-12)
-    # alpha and B_ls as parameters
-    a, Bp = ca.SX.sym("a"), ca.SX.sym("B", 9, 3)
-    g = ca.Function("B", [s, a, Bp], [m.B_casadi(s, a, Bp)])
-    np.testing.assert_allclose(np.array(g(y, m.alpha_, m.ls.B_ls_)), m.B(y), atol=1e-12)
+    # alpha and B_ls as parameters: p = [alpha, B_ls column by column]
+    p = ca.SX.sym("p", m.n_params)
+    g = ca.Function("B", [s, p], [m.B_casadi(s, p)])
+    np.testing.assert_allclose(np.array(g(y, m.param_vector())), m.B(y), atol=1e-12)
+    np.testing.assert_array_equal(m.param_vector()[1:].reshape(3, 9).T, m.ls.B_ls_)
 
 
 def test_mated_rows_are_zero_for_every_affine_model():
@@ -345,9 +346,7 @@ def test_mated_rows_are_zero_for_every_affine_model():
               CompositeModel(4, 1, (3,)), CompositeModel(4, 1, (3,), form="residual")]
     for m in models:
         for _ in range(10):
-            m.update(rng.normal(size=12), rng.uniform(-1, 1, 3), y=rng.normal(size=12)) \
-                if isinstance(m, CompositeModel) else m.update(rng.normal(size=12),
-                                                               rng.uniform(-1, 1, 3))
+            m.update(rng.normal(size=12), rng.uniform(-1, 1, 3), rng.normal(size=12))
         yd = m.predict_ydot(y, u)
         np.testing.assert_array_equal(yd[:, 9:12], 0.0, err_msg=repr(m))
         np.testing.assert_allclose(yd[:, 3:6], u, atol=1e-12, err_msg=repr(m))  # held: u

@@ -27,10 +27,11 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from dlonid.config import INSTALL_MODELS, DlonConfig, InstallConfig, ProblemConfig, SimConfig
+from dlonid.config import DlonConfig, InstallConfig, ProblemConfig, SimConfig
 from dlonid.control.constraints import (
     Clearance,
     cable_lengths,
@@ -43,12 +44,12 @@ from dlonid.control.mpc import TmMpc
 from dlonid.control.select import select
 from dlonid.errors import ConfigError, SimulationError
 from dlonid.interrupts import raise_if_interrupted
-from dlonid.models import CompositeModel, RigidBodyModel
+from dlonid.models import registry
+from dlonid.models.base import OutputModel
 from dlonid.sim.model import build_model
 from dlonid.sim.scene import problem_scene
 from dlonid.sim.simulator import DlonSim
 
-MODELS = INSTALL_MODELS
 PHASE_IDLE, PHASE_CONTROL = 0, 1
 
 
@@ -189,30 +190,27 @@ class _Recorder:
         return out
 
 
-def make_model(name: str, n_terminals: int, held: int, cfg: InstallConfig, N_e: int
-               ) -> RigidBodyModel | CompositeModel:
-    """The output model of ``name`` (rigid: alpha = 1 always)."""
-    if name == "rigid":
-        return RigidBodyModel(n_terminals, held)
-    if name in ("composite", "composite_residual", "composite_guarded"):
-        res = name == "composite_residual"
-        return CompositeModel(n_terminals, held, gamma=cfg.gamma_residual if res else cfg.gamma,
-                              N_e=N_e, rcond=cfg.ls_rcond, lam=cfg.ls_lam, known_rows=True,
-                              form="residual" if res else "convex",
-                              alpha_rule="guarded" if name == "composite_guarded" else "decay")
-    raise ValueError(f"unknown model {name!r}; choose from {MODELS}")
+def make_model(name: str, n_terminals: int, held: int, cfg: InstallConfig, N_e: int,
+               artifact: Any = None) -> OutputModel:
+    """The registered output model ``name`` (:mod:`dlonid.models.registry`), built for a
+    DLON of ``n_terminals`` holding ``held`` first; ``artifact`` is what its spec's ``load``
+    read (None for a model that needs none).
 
-
-def _alpha_B(model: RigidBodyModel | CompositeModel, n_t: int) -> tuple[float, np.ndarray]:
-    if isinstance(model, CompositeModel):
-        return model.alpha_, model.B_ls_
-    return 1.0, np.zeros((3 * n_t, 3))
+    Raises
+    ------
+    UnknownModelError : ``name`` is not registered (a ConfigError listing the registered).
+    """
+    spec = registry.get(name)
+    if "artifact" in spec.needs and artifact is None:
+        raise ConfigError(f"model {name!r} needs its artifact (read by its spec's load from "
+                          "the work directory)")
+    return spec.build(registry.ModelContext(n_terminals, held, cfg, N_e, artifact))
 
 
 def install_dlon(problem: ProblemConfig, dlon: DlonConfig, sim_cfg: SimConfig,
                  cfg: InstallConfig, model_name: str, seed: int = 0,
                  progress: Callable[[float], None] | None = None,
-                 mpc_overrides: dict | None = None) -> InstallRun:
+                 mpc_overrides: dict | None = None, artifact: Any = None) -> InstallRun:
     """Run Install-DLON on one problem with one output model.
 
     Parameters
@@ -221,11 +219,12 @@ def install_dlon(problem: ProblemConfig, dlon: DlonConfig, sim_cfg: SimConfig,
     dlon : the DLON description.
     sim_cfg : physics settings.
     cfg : Install-DLON, model and TM-MPC settings.
-    model_name : ``rigid``, ``composite`` (paper), ``composite_residual`` or
-        ``composite_guarded`` (ours).
+    model_name : a registered model (:func:`dlonid.models.registry.names`): ``rigid``,
+        ``composite`` (paper), ``composite_residual``, ``composite_guarded`` (ours), ...
     seed : seeds the measurement noise (used only when ``cfg.noise`` is non-zero).
     progress : called with the simulated time, s, about every simulated second.
     mpc_overrides : extra keyword arguments of :class:`~dlonid.control.mpc.TmMpc` (tests).
+    artifact : what the model's spec loaded from the work directory (its ``needs``).
 
     Returns
     -------
@@ -235,11 +234,11 @@ def install_dlon(problem: ProblemConfig, dlon: DlonConfig, sim_cfg: SimConfig,
     if sim_cfg.rate_hz % cfg.control_rate_hz:
         raise ConfigError(f"install.control_rate_hz ({cfg.control_rate_hz}) must divide "
                           f"sim.rate_hz ({sim_cfg.rate_hz})")
-    if model_name not in MODELS:
-        raise ConfigError(f"unknown model {model_name!r}; choose from {', '.join(MODELS)}")
+    registry.get(model_name)  # an unknown name is refused before anything is simulated
     if cfg.hold_max_force is not None:
         sim_cfg = sim_cfg.model_copy(update={"hold_max_force": cfg.hold_max_force})
-    loop = _Loop(problem, dlon, sim_cfg, cfg, model_name, seed, progress, mpc_overrides or {})
+    loop = _Loop(problem, dlon, sim_cfg, cfg, model_name, seed, progress, mpc_overrides or {},
+                 artifact)
     return loop.run()
 
 
@@ -248,7 +247,8 @@ class _Loop:
 
     def __init__(self, problem: ProblemConfig, dlon: DlonConfig, sim_cfg: SimConfig,
                  cfg: InstallConfig, model_name: str, seed: int,
-                 progress: Callable[[float], None] | None, mpc_overrides: dict) -> None:
+                 progress: Callable[[float], None] | None, mpc_overrides: dict,
+                 artifact: Any = None) -> None:
         self.problem, self.cfg, self.model_name = problem, cfg, model_name
         self.n_sub = sim_cfg.rate_hz // cfg.control_rate_hz
         self.dt = 1.0 / cfg.control_rate_hz
@@ -259,10 +259,9 @@ class _Loop:
         self.goals = {r.terminal: np.array(r.goal) for r in self.scene.receptacles}
         self.candidates = sorted(self.goals)
         N_e = max(1, round(cfg.n_e_s * cfg.control_rate_hz))
-        self.dyn = make_model(model_name, self.n_t, self.candidates[0], cfg, N_e)
-        # the MPC's prediction uses the model's own form (the rigid body has none: convex, alpha 1)
-        self.mpc = TmMpc(self.geom, self.n_t, self.dt, cfg.mpc,
-                         form=getattr(self.dyn, "form", "convex"),
+        self.dyn = make_model(model_name, self.n_t, self.candidates[0], cfg, N_e, artifact)
+        # the MPC predicts with this model: its B_casadi(y, p), p read at every step
+        self.mpc = TmMpc(self.geom, self.dyn, self.dt, cfg.mpc,
                          cable=cable_lengths(self.model), anchors=self.goals, **mpc_overrides)
         self.sim = DlonSim(self.model, sim_cfg, self.scene)
         self.rng = np.random.default_rng(seed)
@@ -343,14 +342,13 @@ class _Loop:
         sim.grasp(t_h)
         self.event("grasp", t_h)
         self.dyn.reset(held=t_h, mated=sorted(self.mated))  # alpha_0 = 1, empty LS buffers
-        self.mpc.start(t_h, sorted(self.mated), goal)
+        self.mpc.start(goal)
         y_prev, u_prev = y, np.zeros(3)
         for step in range(cfg.N_bar + 1):
-            if step > 0 and isinstance(self.dyn, CompositeModel):
+            if step > 0:  # a model that does not learn online ignores the sample
                 # ydot_{k-1} from measured outputs only, paired with the input applied then.
                 self.dyn.update(((y - y_prev) / self.dt).ravel(), u_prev, y_prev.ravel())
-            alpha, B_ls = _alpha_B(self.dyn, self.n_t)
-            for key, v in (("alpha", alpha), ("phase", PHASE_CONTROL), ("held", t_h),
+            for key, v in (("alpha", self.dyn.alpha_), ("phase", PHASE_CONTROL), ("held", t_h),
                            ("tm", tm)):
                 rec.rows[key][self.k] = v
             if d_beta(y[t_h], goal, cfg.mpc.beta) < cfg.eps_g:
@@ -361,7 +359,7 @@ class _Loop:
             if step == cfg.N_bar:
                 self.event("give_up", t_h, f"goal not reached in N_bar = {cfg.N_bar} steps")
                 break
-            st = self.mpc.control(y, alpha, B_ls)
+            st = self.mpc.control(y)
             rec.rows["u"][self.k] = st.u
             rec.rows["solve_ms"][self.k] = st.solve_s * 1e3
             rec.rows["solve_ok"][self.k] = st.ok

@@ -10,9 +10,10 @@ One stage-structured formulation, three backends. Over a horizon of N steps of d
          workspace rows of p_t,j / L       <= s_{t,j}
          s >= 0,  u_j in U (hard)
 
-- B_rb is evaluated symbolically at each predicted y_j (it depends on y); alpha and B_ls are
-  parameters, fixed over the horizon at their values of the current step (no data arrive within
-  a prediction). The held terminal's rows are the identity (rho_dot_h = u, physics).
+- B(y) is evaluated symbolically at each predicted y_j (it depends on y); the model's
+  parameters (alpha and B_ls for the composite) are NLP parameters, fixed over the horizon at
+  their values of the current step (no data arrive within a prediction). The held
+  terminal's rows are the identity (rho_dot_h = u, physics).
 - The state is x_j = [y_j of the active (un-mated) terminals, u_{j-1}]: carrying the previous
   input makes du_j = u_j - u_{j-1} a stage-local term, so the Hessian is block diagonal per
   stage, as fatrop's Riccati recursion needs. Mated terminals are static and are left out.
@@ -21,21 +22,13 @@ One stage-structured formulation, three backends. Over a horizon of N steps of d
   constraint, and a hard-constrained QP deadlocks there. Each clearance row is the smooth form
   r^2 - |.|^2 <= 0 divided by r^2 (dimensionless), with r tightened by ``clearance_margin``.
 
-Backends (``MpcConfig.backend``):
-
-- ``rti``: ``sqpmethod`` with a Gauss-Newton Hessian (2 J'J of the least-squares residuals,
-  given as ``hess_lag``) and ``qpsol`` (piqp by default), one SQP iteration per control step
-  from the shifted previous solution: the real-time iteration. A cold start does
-  ``rti_cold_iters`` iterations.
-- ``fatrop``: the same NLP solved to convergence by fatrop with the stage structure given
-  explicitly (N, nx, nu, ng), ``mu_init`` 1e-4; the reference.
-- ``ipopt``: the same NLP with IPOPT (exact Hessian), warm-started from the shifted previous
-  primal solution: the do-mpc-style baseline of the benchmark.
+The dynamics come from the model the MPC is given (its ``B_casadi(y, p)``:
+:mod:`dlonid.control.formulation`); the formula above is the composite's. The solvers are a
+small registry, :mod:`dlonid.control.backends` (``rti``, ``fatrop``, ``ipopt``).
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -43,10 +36,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dlonid.config import MpcConfig
+from dlonid.control.backends import get_backend
 from dlonid.control.constraints import Clearance
+from dlonid.control.formulation import formulate
 from dlonid.interrupts import deferred, is_interrupt, raise_if_interrupted
-from dlonid.models.composite import composite_B
-from dlonid.models.rigid import B_rb_casadi
+from dlonid.models.base import OutputModel
 
 _RTI_OK = ("Maximum_Iterations_Exceeded", "Solve_Succeeded",
            "Search_Direction_Becomes_Too_Small")
@@ -83,214 +77,60 @@ class MpcStep:
     iterations: int = 0
 
 
-@dataclass
-class _Layout:
-    """Where each stage's blocks sit in the decision vector w."""
-
-    iX: np.ndarray  # (N+1, nx)
-    iU: np.ndarray  # (N, 3)
-    iS: np.ndarray  # (N, n_a): slacks of stages 1..N
-    n_w: int
-
-
 class TmMpcProblem:
-    """The TM-MPC of one (held, mated) structure, with its solver.
+    """The TM-MPC of one (held, mated) structure of a model, with its solver.
 
     Parameters
     ----------
     geom : circles and workspace.
-    n_terminals : terminals of the DLON.
-    held : the held terminal.
-    mated : the mated terminals (static; left out of the state).
+    model : the output model, in the roles of this manipulation (``model.held``,
+        ``model.mated``); its ``B_casadi(y, p)`` gives the dynamics.
     dt : control period, s.
     cfg : horizon, weights, box U, soft-constraint and solver settings.
-    form : ``"convex"`` (paper) or ``"residual"`` composite (see :mod:`dlonid.models.composite`).
-    backend : overrides ``cfg.backend``.
+    backend : a name of :data:`~dlonid.control.backends.BACKENDS`; overrides ``cfg.backend``.
     qp_options, nlp_options : extra options for the QP solver (rti) or the NLP solver.
     reach : [(x, y, R)] the held terminal must stay within R of each point (the mated
         terminals, whose cable to the held one cannot stretch): soft rows like the others.
     """
 
-    def __init__(self, geom: Clearance, n_terminals: int, held: int, mated: Iterable[int],
-                 dt: float, cfg: MpcConfig, form: str = "convex", backend: str | None = None,
-                 qp_options: dict | None = None, nlp_options: dict | None = None,
+    def __init__(self, geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
+                 backend: str | None = None, qp_options: dict | None = None,
+                 nlp_options: dict | None = None,
                  reach: Iterable[tuple[float, float, float]] = ()) -> None:
         self.geom = geom
-        self.n_terminals = int(n_terminals)
-        self.held = int(held)
-        self.mated = frozenset(int(t) for t in mated)
+        self.n_terminals = model.n_terminals
+        self.held = model.held
+        self.mated = frozenset(model.mated)
         self.dt = float(dt)
         self.cfg = cfg
-        self.form = form
-        self.backend = backend or cfg.backend
-        self.active = [t for t in range(self.n_terminals) if t not in self.mated]
+        self.backend = get_backend(backend or cfg.backend)
         self.reach = [tuple(float(v) for v in r) for r in reach]
-        self._build(qp_options or {}, nlp_options or {})
+        self.form = formulate(geom, model, self.dt, cfg, self.reach)  # type: ignore[arg-type]
+        f = self.form
+        self.active, self.n_active, self.ny, self.nx = f.active, len(f.active), f.ny, f.nx
+        self.n_ineq, self.n_p, self.layout = f.n_ineq, f.n_p, f.layout
+        self.n_w, self.n_g = f.layout.n_w, int(f.g.numel())
+        self._bounds, self._eq = self._casadi_bounds(), f.lbg == f.ubg
+        self.solver = self.backend.build(f, cfg, dict(qp_options or {}), dict(nlp_options or {}))
 
-    # ------------------------------------------------------------------ formulation
-    def _circles(self, t: int) -> list[tuple[int, float]]:
-        """(circle, tightened radius) rows of terminal t."""
-        g, m = self.geom, self.cfg.clearance_margin
-        rows = []
-        for o in range(g.n_circles):
-            if t == self.held and g.owner[o] == t:
-                if self.cfg.own_receptacle == "collision":
-                    rows.append((o, float(g.r_o[o] + g.r_t + m)))
-                continue
-            rows.append((o, float(g.r_to[o] + m)))
-        return rows
-
-    def _build(self, qp_options: dict, nlp_options: dict) -> None:
+    def _casadi_bounds(self) -> dict:
         import casadi as ca
 
-        cfg, N, nt = self.cfg, self.cfg.N, self.n_terminals
-        na = len(self.active)
-        ny, nx = 3 * na, 3 * na + 3
-        hi = self.active.index(self.held)
-        self.n_active, self.ny, self.nx = na, ny, nx
-        rows_y = [3 * t + k for t in self.active for k in range(3)]
-
-        n_p = ny + 7 + 3 * ny
-        P = ca.SX.sym("p", n_p)
-        y0, u_prev, goal, alpha = P[:ny], P[ny:ny + 3], P[ny + 3:ny + 6], P[ny + 6]
-        B_ls = ca.reshape(P[ny + 7:], ny, 3)  # column-major, as packed by _params
-        self.n_p = n_p
-
-        def dyn(x, u):
-            y = x[:ny]
-            y_full = ca.SX(3 * nt, 1)  # mated entries stay zero: their rows are zero anyway
-            for i, t in enumerate(self.active):
-                y_full[3 * t:3 * t + 3] = y[3 * i:3 * i + 3]
-            B = composite_B(B_rb_casadi(y_full, self.held, self.mated, nt)[rows_y, :], B_ls,
-                            alpha, self.form)
-            B[3 * hi:3 * hi + 3, :] = ca.SX.eye(3)  # rho_dot_h = u exactly
-            return ca.vertcat(y + self.dt * ca.mtimes(B, u), u)
-
-        sb = math.sqrt(cfg.beta)
-
-        def pose_res(x):
-            r = x[3 * hi:3 * hi + 3]
-            return ca.vertcat(r[0] - goal[0], r[1] - goal[1],
-                              sb * (ca.cos(r[2]) - ca.cos(goal[2])),
-                              sb * (ca.sin(r[2]) - ca.sin(goal[2])))
-
-        g_ = self.geom
-        w_ = g_.workspace
-        m, L = cfg.clearance_margin, cfg.workspace_scale
-        circ = [self._circles(t) for t in self.active]
-        self.n_ineq = sum(len(c) + 4 for c in circ) + len(self.reach)
-
-        def path(x, s):
-            rows = []
-            for i in range(na):
-                px, py = x[3 * i], x[3 * i + 1]
-                for o, r in circ[i]:
-                    cx, cy = g_.centres[o]
-                    rows.append((r * r - (px - cx) ** 2 - (py - cy) ** 2) / (r * r) - s[i])
-                rows += [(w_.x_min + m - px) / L - s[i], (px - w_.x_max + m) / L - s[i],
-                         (w_.y_min + m - py) / L - s[i], (py - w_.y_max + m) / L - s[i]]
-                if i == hi:
-                    for rx, ry, r in self.reach:
-                        rows.append(((px - rx) ** 2 + (py - ry) ** 2 - r * r) / (r * r) - s[i])
-            return ca.vertcat(*rows)
-
-        sQ = ca.DM(np.sqrt(cfg.Q))
-        sQd = ca.DM(np.sqrt(cfg.Q_delta))
-        X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
-        U = [ca.SX.sym(f"u{k}", 3) for k in range(N)]
-        S = [ca.SX.sym(f"s{k + 1}", na) for k in range(N)]  # S[k]: slack of stage k + 1
-
-        w, g, res = [], [], []
-        lbg, ubg = [], []
-        for k in range(N + 1):
-            w.append(X[k])
-            if k < N:
-                w.append(U[k])
-            if k >= 1:
-                w.append(S[k - 1])
-            if k < N:
-                g.append(X[k + 1] - dyn(X[k], U[k]))  # fatrop: x_{k+1} - F(x_k, u_k)
-                lbg += [0.0] * nx
-                ubg += [0.0] * nx
-                res += [pose_res(X[k]), sQ * U[k], sQd * (U[k] - X[k][ny:])]
-            if k == 0:
-                g.append(X[0] - ca.vertcat(y0, u_prev))
-                lbg += [0.0] * nx
-                ubg += [0.0] * nx
-            else:
-                g.append(path(X[k], S[k - 1]))
-                lbg += [-math.inf] * self.n_ineq
-                ubg += [0.0] * self.n_ineq
-            if k >= 1 and cfg.slack_l2 > 0:
-                res.append(math.sqrt(cfg.slack_l2) * S[k - 1])
-        res.append(math.sqrt(cfg.p) * pose_res(X[N]))
-        wv, gv, rv = ca.vertcat(*w), ca.vertcat(*g), ca.vertcat(*res)
-        f = ca.sumsqr(rv) + cfg.slack_l1 * ca.sum1(ca.vertcat(*S))
-
-        # Index layout of w.
-        idx, off = {"X": [], "U": [], "S": []}, 0
-        for k in range(N + 1):
-            idx["X"].append(np.arange(off, off + nx))
-            off += nx
-            if k < N:
-                idx["U"].append(np.arange(off, off + 3))
-                off += 3
-            if k >= 1:
-                idx["S"].append(np.arange(off, off + na))
-                off += na
-        self.layout = _Layout(np.array(idx["X"]), np.array(idx["U"]).reshape(N, 3),
-                              np.array(idx["S"]).reshape(N, na), off)
-
-        lbx, ubx = np.full(off, -np.inf), np.full(off, np.inf)
-        lbx[self.layout.iU] = cfg.u_low
-        ubx[self.layout.iU] = cfg.u_high
-        lbx[self.layout.iS] = 0.0
-        self._bounds = dict(lbx=ca.DM(lbx), ubx=ca.DM(ubx), lbg=ca.DM(lbg), ubg=ca.DM(ubg))
-        self._eq = np.array(lbg) == np.array(ubg)
-        nlp = {"x": wv, "p": P, "f": f, "g": gv}
-        self.n_w, self.n_g = off, int(gv.numel())
-
-        common = {"print_time": False, "error_on_fail": False}
-        # The stage structure, for fatrop's Riccati recursion.
-        structure = {"N": N, "nx": [nx] * (N + 1), "nu": [3] + [3 + na] * (N - 1) + [na],
-                     "ng": [nx] + [self.n_ineq] * N}
-        if self.backend == "rti":
-            J = ca.jacobian(rv, wv)
-            lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", gv.numel())
-            H = 2 * ca.mtimes(J.T, J)  # Gauss-Newton: no constraint curvature
-            hess = ca.Function("nlp_hess_l", [wv, P, lam_f, lam_g], [lam_f * H])
-            opts = {**common, "qpsol": cfg.qpsol, "hess_lag": hess, "max_iter": 1,
-                    "max_iter_ls": 0, "print_header": False, "print_iteration": False,
-                    "print_status": False, "calc_lam_p": False,
-                    "qpsol_options": {"error_on_fail": False, **qp_options}, **nlp_options}
-            self.solver = ca.nlpsol("tm_mpc_rti", "sqpmethod", nlp, opts)
-        elif self.backend == "fatrop":
-            fopts = {"mu_init": cfg.mu_init, "tol": cfg.tol, "max_iter": cfg.max_iter,
-                     "print_level": 0}
-            fopts.update(nlp_options.pop("fatrop", {}))
-            opts = {**common, "structure_detection": "manual", **structure, "expand": True,
-                    "fatrop": fopts, **nlp_options}
-            self.solver = ca.nlpsol("tm_mpc_fatrop", "fatrop", nlp, opts)
-        elif self.backend == "ipopt":
-            iopts = {"print_level": 0, "tol": cfg.tol, "max_iter": cfg.max_iter,
-                     "sb": "yes"}
-            iopts.update(nlp_options.pop("ipopt", {}))
-            opts = {**common, "ipopt": iopts, **nlp_options}
-            self.solver = ca.nlpsol("tm_mpc_ipopt", "ipopt", nlp, opts)
-        else:
-            raise ValueError(f"unknown MPC backend {self.backend!r}")
+        f = self.form
+        return dict(lbx=ca.DM(f.lbx), ubx=ca.DM(f.ubx), lbg=ca.DM(f.lbg), ubg=ca.DM(f.ubg))
 
     # ------------------------------------------------------------------ numeric interface
-    def params(self, y: np.ndarray, u_prev: np.ndarray, goal: np.ndarray, alpha: float,
-               B_ls: np.ndarray) -> np.ndarray:
-        """Pack the parameter vector: y (n_t, 3) measured poses, u_prev (3,), goal (3,) of the
-        held terminal, alpha, B_ls (3 n_t, 3) (its active rows are used)."""
+    def params(self, y: np.ndarray, u_prev: np.ndarray, goal: np.ndarray,
+               model_p: np.ndarray) -> np.ndarray:
+        """Pack the parameter vector: y (n_t, 3) measured poses (active and mated), u_prev
+        (3,), goal (3,) of the held terminal, the model's parameter vector (n_params,)."""
         y = np.asarray(y, float)
-        rows = [3 * t + k for t in self.active for k in range(3)]
-        y_a = y[self.active].ravel()
-        B = np.asarray(B_ls, float)[rows]
-        return np.concatenate([y_a, np.asarray(u_prev, float), np.asarray(goal, float),
-                               [float(alpha)], B.ravel(order="F")])
+        model_p = np.asarray(model_p, float).ravel()
+        if model_p.size != self.form.n_model_p:
+            raise ValueError(f"the model has {self.form.n_model_p} parameters, got "
+                             f"{model_p.size}")
+        return np.concatenate([y[self.active].ravel(), np.asarray(u_prev, float),
+                               np.asarray(goal, float), y[self.form.mated].ravel(), model_p])
 
     def cold_guess(self, y: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """Every predicted state at the measurement, zero inputs and slacks."""
@@ -329,16 +169,17 @@ class TmMpcProblem:
         w, status, iters, ok = w0, "", 0, True
         try:
             with deferred():  # casadi calls (the solve, its stats) end before a signal counts
-                for _ in range(iterations if self.backend == "rti" else 1):
+                rt = self.backend.real_time
+                for _ in range(iterations if rt else 1):
                     sol = self.solver(x0=w, p=p, **self._bounds)
                     st = self.solver.stats()
                     w = np.asarray(sol["x"], float).ravel()
                     status = str(st.get("return_status", ""))
                     iters += int(st.get("iter_count", 0) or 0)
-                    ok = (status in _RTI_OK) if self.backend == "rti" else bool(st.get("success"))
+                    ok = (status in _RTI_OK) if rt else bool(st.get("success"))
                     if not ok:
                         break
-            if ok and self.backend == "rti":
+            if ok and rt:
                 gap = float(np.abs(np.asarray(sol["g"], float).ravel()[self._eq]).max())
                 if not gap <= _GAP_TOL:
                     ok, status = False, f"{status}; QP step rejected (gap {gap:.2g})"
@@ -377,7 +218,9 @@ class TmMpc:
 
     Parameters
     ----------
-    geom, n_terminals, dt, cfg, form, backend : as for :class:`TmMpcProblem`.
+    geom, model, dt, cfg, backend : as for :class:`TmMpcProblem`. The model is the one the
+        install loop updates: at :meth:`start` its roles choose the problem, at every
+        :meth:`control` its :meth:`~dlonid.models.base.OutputModel.param_vector` is read.
     qp_options, nlp_options : passed to every problem built.
     cable : (n_t, n_t) cable length between terminals (:func:`~dlonid.control.constraints.
         cable_lengths`); with ``anchors`` it adds the reach rows of ``cfg.reach_fraction``.
@@ -385,10 +228,9 @@ class TmMpc:
     """
 
     geom: Clearance
-    n_terminals: int
+    model: OutputModel
     dt: float
     cfg: MpcConfig
-    form: str = "convex"
     backend: str | None = None
     qp_options: dict = field(default_factory=dict)
     nlp_options: dict = field(default_factory=dict)
@@ -398,35 +240,44 @@ class TmMpc:
     _problems: dict = field(default_factory=dict, repr=False)
     _problem: TmMpcProblem | None = field(default=None, repr=False)
 
-    def problem(self, held: int, mated: Iterable[int]) -> TmMpcProblem:
-        """The (cached) problem of this structure."""
-        key = (int(held), frozenset(mated))
+    @property
+    def n_terminals(self) -> int:
+        return self.model.n_terminals
+
+    def problem(self) -> TmMpcProblem:
+        """The (cached) problem of the model's current roles (held, mated)."""
+        held, mated = self.model.held, frozenset(self.model.mated)
+        key = (held, mated)
         if key not in self._problems:
             reach = []
             if self.cable is not None:
                 reach = [(self.anchors[m][0], self.anchors[m][1],
-                          self.cfg.reach_fraction * self.cable[held, m]) for m in sorted(key[1])]
+                          self.cfg.reach_fraction * self.cable[held, m]) for m in sorted(mated)]
             self._problems[key] = TmMpcProblem(
-                self.geom, self.n_terminals, held, mated, self.dt, self.cfg, self.form,
-                self.backend, dict(self.qp_options), dict(self.nlp_options), reach)
+                self.geom, self.model, self.dt, self.cfg, self.backend, dict(self.qp_options),
+                dict(self.nlp_options), reach)
         return self._problems[key]
 
-    def start(self, held: int, mated: Iterable[int], goal: np.ndarray) -> None:
-        """Begin a TM: choose the problem, forget the previous plan (cold start)."""
-        self._problem = self.problem(held, mated)
+    def start(self, goal: np.ndarray) -> None:
+        """Begin a TM with the model's current roles (``reset`` it first): choose the
+        problem, forget the previous plan (cold start)."""
+        self._problem = self.problem()
         self.goal = np.asarray(goal, float)
         self._w: np.ndarray | None = None
         self._plan: np.ndarray | None = None
         self._since_ok = 0
         self.u_prev = np.zeros(3)
 
-    def control(self, y: np.ndarray, alpha: float, B_ls: np.ndarray) -> MpcStep:
-        """One control step: the input for measured poses y (n_t, 3), the model's alpha and
-        B_ls (3 n_t, 3)."""
+    def control(self, y: np.ndarray, model_p: np.ndarray | None = None) -> MpcStep:
+        """One control step: the input for measured poses y (n_t, 3), with the model's
+        current parameter vector (or ``model_p``, (n_params,), instead)."""
         pb = self._problem
         if pb is None:
             raise RuntimeError("call start() before control()")
-        p = pb.params(y, self.u_prev, self.goal, alpha, B_ls)
+        if (pb.held, pb.mated) != (self.model.held, frozenset(self.model.mated)):
+            raise RuntimeError("the model's roles changed since start(); call start() again")
+        p = pb.params(y, self.u_prev, self.goal,
+                      self.model.param_vector() if model_p is None else model_p)
         if not np.all(np.isfinite(p)):
             # Never hand a solver non-finite data: fatrop was measured to loop on a NaN
             # parameter. It is a failed step like any other (fallback, counted, cold start).

@@ -17,6 +17,7 @@ from concurrent.futures import as_completed
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -33,10 +34,11 @@ from dlonid.config import (
     load_model,
     resolve_config_path,
 )
-from dlonid.control.install import MODELS, InstallRun, install_dlon
+from dlonid.control.install import InstallRun, install_dlon
 from dlonid.errors import ConfigError, DataError, InputError
 from dlonid.interrupts import process_pool
 from dlonid.locks import exclusive
+from dlonid.models import registry
 from dlonid.paths import check_final_paths, safe_child
 from dlonid.sim.model import build_model
 from dlonid.sim.scene import check_problem
@@ -65,6 +67,7 @@ class InstallJob:
     install: InstallConfig
     model: str
     seed: int
+    artifact: Any = None  # what the model's spec loaded from the work directory (its needs)
 
     @property
     def key(self) -> str:
@@ -101,19 +104,24 @@ def install_key(study: Study) -> str:
 
 
 def plan_jobs(study: Study, problems: list[str] | None = None,
-              models: list[str] | None = None) -> list[InstallJob]:
-    """The runs of a study (optionally a subset), in problem-major order."""
+              models: list[str] | None = None, workdir: Path | None = None
+              ) -> list[InstallJob]:
+    """The runs of a study (optionally a subset), in problem-major order.
+
+    Each model's artifact (its spec's ``needs``, e.g. the SINDy model of ``fit-sindy``) is read
+    from ``workdir`` once, here: a missing one is a MissingArtifactError naming the command
+    that makes it, before any run starts.
+    """
     cfg = study.config
     problems = problems or cfg.install.problems
     models = models or cfg.install.models
-    for m in models:
-        if m not in MODELS:
-            raise ConfigError(f"unknown model {m!r}; choose from {', '.join(MODELS)}")
+    specs = {m: registry.get(m) for m in models}  # UnknownModelError lists the registered
+    artifacts = {m: s.load_artifact(workdir) for m, s in specs.items()}
     jobs: dict[str, InstallJob] = {}
     for name in problems:
         problem, dlon, path = load_problem(name, base=study.path.parent)
         for m in dict.fromkeys(models):  # a model given twice runs once
-            job = InstallJob(problem, dlon, cfg.sim, cfg.install, m, cfg.seed)
+            job = InstallJob(problem, dlon, cfg.sim, cfg.install, m, cfg.seed, artifacts[m])
             if job.key not in jobs:
                 jobs[job.key] = job
             elif jobs[job.key].problem != problem:
@@ -141,7 +149,8 @@ def claiming(out: Path, jobs: list[InstallJob]) -> Iterator[None]:
 
 def _run_job(job: InstallJob) -> InstallRun:
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    return install_dlon(job.problem, job.dlon, job.sim, job.install, job.model, job.seed)
+    return install_dlon(job.problem, job.dlon, job.sim, job.install, job.model, job.seed,
+                        artifact=job.artifact)
 
 
 def run_jobs(jobs: list[InstallJob], n_jobs: int = 1,

@@ -114,8 +114,8 @@ def fit_ls(win: Windows, n_terminals: int, held: int, cfg: CompositeConfig, *,
             ydot = ydot - np.einsum("kij,kj->ki", B_rb(win.fit_y[i], held), win.fit_u[i])
         ls = LeastSquaresModel(n_terminals, held, N_e=win.fit_u.shape[1], rcond=cfg.ls_rcond,
                                lam=cfg.ls_lam, known_rows=not residual)
-        for yd, u in zip(ydot, win.fit_u[i], strict=True):
-            ls.update(yd, u)
+        for yd, u, y in zip(ydot, win.fit_u[i], win.fit_y[i], strict=True):
+            ls.update(yd, u, y)
         B = ls.B_ls_
         if residual:  # the held rows of the residual are zero by physics (rho_dot_h = u)
             B = B.copy()

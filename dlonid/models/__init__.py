@@ -2,8 +2,11 @@
 docs/methods.md#models).
 
 Every model is an :class:`OutputModel`: ``B(y)`` (3 n_t x 3), ``predict_ydot(y, u)``,
-``step(y, u, dt) = y + dt B(y) u``, ``update(ydot, u)`` (online data), ``reset()`` (a new
-manipulation), and the roles ``n_terminals``, ``held``, ``mated``.
+``step(y, u, dt) = y + dt B(y) u``, ``update(ydot, u, y)`` (online data), ``reset()`` (a new
+manipulation), ``B_casadi(y, p)`` with ``param_vector()`` (for the TM-MPC), and the roles
+``n_terminals``, ``held``, ``mated``. The models run-install, the MPC, the CLI and the report
+can name are those of :mod:`dlonid.models.registry`; :func:`dlonid.models.check.check_model`
+checks a model against the interface.
 """
 
 from dlonid.models.adapters import PredictYdotModel

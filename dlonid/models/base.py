@@ -10,14 +10,21 @@ y_{k+1} = y_k + dt * B(y_k) u_k.
 Each model knows its DLON's roles: ``n_terminals``, the ``held`` terminal (driven by u, so its
 block is the identity: rho_dot_h = u) and the ``mated`` terminals (held in their receptacles by
 the insertion reaction, so their rows are zero). ``reset`` starts a new manipulation (possibly
-with another held terminal and more mated ones); ``update`` feeds one measured sample
-(ydot_k, u_k) to a model that learns online (a no-op for the others).
+with another held terminal and more mated ones); ``update(ydot, u, y)`` feeds one measured
+sample (ydot_k, u_k, taken at y_k) to a model that learns online (a no-op for the others).
+
+For the TM-MPC every model also offers its input matrix symbolically: ``B_casadi(y, p)`` with
+``p`` its current parameter vector ``param_vector()`` (``n_params`` long: alpha and B_ls for the
+composite, nothing for the rigid body), so a solver is built once per manipulation structure
+and only ``p`` changes from step to step. ``B(y)`` and ``B_casadi(y, param_vector())`` are the
+same function (tests/test_registry.py checks every registered model).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
@@ -82,6 +89,9 @@ class OutputModel(ABC):
     n_terminals: int
     held: int
     mated: frozenset[int]
+    #: weight of the rigid body B_rb in the current B (the paper's alpha; NaN for a model that
+    #: is no blend with B_rb). Recorded by run-install.
+    alpha_: float = float("nan")
 
     def _set_roles(self, n_terminals: int, held: int, mated: Iterable[int]) -> None:
         self.mated = check_roles(n_terminals, held, mated)
@@ -106,10 +116,36 @@ class OutputModel(ABC):
         """One zero-order-hold Euler step y + dt * f(y, u), dt in s; shapes as predict_ydot."""
         return np.asarray(y, float) + dt * self.predict_ydot(y, u)
 
-    def update(self, ydot: np.ndarray, u: np.ndarray) -> OutputModel:
-        """Feed one measured sample (ydot_k (3 n_t,), u_k (3,)); models that do not learn
-        online ignore it. Returns self."""
+    def update(self, ydot: np.ndarray, u: np.ndarray, y: np.ndarray | None) -> OutputModel:
+        """Feed one measured sample: ydot_k (3 n_t,), the input u_k (3,) applied over it and
+        the output y_k (3 n_t,) it was taken at. Models that do not learn online ignore it.
+        Returns self."""
         return self
+
+    @property
+    def n_params(self) -> int:
+        """Length of :meth:`param_vector` (0: B depends on y only)."""
+        return 0
+
+    def param_vector(self) -> np.ndarray:
+        """The current values of the parameters ``B_casadi`` takes, (n_params,)."""
+        return np.zeros(0)
+
+    def B_casadi(self, y: Any, p: Any = None) -> Any:
+        """B(y) as a CasADi expression (3 n_t, 3) of a symbol y (3 n_t, 1) and the parameters
+        p (n_params, 1; None: the current values). The TM-MPC needs it; a model without a
+        symbolic form (e.g. :class:`~dlonid.models.adapters.PredictYdotModel`) cannot run in
+        closed loop and says so."""
+        raise TypeError(f"{type(self).__name__} has no CasADi input matrix B_casadi(y, p); "
+                        "it cannot be used by the TM-MPC")
+
+    def _p(self, p: Any) -> Any:
+        """``p``, or the current parameter vector as a CasADi DM when None."""
+        if p is not None:
+            return p
+        import casadi as ca
+
+        return ca.DM(self.param_vector())
 
     def reset(self, held: int | None = None, mated: Iterable[int] | None = None) -> OutputModel:
         """Start a new manipulation: forget online data; optionally change the roles."""

@@ -35,6 +35,7 @@ import numpy as np
 
 from dlonid.models.base import OutputModel, known_mask
 from dlonid.models.least_squares import LeastSquaresModel
+from dlonid.models.registry import ModelContext, ModelSpec, register
 from dlonid.models.rigid import B_rb, B_rb_casadi
 
 Form = Literal["convex", "residual"]
@@ -129,12 +130,12 @@ class CompositeModel(OutputModel):
         total = self.err_rb_ + self.err_ls_
         return 1.0 if total <= 0 else self.err_ls_ / total
 
-    def update(self, ydot: np.ndarray, u: np.ndarray,
-               y: np.ndarray | None = None) -> CompositeModel:
+    def update(self, ydot: np.ndarray, u: np.ndarray, y: np.ndarray | None
+               ) -> CompositeModel:
         """One control step: add (ydot_k, u_k) to the buffer and discount alpha.
 
         ``y`` (3 n_t,), the output the sample was taken at, is required by the residual form
-        and the guarded rule.
+        and the guarded rule (the paper's form ignores it and accepts None).
         """
         if self.alpha_rule == "guarded":
             if y is None:
@@ -151,7 +152,7 @@ class CompositeModel(OutputModel):
             if y is None:
                 raise ValueError("the residual composite needs y with each sample")
             ydot = np.asarray(ydot, float) - B_rb(y, self.held, self.mated) @ np.asarray(u)
-        self.ls.update(ydot, u)
+        self.ls.update(ydot, u, y)
         return self.decay()
 
     @property
@@ -169,12 +170,49 @@ class CompositeModel(OutputModel):
         return composite_B(B_rb(y, self.held, self.mated, self.n_terminals), self.B_ls_,
                            self.alpha_, self.form)
 
-    def B_casadi(self, y: Any, alpha: Any = None, B_ls: Any = None) -> Any:
-        """B_hat(y) for a CasADi symbol y; ``alpha`` and ``B_ls`` default to the current
-        values and may be CasADi parameters (so a solver need not be rebuilt every step)."""
+    @property
+    def n_params(self) -> int:
+        return 1 + 9 * self.n_terminals
+
+    def param_vector(self) -> np.ndarray:
+        """[alpha_, B_ls_ column by column], (1 + 9 n_t,): what changes from step to step."""
+        return np.concatenate([[self.alpha_], self.B_ls_.ravel(order="F")])
+
+    def B_casadi(self, y: Any, p: Any = None) -> Any:
+        """B_hat(y) for a CasADi symbol y (3 n_t, 1) and parameters p = [alpha, B_ls column by
+        column] (:meth:`param_vector`; None: the current values), so that a solver need not
+        be rebuilt every step."""
         import casadi as ca
 
-        alpha = self.alpha_ if alpha is None else alpha
-        B_ls = ca.DM(self.B_ls_) if B_ls is None else B_ls
+        p = self._p(p)
+        B_ls = ca.reshape(p[1:], 3 * self.n_terminals, 3)
         return composite_B(B_rb_casadi(y, self.held, self.mated, self.n_terminals), B_ls,
-                           alpha, self.form)
+                           p[0], self.form)
+
+
+def _spec(name: str, label: str, colour: str, description: str, table_label: str = "",
+          variants: tuple[tuple[str, str], ...] = (), **kw: Any) -> ModelSpec:
+    """Register one composite variant; ``kw`` are its :class:`CompositeModel` options."""
+    res = kw.get("form") == "residual"
+
+    def build(ctx: ModelContext) -> CompositeModel:
+        c = ctx.install
+        return CompositeModel(ctx.n_terminals, ctx.held, gamma=c.gamma_residual if res
+                              else c.gamma, N_e=ctx.N_e, rcond=c.ls_rcond, lam=c.ls_lam,
+                              known_rows=True, **kw)
+
+    return register(ModelSpec(name, label, build, needs=frozenset({"N_e", "install"}),
+                              colour=colour, description=description,
+                              table_label=table_label, variants=variants))
+
+
+# eval-composite reports the composite with the other alpha schedule as well (Table II)
+_spec("composite", "Composite", "k", "the paper's alpha B_rb + (1 - alpha) B_ls, alpha = "
+      "gamma^k", table_label="Composite B̂ (paper: α = γ^N_e fixed)",
+      variants=(("composite_decay", "Composite, α decaying over the window"),
+                ("composite_fixed", "Composite, α = γ^N_e fixed over the window")))
+_spec("composite_residual", "Composite, residual form (ours)", "tab:green",
+      "ours: B_rb + (1 - alpha) B_res, B_res fitted to ydot - B_rb u", form="residual")
+_spec("composite_guarded", "Composite, guarded α (ours)", "tab:brown",
+      "ours: the paper's form, alpha kept up while the least squares predicts worse than the "
+      "rigid body", alpha_rule="guarded")

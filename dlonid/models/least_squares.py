@@ -28,10 +28,12 @@ shrinks every direction toward zero. With no samples at all both give B_ls = 0.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
 from dlonid.models.base import OutputModel, known_mask, known_rows
+from dlonid.models.registry import ModelContext, ModelSpec, register
 
 
 def fit_B_ls(Ydot: np.ndarray, U: np.ndarray, *, rcond: float = 1e-3,
@@ -78,7 +80,10 @@ class LeastSquaresModel(OutputModel):
     ----------
     n_samples_ : samples in the buffer (<= N_e).
     B_ls_ : (3 n_t, 3) the current estimate (refitted when read after an update).
+    alpha_ : 0 (no rigid-body part).
     """
+
+    alpha_ = 0.0
 
     def __init__(self, n_terminals: int, held: int, mated: Iterable[int] = (), N_e: int = 30,
                  rcond: float = 1e-3, lam: float = 0.0, known_rows: bool = True) -> None:
@@ -108,8 +113,11 @@ class LeastSquaresModel(OutputModel):
         self._clear()
         return self
 
-    def update(self, ydot: np.ndarray, u: np.ndarray) -> LeastSquaresModel:
-        """Add one sample (ydot (3 n_t,), u (3,)), dropping the oldest beyond N_e."""
+    def update(self, ydot: np.ndarray, u: np.ndarray, y: np.ndarray | None
+               ) -> LeastSquaresModel:
+        """Add one sample (ydot (3 n_t,), u (3,)), dropping the oldest beyond N_e. B_ls does
+        not depend on y, so the output ``y`` the sample was taken at is unused (None is
+        accepted)."""
         ydot, u = np.asarray(ydot, float), np.asarray(u, float)
         if ydot.shape != (3 * self.n_terminals,) or u.shape != (3,):
             raise ValueError(f"update needs ydot ({3 * self.n_terminals},) and u (3,), got "
@@ -126,7 +134,7 @@ class LeastSquaresModel(OutputModel):
         self._clear()
         for yd, u in zip(np.asarray(Ydot, float)[-self.N_e:], np.asarray(U, float)[-self.N_e:],
                          strict=True):
-            self.update(yd, u)
+            self.update(yd, u, None)
         return self
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
@@ -149,3 +157,29 @@ class LeastSquaresModel(OutputModel):
         """B_ls (it does not depend on y), broadcast to y's batch shape (..., 3 n_t, 3)."""
         y = self._check_y(y)
         return np.broadcast_to(self.B_ls_, (*y.shape[:-1], *self.B_ls_.shape)).copy()
+
+    @property
+    def n_params(self) -> int:
+        return 9 * self.n_terminals
+
+    def param_vector(self) -> np.ndarray:
+        """B_ls_ column by column (CasADi's reshape order), (9 n_t,)."""
+        return self.B_ls_.ravel(order="F")
+
+    def B_casadi(self, y: Any, p: Any = None) -> Any:
+        """B_ls as a CasADi expression: ``p`` is B_ls column by column (:meth:`param_vector`)."""
+        import casadi as ca
+
+        return ca.reshape(self._p(p), 3 * self.n_terminals, 3)
+
+
+def _build(ctx: ModelContext) -> LeastSquaresModel:
+    c = ctx.install
+    return LeastSquaresModel(ctx.n_terminals, ctx.held, N_e=ctx.N_e, rcond=c.ls_rcond,
+                             lam=c.ls_lam, known_rows=True)
+
+
+register(ModelSpec(
+    "least_squares", "Least squares", _build, needs=frozenset({"N_e", "install"}),
+    table_label="Least squares B_ls", colour="tab:blue",
+    description="B_ls fitted online on the last N_e samples (alpha = 0)"))

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from dlonid.models.base import OutputModel, check_roles
+from dlonid.models.registry import ModelSpec, register
 
 
 def rigid_body_terms(x_t: Any, y_t: Any, x_h: Any, y_h: Any) -> tuple[Any, Any]:
@@ -110,6 +111,8 @@ class RigidBodyModel(OutputModel):
     mated : mated terminals (zero rows).
     """
 
+    alpha_ = 1.0
+
     def __init__(self, n_terminals: int, held: int, mated: Iterable[int] = ()) -> None:
         self._set_roles(n_terminals, held, mated)
 
@@ -117,6 +120,12 @@ class RigidBodyModel(OutputModel):
         """B_rb(y): y (..., 3 n_t) -> (..., 3 n_t, 3)."""
         return B_rb(self._check_y(y), self.held, self.mated, self.n_terminals)
 
-    def B_casadi(self, y: Any) -> Any:
-        """B_rb(y) for a CasADi symbol y (3 n_t, 1)."""
+    def B_casadi(self, y: Any, p: Any = None) -> Any:
+        """B_rb(y) for a CasADi symbol y (3 n_t, 1); it has no parameters (``p`` is unused)."""
         return B_rb_casadi(y, self.held, self.mated, self.n_terminals)
+
+
+register(ModelSpec(
+    "rigid", "Rigid body", lambda ctx: RigidBodyModel(ctx.n_terminals, ctx.held),
+    table_label="Rigid body B_rb", colour="tab:red",
+    description="B_rb(y): the DLON moves as one rigid body with its held terminal (alpha = 1)"))

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from dlonid.errors import DataError, command_hint
+from dlonid.models import registry
 from dlonid.paths import safe_child
 
 INSTALL_SCHEMA = "dlonid.install"
@@ -251,7 +252,7 @@ def read_install_run(path: Path, command: str) -> InstallRecord:
 
 
 PROBLEM_ORDER = ("easy", "rotated", "obstacles", "wall")  # the paper's Table III order
-MODEL_ORDER = ("rigid", "composite", "composite_residual")
+MODEL_ORDER = registry.names()  # Table III lists the models in registry order
 
 
 def install_entries(metrics: dict[str, Any]) -> list[tuple[str, str, dict[str, Any]]]:

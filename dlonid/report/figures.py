@@ -12,6 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from dlonid.models import registry  # noqa: E402
 from dlonid.report.draw import (  # noqa: E402
     draw_dlon,
     draw_paths,
@@ -24,12 +25,16 @@ from dlonid.sim.scene import Scene  # noqa: E402
 
 plt.rcParams.update({"font.size": 8, "axes.titlesize": 9, "svg.hashsalt": "dlonid"})
 
-MODEL_STYLE = {
-    "rigid": ("tab:red", "Rigid body"), "least_squares": ("tab:blue", "Least squares"),
-    "composite": ("k", "Composite"), "composite_decay": ("0.5", "Composite, α decaying"),
-    "composite_residual": ("tab:green", "Composite, residual form"),
-    "sindy": ("tab:purple", "SINDy"),
-}
+#: name -> (colour, label) of every registered model and Table II variant, then the rows of
+#: no registered model (eval-composite's open-loop SINDy f_s).
+def _styles() -> dict[str, tuple[str, str]]:
+    colours, short = registry.colours(), registry.labels()  # a model's short label, a
+    out = {"sindy": ("tab:purple", "SINDy")}                 # variant's Table II label
+    out.update({k: (colours[k], short.get(k, v)) for k, v in registry.table_labels().items()})
+    return out
+
+
+MODEL_STYLE = _styles()
 
 
 def png_bytes(fig, dpi: int | None = None) -> bytes:

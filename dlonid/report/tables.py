@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from dlonid.models import registry
 from dlonid.report.artifacts import Artifacts, SindyArtifacts, get, install_entries
 
 # ----------------------------------------------------------------------------- paper values
@@ -36,15 +37,10 @@ PAPER_TABLE3 = {  # (max c between TMs, final c); None: did not finish
     "obstacles": {"rigid": None, "composite": (0.031, -0.015)},
     "wall": {"rigid": (0.012, -0.049), "composite": (0.017, -0.115)},
 }
-MODEL_LABELS = {
-    "rigid": "Rigid body B_rb", "least_squares": "Least squares B_ls",
-    "composite": "Composite B̂ (paper: α = γ^N_e fixed)",
-    "composite_decay": "Composite, α decaying over the window",
-    "composite_residual": "Composite, residual form (ours)", "sindy": "SINDy f_s (fitted)",
-}
-INSTALL_MODEL_LABELS = {"rigid": "Rigid body", "composite": "Composite",
-                        "composite_residual": "Composite, residual form (ours)",
-                        "composite_guarded": "Composite, guarded α (ours)"}
+#: Table II rows (registered models and their variants, in registry order), then eval-composite
+#: rows of no registered model (the fitted SINDy f_s, open loop).
+MODEL_LABELS = {**registry.table_labels(), "sindy": "SINDy f_s (fitted)"}
+INSTALL_MODEL_LABELS = registry.labels()
 NA = "N/A"
 MISSING = "—"
 
@@ -232,8 +228,7 @@ def table2(a: Artifacts) -> Table | None:
         cols += [Column("ours", f"{key}_ours", group), Column("paper", f"{key}_paper", group)]
     cols += [Column(k, k, csv_only=True)
              for k in ("trans_mean_m", "trans_std_m", "rot_mean_rad", "rot_std_rad")]
-    names = [k for k in ("rigid", "least_squares", "composite") if k in m]
-    names += [k for k in ("composite_decay", "composite_residual", "sindy") if k in m]
+    names = [k for k in MODEL_LABELS if k in m]
     names += sorted(k for k, v in m.items() if isinstance(v, dict) and "trans_mean_m" in v
                     and k not in names)
     rows = []

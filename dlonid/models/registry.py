@@ -1,0 +1,204 @@
+"""The model registry: every output-dynamics model that evaluation, run-install, the TM-MPC,
+the CLI, the config and the report can name (docs/architecture.md#model-registry).
+
+A model is one module that calls :func:`register` with a :class:`ModelSpec` (its name, its
+label, what it needs, and how to build it); the module's path is one line of
+:data:`MODEL_MODULES`. Nothing else lists model names: the config validates
+``install.models`` against :func:`names`, the CLI offers them as choices, the install loop builds
+models through :func:`get` and the report takes labels and order from here.
+
+An unknown name is an :class:`UnknownModelError` (a ``ConfigError``: exit 2 at the CLI) that
+lists the registered ones.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from dlonid.errors import ConfigError, MissingArtifactError
+
+if TYPE_CHECKING:  # for the annotations only: the registry imports no config at run time
+    from dlonid.config import InstallConfig
+    from dlonid.models.base import OutputModel
+
+#: The modules that register the shipped models, in the order tables and figures list them.
+#: Adding a model: write its module (it calls :func:`register`) and add its path here.
+MODEL_MODULES: tuple[str, ...] = (
+    "dlonid.models.rigid",
+    "dlonid.models.least_squares",
+    "dlonid.models.composite",
+)
+
+
+class UnknownModelError(ConfigError):
+    """A model name that is not registered."""
+
+
+@dataclass(frozen=True)
+class ModelContext:
+    """What a model may be built from (each spec reads only the fields it declares in
+    ``needs``).
+
+    Attributes
+    ----------
+    n_terminals : terminals of the DLON.
+    held : the terminal held first (``reset`` changes it per manipulation).
+    install : the study's ``install`` section (gamma, ls_rcond, ls_lam, ...).
+    N_e : least-squares window, samples (``install.n_e_s`` times F_c).
+    artifact : what the spec's ``load`` returned for this study (None without a loader).
+    """
+
+    n_terminals: int
+    held: int
+    install: InstallConfig
+    N_e: int
+    artifact: Any = None
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """One registered output-dynamics model.
+
+    Attributes
+    ----------
+    name : the key used in configs, on the command line and in file names (``<problem>.<name>``).
+    label : short label for Table III and figures.
+    build : ``build(ctx: ModelContext) -> OutputModel``, a fresh model (no I/O).
+    needs : what ``build`` reads, documentation and checks: a subset of ``"N_e"``,
+        ``"install"`` (its config section) and ``"artifact"`` (then ``load`` is required).
+    table_label : label of its Table II row (default: ``label``).
+    colour : matplotlib colour of its curves.
+    load : ``load(workdir: Path) -> artifact``, reads what the model needs from a work
+        directory, raising :class:`~dlonid.errors.MissingArtifactError` naming the command that
+        makes it. Called once per run-install, in the parent process.
+    description : one line for ``--help`` and the docs.
+    variants : (row name, label) of Table II rows that evaluate this model another way
+        (e.g. the composite with alpha decaying over the window); listed after it.
+    example : ``example(n_terminals, held, rng) -> artifact``, a small artifact of the right
+        kind for :func:`~dlonid.models.check.check_model` (required with ``load``).
+    """
+
+    name: str
+    label: str
+    build: Callable[[ModelContext], OutputModel]
+    needs: frozenset[str] = field(default_factory=frozenset)
+    table_label: str = ""
+    colour: str = "0.4"
+    load: Callable[[Path], Any] | None = None
+    description: str = ""
+    variants: tuple[tuple[str, str], ...] = ()
+    example: Callable[[int, int, Any], Any] | None = None
+
+    def __post_init__(self) -> None:
+        bad = set(self.needs) - {"N_e", "install", "artifact"}
+        if bad:
+            raise ValueError(f"model {self.name!r}: unknown needs {sorted(bad)}")
+        if not ("artifact" in self.needs) == (self.load is not None) == (self.example
+                                                                           is not None):
+            raise ValueError(f"model {self.name!r}: a model that needs an artifact has a "
+                             "load and an example function, and only such a model")
+
+    @property
+    def long_label(self) -> str:
+        return self.table_label or self.label
+
+    def load_artifact(self, workdir: Path | None) -> Any:
+        """The artifact ``build`` needs, read from ``workdir`` (None if it needs none)."""
+        if self.load is None:
+            return None
+        if workdir is None:
+            raise MissingArtifactError(f"model {self.name!r} reads an artifact of the work "
+                                       "directory; give a work directory")
+        return self.load(Path(workdir))
+
+
+_REGISTRY: dict[str, ModelSpec] = {}
+
+
+def register(spec: ModelSpec) -> ModelSpec:
+    """Add ``spec`` to the registry (a model module calls this once, at import); returns it.
+
+    Raises
+    ------
+    ValueError : another model of that name is registered.
+    """
+    if spec.name in _REGISTRY and _REGISTRY[spec.name] is not spec:
+        raise ValueError(f"model {spec.name!r} is already registered")
+    _REGISTRY[spec.name] = spec
+    return spec
+
+
+def _loaded() -> dict[str, ModelSpec]:
+    """The registry in :data:`MODEL_MODULES` order (then registration order), whatever order
+    the modules happened to be imported in."""
+    for module in MODEL_MODULES:  # imported on first use: importing it registers its models
+        importlib.import_module(module)
+
+    def rank(item: tuple[int, ModelSpec]) -> tuple[int, int]:
+        mod = getattr(item[1].build, "__module__", "")
+        return (MODEL_MODULES.index(mod) if mod in MODEL_MODULES else len(MODEL_MODULES),
+                item[0])
+
+    return {s.name: s for _, s in sorted(enumerate(_REGISTRY.values()), key=rank)}
+
+
+def names() -> tuple[str, ...]:
+    """The registered model names, in registration order (tables and figures list them so)."""
+    return tuple(_loaded())
+
+
+def specs() -> tuple[ModelSpec, ...]:
+    return tuple(_loaded().values())
+
+
+def get(name: str) -> ModelSpec:
+    """The spec of ``name``.
+
+    Raises
+    ------
+    UnknownModelError : ``name`` is not registered (the message lists the registered ones).
+    """
+    reg = _loaded()
+    if name not in reg:
+        raise UnknownModelError(f"unknown model {name!r}; registered models: "
+                                f"{', '.join(reg)}")
+    return reg[name]
+
+
+def check_name(name: str) -> str:
+    """``name`` if it is registered (a pydantic validator), else :class:`UnknownModelError`."""
+    get(name)
+    return name
+
+
+def labels() -> dict[str, str]:
+    """name -> short label of every registered model."""
+    return {s.name: s.label for s in specs()}
+
+
+def table_labels() -> dict[str, str]:
+    """Table II rows: name -> long label of every model, each followed by its variants."""
+    out: dict[str, str] = {}
+    for s in specs():
+        out[s.name] = s.long_label
+        out.update(s.variants)
+    return out
+
+
+def colours() -> dict[str, str]:
+    """name -> colour of every model and variant (a variant is drawn grey)."""
+    out: dict[str, str] = {}
+    for s in specs():
+        out[s.name] = s.colour
+        out.update({v: "0.5" for v, _ in s.variants})
+    return out
+
+
+def order(name: str) -> int:
+    """Position of ``name`` in the registry (unregistered names sort last)."""
+    n = names()
+    return n.index(name) if name in n else len(n)
