@@ -506,7 +506,8 @@ def _install_claimed(ctx: click.Context, study: Any, out: Path, job_list: list, 
 
     def done(job, run) -> None:  # noqa: ANN001
         write_run(run_file(out, job.key), run, {"provenance": prov,
-                                                "problem_config": job.problem.model_dump()})
+                                                "problem_config": job.problem.model_dump(),
+                                                "artifact_sha256": job.artifact_sha256})
         m = run.metrics()
         log.info("  %-28s %s in %.1f s sim (%d TMs, %d failures): max c between %s, final "
                  "%s, max all %s; solve %s / %s ms (%.0f s wall)", job.key,

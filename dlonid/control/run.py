@@ -17,7 +17,6 @@ from concurrent.futures import as_completed
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import h5py
 import numpy as np
@@ -39,6 +38,7 @@ from dlonid.errors import ConfigError, DataError, InputError
 from dlonid.interrupts import process_pool
 from dlonid.locks import exclusive
 from dlonid.models import registry
+from dlonid.models.registry import Artifact
 from dlonid.paths import check_final_paths, safe_child
 from dlonid.sim.model import build_model
 from dlonid.sim.scene import check_problem
@@ -67,7 +67,12 @@ class InstallJob:
     install: InstallConfig
     model: str
     seed: int
-    artifact: Any = None  # what the model's spec loaded from the work directory (its needs)
+    artifact: Artifact | None = None  # what the model's spec loaded from the work directory
+
+    @property
+    def artifact_sha256(self) -> str:
+        """SHA-256 of the model's artifact files ("" for a model that reads none)."""
+        return "" if self.artifact is None else self.artifact.sha256
 
     @property
     def key(self) -> str:
@@ -150,7 +155,7 @@ def claiming(out: Path, jobs: list[InstallJob]) -> Iterator[None]:
 def _run_job(job: InstallJob) -> InstallRun:
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     return install_dlon(job.problem, job.dlon, job.sim, job.install, job.model, job.seed,
-                        artifact=job.artifact)
+                        artifact=None if job.artifact is None else job.artifact.value)
 
 
 def run_jobs(jobs: list[InstallJob], n_jobs: int = 1,
@@ -218,7 +223,8 @@ def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
 def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict]:
     """Metrics of the jobs whose run file in ``out`` is complete (it records that the run
     ended on its own; an interrupted run never writes one) and was made with the same install
-    configuration ``key`` and problem: what an interrupted ``run-install`` need not redo.
+    configuration ``key``, problem and model artifact (e.g. the same fitted SINDy model):
+    what an interrupted ``run-install`` need not redo.
     Unreadable, incomplete or other-configuration files are simply redone."""
     done: dict[str, dict] = {}
     for job in jobs:
@@ -232,6 +238,7 @@ def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict
                         and all(name in f for name in RUN_ARRAYS)
                         and f.attrs.get("schema_version") == SCHEMA_VERSION
                         and prov.get("install_config_sha256") == key
+                        and str(f.attrs.get("artifact_sha256", "")) == job.artifact_sha256
                         and json.loads(f.attrs["problem_config"])
                         == json.loads(json.dumps(job.problem.model_dump(mode="json"))))
                 if same:

@@ -13,6 +13,7 @@ lists the registered ones.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -36,6 +37,15 @@ MODEL_MODULES: tuple[str, ...] = (
 
 class UnknownModelError(ConfigError):
     """A model name that is not registered."""
+
+
+@dataclass(frozen=True)
+class Artifact:
+    """What a model read from a work directory: the value its ``build`` gets and the SHA-256
+    of the files it came from (part of a run's identity: a re-fit artifact redoes the runs)."""
+
+    value: Any
+    sha256: str
 
 
 @dataclass(frozen=True)
@@ -80,6 +90,8 @@ class ModelSpec:
         (e.g. the composite with alpha decaying over the window); listed after it.
     example : ``example(n_terminals, held, rng) -> artifact``, a small artifact of the right
         kind for :func:`~dlonid.models.check.check_model` (required with ``load``).
+    files : the work-directory files ``load`` reads (relative paths); their SHA-256 is
+        recorded with each run.
     """
 
     name: str
@@ -92,28 +104,39 @@ class ModelSpec:
     description: str = ""
     variants: tuple[tuple[str, str], ...] = ()
     example: Callable[[int, int, Any], Any] | None = None
+    files: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         bad = set(self.needs) - {"N_e", "install", "artifact"}
         if bad:
             raise ValueError(f"model {self.name!r}: unknown needs {sorted(bad)}")
-        if not ("artifact" in self.needs) == (self.load is not None) == (self.example
-                                                                           is not None):
+        if not ("artifact" in self.needs) == (self.load is not None) == (
+                self.example is not None) == bool(self.files):
             raise ValueError(f"model {self.name!r}: a model that needs an artifact has a "
-                             "load and an example function, and only such a model")
+                             "load and an example function and its files, and only such a "
+                             "model")
 
     @property
     def long_label(self) -> str:
         return self.table_label or self.label
 
-    def load_artifact(self, workdir: Path | None) -> Any:
-        """The artifact ``build`` needs, read from ``workdir`` (None if it needs none)."""
+    def load_artifact(self, workdir: Path | None) -> Artifact | None:
+        """The artifact ``build`` needs, read from ``workdir`` (None if it needs none).
+
+        Raises
+        ------
+        MissingArtifactError : it is missing (the message names the command that makes it).
+        """
         if self.load is None:
             return None
         if workdir is None:
             raise MissingArtifactError(f"model {self.name!r} reads an artifact of the work "
                                        "directory; give a work directory")
-        return self.load(Path(workdir))
+        value = self.load(Path(workdir))
+        h = hashlib.sha256()
+        for rel in self.files:
+            h.update(rel.encode() + b"\0" + (Path(workdir) / rel).read_bytes())
+        return Artifact(value, h.hexdigest())
 
 
 _REGISTRY: dict[str, ModelSpec] = {}
