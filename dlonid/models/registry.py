@@ -32,6 +32,7 @@ MODEL_MODULES: tuple[str, ...] = (
     "dlonid.models.rigid",
     "dlonid.models.least_squares",
     "dlonid.models.composite",
+    "dlonid.models.sindy_offline",
 )
 
 
