@@ -29,10 +29,8 @@ plt.rcParams.update({"font.size": 8, "axes.titlesize": 9, "svg.hashsalt": "dloni
 #: no registered model (eval-composite's open-loop SINDy f_s).
 def _styles() -> dict[str, tuple[str, str]]:
     colours, short = registry.colours(), registry.labels()  # a model's short label, a
-    out = {k: (colours[k], short.get(k, v))                  # variant's Table II label
-           for k, v in registry.table_labels().items()}
-    out.setdefault("sindy", ("tab:purple", "SINDy"))  # eval-composite's open-loop row
-    return out
+    return {k: (colours[k], short.get(k, v))                 # variant's Table II label
+            for k, v in registry.table_labels().items()}
 
 
 MODEL_STYLE = _styles()

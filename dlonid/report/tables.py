@@ -37,10 +37,8 @@ PAPER_TABLE3 = {  # (max c between TMs, final c); None: did not finish
     "obstacles": {"rigid": None, "composite": (0.031, -0.015)},
     "wall": {"rigid": (0.012, -0.049), "composite": (0.017, -0.115)},
 }
-#: Table II rows (registered models and their variants, in registry order), then eval-composite
-#: rows of no registered model (the fitted SINDy f_s, open loop, unless a model registers it).
+#: Table II rows: registered models and their variants, in registry order.
 MODEL_LABELS = registry.table_labels()
-MODEL_LABELS.setdefault("sindy", "SINDy f_s (fitted)")
 INSTALL_MODEL_LABELS = registry.labels()
 NA = "N/A"
 MISSING = "—"
