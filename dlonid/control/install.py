@@ -72,12 +72,13 @@ class InstallRun:
 
     t (n,) s; y (n, n_t, 3) measured poses; u (n, 3) input applied after the sample (0 when
     nothing is held); held (n,) held terminal or -1; tm (n,) TM index or -1; phase (n,) 0 idle /
-    settling, 1 control; alpha (n,) model weight (NaN idle); c (n,) c(y) over free terminals
-    (-inf when none is free); c_terminal (n, n_t) max_o c_{t,o} per terminal (the held
-    terminal's own receptacle excluded; NaN when mated); ws_excess (n, n_t) distance outside W
-    (<= 0 inside); solve_ms (n,) MPC wall time (NaN without a solve); solve_ok (n,) bool;
-    base_pose (n, 3) junction pose and q (n, n_joints) joint angles, rad: the simulator's
-    state, recorded only so the report can draw the cable (the controller never reads it).
+    settling, 1 control; alpha (n,) the model's ``alpha_``, weight of B_rb (NaN idle); c (n,)
+    c(y) over free terminals (-inf when none is free); c_terminal (n, n_t) max_o c_{t,o} per
+    terminal (the held terminal's own receptacle excluded; NaN when mated); ws_excess (n, n_t)
+    distance outside W (<= 0 inside); solve_ms (n,) MPC wall time (NaN without a solve);
+    solve_ok (n,) bool; base_pose (n, 3) junction pose and q (n, n_joints) joint angles, rad:
+    the simulator's state, recorded only so the report can draw the cable (the controller never
+    reads it).
     """
 
     problem: str
