@@ -158,3 +158,26 @@ def test_backends_are_a_registry():
     assert get_backend("rti").real_time and not get_backend("fatrop").real_time
     with pytest.raises(ConfigError, match="registered: rti, fatrop, ipopt"):
         get_backend("acados")
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=[s.name for s in SPECS])
+def test_the_mpc_predicts_with_the_model_it_is_given(spec):
+    """The plan's predicted poses are the model's own Euler rollout under the planned inputs
+    (converged solver, so the shooting gaps are closed): the NLP's dynamics are the model's
+    B(y) with its current parameters, for a model fed data and with a mated terminal."""
+    rng = np.random.default_rng(2)
+    model = spec.build(_context(spec))
+    model.reset(held=0, mated=[2])  # held 0: the terminal the example SINDy model was fitted on
+    for _ in range(12):  # online data, so alpha and B_ls are not their initial values
+        y, u = Y0.ravel() + rng.normal(0, 0.02, 9), rng.uniform(-0.05, 0.05, 3)
+        model.update(model.predict_ydot(y, u) + rng.normal(0, 0.01, 9), u, y)
+    mpc = TmMpc(_geom(obstacles=((0.0, -0.3, 0.05),)), model, 1 / 30,
+                MpcConfig(N=6, backend="fatrop"))
+    mpc.start(Y0[0] + np.array([0.03, -0.02, 0.1]))
+    s = mpc.control(Y0)
+    assert s.ok, s.status
+    y = Y0.ravel().copy()
+    for k in range(6):
+        y = model.step(y, s.plan[k], 1 / 30)
+        np.testing.assert_allclose(s.Y[k + 1], y.reshape(3, 3)[[0, 1]], atol=1e-7,
+                                   err_msg=f"stage {k + 1}")
