@@ -111,8 +111,8 @@ class ModelSpec:
         bad = set(self.needs) - {"N_e", "install", "artifact"}
         if bad:
             raise ValueError(f"model {self.name!r}: unknown needs {sorted(bad)}")
-        if not ("artifact" in self.needs) == (self.load is not None) == (
-                self.example is not None) == bool(self.files):
+        parts = (self.load is not None, self.example is not None, bool(self.files))
+        if any(p != ("artifact" in self.needs) for p in parts):
             raise ValueError(f"model {self.name!r}: a model that needs an artifact has a "
                              "load and an example function and its files, and only such a "
                              "model")
