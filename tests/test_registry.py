@@ -181,3 +181,22 @@ def test_the_mpc_predicts_with_the_model_it_is_given(spec):
         y = model.step(y, s.plan[k], 1 / 30)
         np.testing.assert_allclose(s.Y[k + 1], y.reshape(3, 3)[[0, 1]], atol=1e-7,
                                    err_msg=f"stage {k + 1}")
+
+
+def test_every_row_eval_composite_writes_is_a_registered_model_or_variant(smoke_dataset):
+    """Table II takes each row's label from the registry: eval-composite names no model the
+    registry does not know (with either alpha schedule, and with the SINDy row)."""
+    from dlonid.config import CompositeConfig
+    from dlonid.dataset import read_dataset
+    from dlonid.evaluate.composite import evaluate_composite
+    from dlonid.models.sindy_offline import _example
+
+    ds = read_dataset(smoke_dataset)
+    known = registry.table_labels()
+    sindy = _example(ds.n_terminals, ds.held_terminal, np.random.default_rng(0))
+    for schedule in ("fixed", "decay"):
+        cfg = CompositeConfig(horizon_s=2.5, gamma_rule="fixed", alpha_schedule=schedule)
+        rows = evaluate_composite(ds, cfg, sindy=sindy).models
+        assert set(rows) <= set(known), set(rows) - set(known)
+        assert "sindy" in rows and f"composite_{'decay' if schedule == 'fixed' else 'fixed'}" \
+            in rows
