@@ -51,7 +51,6 @@ from dlonid.config.dlon import (
     Terminal,
 )
 from dlonid.config.install import (
-    INSTALL_MODELS,
     InstallConfig,
     InstallModel,
     MpcConfig,
@@ -76,7 +75,7 @@ from dlonid.config.sindy import SindyConfig
 from dlonid.config.study import Study, StudyConfig, config_sha256, load_study
 
 __all__ = [
-    "INSTALL_MODELS", "KINDS", "Branch", "BranchMaterial", "CalibrateConfig",
+    "KINDS", "Branch", "BranchMaterial", "CalibrateConfig",
     "CalibrateProtocol", "CalibrateSearch", "CalibrateTargets", "CollectConfig",
     "CompositeConfig", "Coord", "DlonConfig", "Drag", "FilterConfig", "FiniteFloat",
     "GammaValue", "InstallConfig", "InstallModel", "Jobs", "Junction", "MapsConfig",

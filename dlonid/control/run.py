@@ -31,10 +31,12 @@ from dlonid.config import (
     config_sha256,
     load_problem_config,
 )
-from dlonid.control.install import MODELS, InstallRun, install_dlon
+from dlonid.control.install import InstallRun, install_dlon
 from dlonid.errors import ConfigError, DataError, InputError
 from dlonid.interrupts import process_pool
 from dlonid.locks import exclusive
+from dlonid.models import registry
+from dlonid.models.registry import Artifact
 from dlonid.paths import check_final_paths, safe_child
 from dlonid.sim.model import build_model
 from dlonid.sim.scene import check_problem
@@ -63,6 +65,12 @@ class InstallJob:
     install: InstallConfig
     model: str
     seed: int
+    artifact: Artifact | None = None  # what the model's spec loaded from the work directory
+
+    @property
+    def artifact_sha256(self) -> str:
+        """SHA-256 of the model's artifact files ("" for a model that reads none)."""
+        return "" if self.artifact is None else self.artifact.sha256
 
     @property
     def key(self) -> str:
@@ -96,19 +104,24 @@ def install_key(study: Study) -> str:
 
 
 def plan_jobs(study: Study, problems: list[str] | None = None,
-              models: list[str] | None = None) -> list[InstallJob]:
-    """The runs of a study (optionally a subset), in problem-major order."""
+              models: list[str] | None = None, workdir: Path | None = None
+              ) -> list[InstallJob]:
+    """The runs of a study (optionally a subset), in problem-major order.
+
+    Each model's artifact (its spec's ``needs``, e.g. the SINDy model of ``fit-sindy``) is read
+    from ``workdir`` once, here: a missing one is a MissingArtifactError naming the command
+    that makes it, before any run starts.
+    """
     cfg = study.config
     problems = problems or cfg.install.problems
     models = models or cfg.install.models
-    for m in models:
-        if m not in MODELS:
-            raise ConfigError(f"unknown model {m!r}; choose from {', '.join(MODELS)}")
+    specs = {m: registry.get(m) for m in models}  # UnknownModelError lists the registered
+    artifacts = {m: s.load_artifact(workdir) for m, s in specs.items()}
     jobs: dict[str, InstallJob] = {}
     for name in problems:
         problem, dlon, path = load_problem(name, base=study.path.parent)
         for m in dict.fromkeys(models):  # a model given twice runs once
-            job = InstallJob(problem, dlon, cfg.sim, cfg.install, m, cfg.seed)
+            job = InstallJob(problem, dlon, cfg.sim, cfg.install, m, cfg.seed, artifacts[m])
             if job.key not in jobs:
                 jobs[job.key] = job
             elif jobs[job.key].problem != problem:
@@ -136,7 +149,8 @@ def claiming(out: Path, jobs: list[InstallJob]) -> Iterator[None]:
 
 def _run_job(job: InstallJob) -> InstallRun:
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    return install_dlon(job.problem, job.dlon, job.sim, job.install, job.model, job.seed)
+    return install_dlon(job.problem, job.dlon, job.sim, job.install, job.model, job.seed,
+                        artifact=None if job.artifact is None else job.artifact.value)
 
 
 def run_jobs(jobs: list[InstallJob], n_jobs: int = 1,
@@ -204,7 +218,8 @@ def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
 def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict]:
     """Metrics of the jobs whose run file in ``out`` is complete (it records that the run
     ended on its own; an interrupted run never writes one) and was made with the same install
-    configuration ``key`` and problem: what an interrupted ``run-install`` need not redo.
+    configuration ``key``, problem and model artifact (e.g. the same fitted SINDy model):
+    what an interrupted ``run-install`` need not redo.
     Unreadable, incomplete or other-configuration files are simply redone."""
     done: dict[str, dict] = {}
     for job in jobs:
@@ -218,6 +233,7 @@ def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict
                         and all(name in f for name in RUN_ARRAYS)
                         and f.attrs.get("schema_version") == SCHEMA_VERSION
                         and prov.get("install_config_sha256") == key
+                        and str(f.attrs.get("artifact_sha256", "")) == job.artifact_sha256
                         and json.loads(f.attrs["problem_config"])
                         == json.loads(json.dumps(job.problem.model_dump(mode="json"))))
                 if same:
