@@ -21,6 +21,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from dlonid import paper
 from dlonid.atomic import atomic_path, write_json
 from dlonid.config import (
     DlonConfig,
@@ -47,12 +48,7 @@ SCHEMA = "dlonid.install"
 SCHEMA_VERSION = 1
 
 # Table III of the paper (max / final c(y) between TMs; None: did not finish).
-PAPER_TABLE3 = {
-    "easy": {"rigid": (-0.210, -0.302), "composite": (-0.210, -0.305)},
-    "rotated": {"rigid": (-0.136, -0.264), "composite": (-0.143, -0.290)},
-    "obstacles": {"rigid": None, "composite": (0.031, -0.015)},
-    "wall": {"rigid": (0.012, -0.049), "composite": (0.017, -0.115)},
-}
+PAPER_TABLE3 = paper.TABLE3
 
 
 @dataclass(frozen=True)

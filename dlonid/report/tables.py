@@ -1,7 +1,7 @@
 """The report's tables: the paper's Tables I–III with our value beside the paper's in every cell,
 the SINDy coefficients and C estimates, and provenance. Pure: artifacts in, :class:`Table` out.
 
-Paper values are those of docs/methods.md#paper-values (the paper's Tables I–III and §III-C text).
+Paper values come from :mod:`dlonid.paper` (the paper's Tables I–III and §III-C text).
 """
 
 from __future__ import annotations
@@ -14,28 +14,14 @@ from typing import Any
 
 import numpy as np
 
+from dlonid import paper as _paper
 from dlonid.report.artifacts import Artifacts, SindyArtifacts, get, install_entries
 
 # ----------------------------------------------------------------------------- paper values
-PAPER_TABLE1 = {  # rows: (parameters, translational m, rotational rad); None: N/A
-    "h": (5631, 1.50e-3, 1.53e-3),
-    "H": (9939, None, 5.19e-2),
-    "hH": (None, 2.08e-3, 5.28e-3),
-    "f_s": (110, 3.57e-4, 1.09e-3),
-}
-PAPER_SINDY = {"n_terms": 110, "lambda": 0.957, "threshold": 0.108, "r2_trans": 0.972,
-               "r2_rot": 0.477}
-PAPER_TABLE2 = {  # (trans mean, trans std, rot mean, rot std)
-    "rigid": (0.065, 0.102, 0.278, 0.532),
-    "least_squares": (0.043, 0.037, 0.174, 0.202),
-    "composite": (0.036, 0.049, 0.156, 0.293),
-}
-PAPER_TABLE3 = {  # (max c between TMs, final c); None: did not finish
-    "easy": {"rigid": (-0.210, -0.302), "composite": (-0.210, -0.305)},
-    "rotated": {"rigid": (-0.136, -0.264), "composite": (-0.143, -0.290)},
-    "obstacles": {"rigid": None, "composite": (0.031, -0.015)},
-    "wall": {"rigid": (0.012, -0.049), "composite": (0.017, -0.115)},
-}
+PAPER_TABLE1 = _paper.TABLE1  # rows: (parameters, translational m, rotational rad); None: N/A
+PAPER_SINDY = _paper.SINDY
+PAPER_TABLE2 = _paper.TABLE2  # (trans mean, trans std, rot mean, rot std)
+PAPER_TABLE3 = _paper.TABLE3  # (max c between TMs, final c); None: did not finish
 MODEL_LABELS = {
     "rigid": "Rigid body B_rb", "least_squares": "Least squares B_ls",
     "composite": "Composite B̂ (paper: α = γ^N_e fixed)",
@@ -329,8 +315,10 @@ def sindy_summary(s: SindyArtifacts) -> Table:
         ("non-zero terms", "n_terms", integer, PAPER_SINDY["n_terms"]),
         ("λ", "lambda", general, PAPER_SINDY["lambda"]),
         ("T", "threshold", general, PAPER_SINDY["threshold"]),
-        ("one-step error, translational (m)", "one_step.trans_err_m", sci, 3.57e-4),
-        ("one-step error, rotational (rad)", "one_step.rot_err_rad", sci, 1.09e-3),
+        ("one-step error, translational (m)", "one_step.trans_err_m", sci,
+         PAPER_SINDY["trans_err_m"]),
+        ("one-step error, rotational (rad)", "one_step.rot_err_rad", sci,
+         PAPER_SINDY["rot_err_rad"]),
         ("R² of f_rb, translational", "rigid_body.r2_trans", fixed, PAPER_SINDY["r2_trans"]),
         ("R² of f_rb, rotational", "rigid_body.r2_rot", fixed, PAPER_SINDY["r2_rot"]),
         ("R² of f_s, translational", "model_r2.trans", fixed, None),

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from dlonid import paper
 from dlonid.config import SindyConfig
 from dlonid.dataset import Dataset
 from dlonid.errors import DataError, RunError
@@ -55,8 +56,7 @@ from dlonid.tuning import storage as tuning_storage
 log = logging.getLogger("dlonid")
 
 # Paper values (Table I row 4 and §III-C), for the record beside ours.
-PAPER = {"n_terms": 110, "lambda": 0.957, "threshold": 0.108, "trans_err_m": 3.57e-4,
-         "rot_err_rad": 1.09e-3, "r2_trans": 0.972, "r2_rot": 0.477}
+PAPER = paper.SINDY
 
 
 # ----------------------------------------------------------------------------- checks and data
