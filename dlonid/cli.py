@@ -642,8 +642,8 @@ def config_hash(study_name: str, workdir: Path | None, stages: tuple[str, ...],
     fit-sindy the seed and sindy; eval-composite composite; run-install the seed, sim, install
     and the problem files (with their DLONs).
     """
-    from dlonid.report.pipeline import STAGE_NAMES, part_sha256
-    from dlonid.report.pipeline import write_stamps as run_write_stamps
+    from dlonid.stamps import STAGE_NAMES, part_sha256
+    from dlonid.stamps import write_stamps as run_write_stamps
 
     study = _load_study(study_name)
     wd = _workdir(study.config.name, workdir, check=write_stamps)

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from dlonid.cli import cli
 from dlonid.config import load_study
-from dlonid.report.pipeline import STAGE_NAMES, part_sha256, recorded_part_sha256, write_stamps
+from dlonid.stamps import STAGE_NAMES, part_sha256, recorded_part_sha256, write_stamps
 
 from .conftest import CONFIGS
 from .test_report import write_study

@@ -8,77 +8,25 @@ reads a clock, ids are fixed, PNGs carry no metadata and GIFs no timestamps.
 
 from __future__ import annotations
 
-import base64
 import logging
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dlonid import __version__
 from dlonid.atomic import write_bytes
-from dlonid.errors import command_hint
 from dlonid.paths import check_final_paths
 from dlonid.report import tables as T
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
-from dlonid.report.pipeline import STAGES, config_part, normalise_resolved, recorded_config
+from dlonid.report.install import install_section
+from dlonid.report.page import Figure, Report, Section, Text
+from dlonid.report.page import stage_command as _cmd
+from dlonid.stamps import STAGES, config_part, normalise_resolved, recorded_config
 
 log = logging.getLogger("dlonid")
 
 
-@dataclass(frozen=True)
-class Figure:
-    id: str
-    caption: str
-    mime: str
-    data: bytes
-    alt: str = ""
-
-    @property
-    def src(self) -> str:
-        return f"data:{self.mime};base64,{base64.b64encode(self.data).decode('ascii')}"
-
-
-@dataclass
-class Section:
-    """One part of the page; ``commands`` set means stages it needs have not run yet (the
-    commands that make them, in order)."""
-
-    id: str
-    title: str
-    commands: list[str] = field(default_factory=list)
-    intro: list[str] = field(default_factory=list)
-    blocks: list[Any] = field(default_factory=list)   # Table, Figure or Text, in page order
-    notes: list[str] = field(default_factory=list)
-
-
-@dataclass(frozen=True)
-class Text:
-    text: str
-    pre: bool = False
-    title: str = ""
-
-
-@dataclass
-class Report:
-    study: str
-    description: str
-    workdir: str
-    sections: list[Section]
-    stages: list[dict[str, str]]
-    version: str = __version__
-
-    @property
-    def tables(self) -> list[T.Table]:
-        return [b for s in self.sections for b in s.blocks if isinstance(b, T.Table)]
-
-
 # ----------------------------------------------------------------------------- helpers
-def _cmd(stage: str, study: str, workdir: str | None) -> str:
-    return command_hint(stage, study, workdir or None)
-
-
 def _sindy_frame_rollout(a: Artifacts, index: int, terminal: int
                          ) -> tuple[np.ndarray, np.ndarray] | None:
     """SINDy's open-loop rollout of dataset trajectory ``index`` for ``terminal``: from
@@ -343,8 +291,6 @@ def build_report(workdir: Path, study_name: str, description: str = "",
     gifs : animate the installation runs.
     title : the study's name for the title (default ``study_name``).
     """
-    from dlonid.report.install import install_section
-
     a = load_artifacts(Path(workdir), study_name, workdir_option)
     wd = workdir_option
     sections = [collect_section(a, study_name, wd)]

@@ -19,6 +19,8 @@ import numpy as np
 
 from dlonid.report import tables as T
 from dlonid.report.artifacts import Artifacts, InstallRecord, install_entries
+from dlonid.report.page import Figure, Section
+from dlonid.report.page import stage_command as _cmd
 
 log = logging.getLogger("dlonid")
 
@@ -75,7 +77,6 @@ def _shape(run: InstallRecord) -> tuple[np.ndarray, np.ndarray] | None:
 def install_section(a: Artifacts, study: str, wd: str | None, study_dir: Path | None,
                     gifs: bool = True) -> Any:
     from dlonid.report.animate import Frames, frame_indices, gif_bytes
-    from dlonid.report.build import Figure, Section, _cmd
     from dlonid.report.draw import cable_segments
     from dlonid.report.figures import (
         InstallPanel,

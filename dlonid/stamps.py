@@ -1,4 +1,5 @@
-"""The pipeline's stages, the config parts each one reads, and the Make stamps keyed by them.
+"""The pipeline's stages, the config parts each one reads, and the Make stamps keyed by them
+(``dlonid config-hash``; the report only reads them, for its provenance table).
 
 ``make all`` re-runs a stage when a config part it reads changes, and only then. Each stage's
 part is a slice of the resolved study (:func:`config_part`); its SHA-256 is written to
@@ -18,6 +19,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from pydantic import ValidationError
 
 from dlonid.atomic import write_text
 from dlonid.config import (
@@ -122,11 +125,13 @@ def normalise_resolved(recorded: dict[str, Any]) -> dict[str, Any] | None:
     """A resolved study recorded by an artifact, re-validated by today's config models (so a
     field added since with its default does not count as a change); None if it no longer
     validates."""
+    if not isinstance(recorded, dict) or not isinstance(recorded.get("dlon"), dict):
+        return None
+    d = dict(recorded)
     try:
-        d = dict(recorded)
         dlon = DlonConfig.model_validate(d.pop("dlon"))
         cfg = StudyConfig.model_validate({**d, "dlon": dlon.name})
-    except Exception:  # noqa: BLE001 - any failure means "not the same config"
+    except (ValidationError, DlonidError):  # a config today's models refuse: not the same
         return None
     out = cfg.model_dump(mode="json")
     out["dlon"] = dlon.model_dump(mode="json")
@@ -139,6 +144,8 @@ def recorded_config(workdir: Path, name: str) -> dict[str, Any] | None:
     path = Path(workdir) / stage(name).artifact
     if not path.is_file():
         return None
+    # A broken artifact is simply not up to date: unreadable (OSError, also h5py's for a
+    # damaged file), not UTF-8 or not JSON (ValueError, which both decoding errors are).
     try:
         if path.suffix == ".h5":
             import h5py
@@ -146,10 +153,12 @@ def recorded_config(workdir: Path, name: str) -> dict[str, Any] | None:
             with h5py.File(path, "r") as f:
                 text = f.attrs.get("config")
                 text = text.decode() if isinstance(text, bytes) else text
-            cfg = json.loads(text) if text else None
+            cfg = json.loads(text) if isinstance(text, str) and text else None
         else:
-            cfg = json.loads(path.read_text()).get("provenance", {}).get("config")
-    except Exception:  # noqa: BLE001 - a broken artifact is simply not up to date
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            prov = doc.get("provenance") if isinstance(doc, dict) else None
+            cfg = prov.get("config") if isinstance(prov, dict) else None
+    except (OSError, ValueError):
         return None
     return cfg if isinstance(cfg, dict) else None
 
