@@ -1,7 +1,15 @@
-"""Atomic file writes: every artifact is written to a temporary name beside it and renamed, so
-a reader sees either the previous complete file or the new complete file, never half of one
-(docs/architecture.md#atomic-writes). The temporary name is ``.<name>.tmp-<pid>``; it is removed if
-writing fails."""
+"""Atomic file writes, and the one JSON and CSV writer of every stage and the report.
+
+Every artifact is written to a temporary name beside it and renamed, so a reader sees either
+the previous complete file or the new complete file, never half of one
+(docs/architecture.md#atomic-writes). The temporary name is ``.<name>.tmp-<pid>``; it is removed
+if writing fails.
+
+The non-finite rule, stated once here: a NaN or ±inf is written as JSON ``null``
+(:func:`json_safe`) and as an empty CSV cell (:func:`frame_csv`), as is a missing value
+(``None``). Everything else is written exactly: floats as their shortest round-trip text
+(``repr``) unless a table asks for a ``float_format``.
+"""
 
 from __future__ import annotations
 
@@ -11,10 +19,13 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dlonid.errors import InputError
 from dlonid.paths import make_dir
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 @contextmanager
@@ -75,3 +86,47 @@ def write_json(path: Path | str, obj: Any) -> None:
     the one JSON writer of every stage's metrics."""
     write_text(path, json.dumps(json_safe(obj), indent=2, sort_keys=True, allow_nan=False)
                + "\n")
+
+
+def _cell(v: Any) -> Any:
+    """A CSV cell's value: numpy scalars as Python numbers, non-finite floats as missing."""
+    if hasattr(v, "item") and not isinstance(v, (str, bytes)):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def frame_csv(frame: pd.DataFrame, float_format: str | None = None) -> str:
+    """``frame`` as CSV text: a header row of its columns, no index, ``\\n`` line ends, minimal
+    quoting; missing and non-finite values as empty cells. Float columns are written by
+    ``float_format`` (``"%.9g"`` …) or, by default, as their shortest round-trip text; cells of an
+    object column as ``str`` of the value (so an int stays an int next to a missing value)."""
+    import numpy as np
+    import pandas as pd
+
+    frame = frame.copy()
+    for col in frame.columns:
+        s = frame[col]
+        if s.dtype.kind == "f":
+            frame[col] = s.where(np.isfinite(s))
+        elif s.dtype == object:  # element-wise: Series.map would infer a float dtype
+            frame[col] = pd.Series([_cell(v) for v in s], index=s.index,
+                                   dtype=object)
+    return frame.to_csv(index=False, lineterminator="\n", na_rep="", float_format=float_format)
+
+
+def write_csv(path: Path | str, frame: pd.DataFrame, float_format: str | None = None) -> None:
+    """Write ``frame`` to ``path`` atomically as CSV (:func:`frame_csv`)."""
+    write_text(path, frame_csv(frame, float_format))
+
+
+def records_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
+    """Rows (dicts) as a DataFrame of Python values (object columns), the columns being the
+    union of the rows' keys in first-seen order; a key a row lacks is a missing value."""
+    import pandas as pd
+
+    cols: list[str] = []
+    for r in rows:
+        cols += [k for k in r if k not in cols]
+    return pd.DataFrame([[r.get(k) for k in cols] for r in rows], columns=cols, dtype=object)

@@ -4,16 +4,15 @@ states the targets, the values reached, the seed and the command), ``metrics.jso
 
 from __future__ import annotations
 
-import csv
-import io
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
 import yaml
 from optuna.trial import TrialState
 
-from dlonid.atomic import write_json, write_text
+from dlonid.atomic import write_csv, write_json, write_text
 from dlonid.calibrate import CalibrateResult
 from dlonid.paths import check_final_paths
 
@@ -80,21 +79,16 @@ def _complete(result: CalibrateResult) -> list:
     return result.study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
 
 
-def trials_csv(result: CalibrateResult) -> str:
+def trials_frame(result: CalibrateResult) -> pd.DataFrame:
     """One row per complete trial in index order: ``number`` is the trial index k (an
     interrupted trial is redone with the same k, so the file does not depend on interruptions),
     value, the measured targets, the reason, the parameters."""
     trials = sorted(_complete(result), key=lambda t: t.user_attrs["k"])
     names = sorted({k for t in trials for k in t.params})
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow([*TRIAL_COLUMNS, *names])
-    for t in trials:
-        a = t.user_attrs
-        w.writerow([a["k"], t.state.name, "" if t.value is None else f"{t.value:.6g}",
-                    *(a.get(k, "") for k in TRIAL_COLUMNS[3:]),
-                    *(a.get("rounded_params", {}).get(n, "") for n in names)])
-    return buf.getvalue()
+    rows = [[t.user_attrs["k"], t.state.name, None if t.value is None else f"{t.value:.6g}",
+             *(t.user_attrs.get(k) for k in TRIAL_COLUMNS[3:]),
+             *(t.user_attrs.get("rounded_params", {}).get(n) for n in names)] for t in trials]
+    return pd.DataFrame(rows, columns=[*TRIAL_COLUMNS, *names], dtype=object)
 
 
 def metrics(result: CalibrateResult, command: str) -> dict[str, Any]:
@@ -136,6 +130,6 @@ def write_outputs(result: CalibrateResult, folder: Path, command: str,
     write_text(path, text)
     if out is not None:
         write_text(Path(out), text)
-    write_text(folder / "trials.csv", trials_csv(result))
+    write_csv(folder / "trials.csv", trials_frame(result))
     write_json(folder / "metrics.json", metrics(result, command))
     return path

@@ -177,12 +177,6 @@ def _workdir(study_name: str, workdir: Path | None, check: bool = True) -> Path:
     return check_output_dir(wd) if check else wd
 
 
-def _write_json(path: Path, obj: Any) -> None:
-    from dlonid.atomic import write_json
-
-    write_json(path, obj)
-
-
 def _dataset_stage(study_name: str, workdir: Path | None, overrides: dict[str, Any]
                    ) -> tuple[Any, Path, Path, Any]:
     """What fit-maps, fit-sindy and eval-composite start from: the study (with the command
@@ -261,6 +255,7 @@ def _collect_locked(ctx: click.Context, study: Any, out: Path, job: Any, executo
                     scheduler: str | None) -> None:
     """collect's work, under the work directory's collect lock: simulate (resuming from
     ``.collect-partial``), write the dataset and collect.json."""
+    from dlonid.atomic import write_json
     from dlonid.collect import collect as run_collect
     from dlonid.dataset import TrajectoryStore, write_dataset
     from dlonid.progress import progress
@@ -282,7 +277,7 @@ def _collect_locked(ctx: click.Context, study: Any, out: Path, job: Any, executo
     path = out / "dataset.h5"
     write_dataset(path, ds)
     store.remove()
-    _write_json(out / "collect.json", {
+    write_json(out / "collect.json", {
         "dataset": str(path), "n_trajectories": ds.n_trajectories, "n_steps": ds.n_steps,
         "n_terminals": ds.n_terminals, "split_counts": [int((ds.split == s).sum())
                                                          for s in range(3)],

@@ -1,37 +1,13 @@
-"""Writing evaluation artifacts: CSV and JSON, each to a temporary name and renamed."""
+"""Writing evaluation artifacts: CSV and JSON through :mod:`dlonid.atomic` (each to a temporary
+name and renamed)."""
 
 from __future__ import annotations
 
-import csv
-import io
-import math
 from pathlib import Path
 from typing import Any
 
-from dlonid.atomic import write_json, write_text
+from dlonid.atomic import records_frame, write_csv, write_json
 from dlonid.paths import check_final_paths
-
-
-def _fmt(v: Any) -> Any:
-    if isinstance(v, float):
-        return "" if math.isnan(v) else repr(float(v))
-    if hasattr(v, "item"):  # numpy scalar
-        return _fmt(v.item())
-    return v
-
-
-def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    """Rows (dicts) as CSV; the columns are the union of keys in first-seen order."""
-    cols: list[str] = []
-    for r in rows:
-        cols += [k for k in r if k not in cols]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: _fmt(v) for k, v in r.items()})
-    write_text(path, buf.getvalue())
-
 
 #: The files eval-composite writes into ``WORKDIR/composite`` (metrics.json last).
 COMPOSITE_FILES = ("windows.csv", "error_vs_time.csv", "gamma_sweep.csv", "metrics.json")
@@ -43,9 +19,9 @@ def write_composite(result: Any, out_dir: Path, provenance: dict[str, Any]) -> P
     stage is complete). Returns the metrics path."""
     out_dir = Path(out_dir)
     check_final_paths(out_dir / name for name in COMPOSITE_FILES)
-    write_csv(out_dir / "windows.csv", result.window_rows())
-    write_csv(out_dir / "error_vs_time.csv", result.time_rows())
-    write_csv(out_dir / "gamma_sweep.csv", result.sweep)
+    write_csv(out_dir / "windows.csv", records_frame(result.window_rows()))
+    write_csv(out_dir / "error_vs_time.csv", records_frame(result.time_rows()))
+    write_csv(out_dir / "gamma_sweep.csv", records_frame(result.sweep))
     metrics = {**result.metrics(), "provenance": provenance}
     path = out_dir / "metrics.json"
     write_json(path, metrics)

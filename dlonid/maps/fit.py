@@ -8,9 +8,7 @@ The held pose is not an input of ĥ: y_rel does not depend on it.
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import json
 import logging
 import time
@@ -20,8 +18,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
-from dlonid.atomic import write_text
+from dlonid.atomic import write_csv, write_json
 from dlonid.config import MapsConfig
 from dlonid.dataset import Dataset
 from dlonid.errors import DataError
@@ -296,16 +295,10 @@ def write_maps(result: MapsResult, maps_dir: Path, provenance: dict[str, Any]) -
                                                          if isinstance(v, (int, float))},
             "hyperparameters": m[role]["hyperparameters"], "seed": m["seed"],
             "provenance": json.loads(json.dumps(provenance, default=str))})
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    cols = list(result.trajectory)
-    writer.writerow(cols)
-    for row in zip(*(result.trajectory[c] for c in cols), strict=True):
-        writer.writerow([f"{v:.9g}" for v in row])
-    write_text(maps_dir / "trajectory.csv", buf.getvalue())
-    out = {**m, "provenance": provenance}
-    write_text(maps_dir / "metrics.json",
-               json.dumps(out, indent=2, sort_keys=True, default=str) + "\n")
+    trajectory = pd.DataFrame({c: np.asarray(v, dtype=float)
+                               for c, v in result.trajectory.items()})
+    write_csv(maps_dir / "trajectory.csv", trajectory, float_format="%.9g")
+    write_json(maps_dir / "metrics.json", {**m, "provenance": provenance})
 
 
 __all__ = ["MapsData", "MapsResult", "evaluate", "fit_maps", "prepare",

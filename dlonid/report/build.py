@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from dlonid.atomic import write_bytes
+from dlonid.atomic import write_bytes, write_csv
 from dlonid.paths import check_final_paths
 from dlonid.report import tables as T
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
@@ -339,7 +339,7 @@ def write_report(report: Report, out: Path) -> list[Path]:
     names = set()
     for t in report.tables:
         p = out.parent / f"{t.id}.csv"
-        write_bytes(p, t.csv_text().encode("utf-8"))
+        write_csv(p, t.frame())
         names.add(p.name)
         written.append(p)
     for stale in out.parent.glob("table-*.csv"):

@@ -6,16 +6,18 @@ Paper values come from :mod:`dlonid.paper` (the paper's Tables I–III and §III
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dlonid import paper as _paper
+from dlonid.atomic import frame_csv
 from dlonid.report.artifacts import Artifacts, SindyArtifacts, get, install_entries
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 # ----------------------------------------------------------------------------- paper values
 PAPER_TABLE1 = _paper.TABLE1  # rows: (parameters, translational m, rotational rad); None: N/A
@@ -94,22 +96,23 @@ class Table:
             i = j
         return [top, sub]
 
+    def frame(self) -> pd.DataFrame:
+        """The table as a DataFrame: a column per :class:`Column` (named by its key, CSV-only
+        columns included), each cell's value (its text where it has none; booleans as
+        ``true``/``false``)."""
+        import pandas as pd
+
+        return pd.DataFrame([[_csv_value(c) for c in row] for row in self.rows],
+                            columns=[c.key for c in self.columns], dtype=object)
+
     def csv_text(self) -> str:
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow([c.key for c in self.columns])
-        for row in self.rows:
-            w.writerow([_csv_value(c) for c in row])
-        return buf.getvalue()
+        """The CSV of :meth:`frame` (:func:`dlonid.atomic.frame_csv`)."""
+        return frame_csv(self.frame())
 
 
 def _csv_value(c: Cell) -> Any:
     v = c.text if c.value is None else c.value
-    if isinstance(v, float):
-        return "" if not math.isfinite(v) else repr(v)
-    if isinstance(v, bool):
-        return str(v).lower()
-    return v
+    return str(v).lower() if isinstance(v, bool) else v
 
 
 # ----------------------------------------------------------------------------- formatting

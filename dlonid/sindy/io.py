@@ -16,31 +16,23 @@
 
 from __future__ import annotations
 
-import csv
-import io
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
-from dlonid.atomic import json_safe, write_json, write_text
+from dlonid.atomic import (
+    frame_csv,
+    json_safe,
+    records_frame,
+    write_csv,
+    write_json,
+    write_text,
+)
 from dlonid.paths import check_final_paths
 from dlonid.sindy.fit import SindyResult
 from dlonid.sindy.rigid import ESTIMATES
-
-
-def _csv(rows: list[list[Any]]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    for row in rows:
-        w.writerow(["" if v is None else (repr(float(v)) if isinstance(v, float | np.floating)
-                                          else v) for v in row])
-    return buf.getvalue()
-
-
-def _fmt(v: float) -> str | float:
-    return "" if not math.isfinite(v) else repr(float(v))
 
 
 def equations_text(result: SindyResult, precision: int = 4) -> str:
@@ -64,6 +56,22 @@ SINDY_FILES = ("model.json", "coefficients.csv", "residual_coefficients.csv", "r
                "equations.txt", "rollout.csv", "trials.csv", "metrics.json")
 
 
+def rigid_body_csv(result: SindyResult) -> str:
+    """rigid_body.csv: two tables one after the other, a blank line between them: per output
+    and rigid-body feature the coefficient beside its ideal value and C·ideal, then per output
+    the C estimates and the R² of f_rb."""
+    model, rigid = result.model, result.rigid
+    names, outs = model.feature_names, list(model.output_names)
+    terms = [{"output": o, "feature": names[j], "coefficient": float(model.Xi[j, i]),
+              "ideal": float(rigid.P[j, i]), "C_times_ideal": float(rigid.C[i] * rigid.P[j, i])}
+             for i, o in enumerate(outs) for j in np.flatnonzero(rigid.P[:, i])]
+    gains = [{"output": o, **{f"C_{k}": float(rigid.C_estimates[k][i]) for k in ESTIMATES},
+              "r2_f_rb": float(rigid.r2[i])} for i, o in enumerate(outs)]
+    term_cols = ["output", "feature", "coefficient", "ideal", "C_times_ideal"]
+    return (frame_csv(records_frame(terms) if terms else pd.DataFrame(columns=term_cols))
+            + "\n" + frame_csv(records_frame(gains)))
+
+
 def write_artifacts(result: SindyResult, out: Path, extra_metrics: dict[str, Any]) -> None:
     """Write every artifact of the stage into ``out`` (``WORKDIR/sindy``); metrics.json last,
     so its presence means the others are complete. Each path is checked first, so a refusal
@@ -75,39 +83,24 @@ def write_artifacts(result: SindyResult, out: Path, extra_metrics: dict[str, Any
     outs = list(model.output_names)
     model.save(out / "model.json")
 
-    def matrix(M: np.ndarray) -> str:
-        rows: list[list[Any]] = [["feature", *outs]]
-        rows += [[n, *[float(v) for v in M[j]]] for j, n in enumerate(names)]
-        return _csv(rows)
+    def matrix(M: np.ndarray) -> pd.DataFrame:
+        return pd.concat([pd.DataFrame({"feature": names}, dtype=object),
+                          pd.DataFrame(np.asarray(M, dtype=float), columns=outs)], axis=1)
 
-    write_text(out / "coefficients.csv", matrix(model.Xi))
-    write_text(out / "residual_coefficients.csv", matrix(rigid.Xi_res))
-
-    rows: list[list[Any]] = [["output", "feature", "coefficient", "ideal", "C_times_ideal"]]
-    for i, o in enumerate(outs):
-        for j in np.flatnonzero(rigid.P[:, i]):
-            rows.append([o, names[j], float(model.Xi[j, i]), float(rigid.P[j, i]),
-                         float(rigid.C[i] * rigid.P[j, i])])
-    rows.append([])
-    rows.append(["output", *[f"C_{k}" for k in ESTIMATES], "r2_f_rb"])
-    for i, o in enumerate(outs):
-        rows.append([o, *[_fmt(rigid.C_estimates[k][i]) for k in ESTIMATES],
-                     _fmt(rigid.r2[i])])
-    write_text(out / "rigid_body.csv", _csv(rows))
+    write_csv(out / "coefficients.csv", matrix(model.Xi))
+    write_csv(out / "residual_coefficients.csv", matrix(rigid.Xi_res))
+    write_text(out / "rigid_body.csv", rigid_body_csv(result))
     write_text(out / "equations.txt", equations_text(result))
 
-    ins = list(model.input_names)
-    rows = [["t", *ins, *outs, *[f"{o}_pred" for o in outs]]]
-    for k in range(result.rollout_t.size):
-        rows.append([float(result.rollout_t[k]), *[float(v) for v in result.rollout_u[k]],
-                     *[float(v) for v in result.rollout_y[k]],
-                     *[_fmt(v) for v in result.rollout_pred[k]]])
-    write_text(out / "rollout.csv", _csv(rows))
+    cols = ["t", *model.input_names, *outs, *[f"{o}_pred" for o in outs]]
+    data = np.column_stack([result.rollout_t, result.rollout_u, result.rollout_y,
+                            result.rollout_pred]).astype(float)
+    write_csv(out / "rollout.csv", pd.DataFrame(data, columns=cols))
 
     keys = ["number", "lam", "T", "value", "n_terms", "trans_err_m", "rot_err_rad"]
-    rows = [keys] + [[t.get(k) for k in keys] for t in sorted(result.trials,
-                                                              key=lambda t: t["number"])]
-    write_text(out / "trials.csv", _csv(rows))
+    trials = sorted(result.trials, key=lambda t: t["number"])
+    write_csv(out / "trials.csv", records_frame([{k: t.get(k) for k in keys} for t in trials])
+              if trials else pd.DataFrame(columns=keys))
 
     metrics = json_safe({**result.metrics, **extra_metrics})
     write_json(out / "metrics.json", metrics)
