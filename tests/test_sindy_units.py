@@ -246,3 +246,20 @@ def test_save_load_roundtrip_and_refusals(tmp_path):
     (tmp_path / "junk.json").write_text("{not json")
     with pytest.raises(DataError, match="re-fit"):
         load_model(tmp_path / "junk.json")
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 60), st.integers(1, 5), st.integers(0, 2**31 - 1))
+def test_r2_per_output_is_the_per_column_formula_exactly(n, cols, seed):
+    """scikit-learn's r2_score computes the same per-column R² to the last bit as the formula
+    the stage used before (so no number changed), constant columns included."""
+    rng = np.random.default_rng(seed)
+    t = rng.normal(size=(n, cols)) * rng.uniform(1e-6, 1e3)
+    p = t + rng.normal(size=t.shape) * rng.uniform(1e-6, 1.0)
+    t[:, 0] = 2.0
+    ss_res = ((t - p) ** 2).sum(axis=0)
+    ss_tot = ((t - t.mean(axis=0)) ** 2).sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want = 1.0 - ss_res / ss_tot
+    assert np.array_equal(r2_per_output(t, p), want, equal_nan=True)
+    assert np.isnan(r2_per_output(t[:1], p[:1])).all()

@@ -110,16 +110,29 @@ def _bilinear_pairs(powers: np.ndarray, n_terminals: int, held: int
 
 
 def r2_per_output(target: np.ndarray, pred: np.ndarray) -> np.ndarray:
-    """Coefficient of determination per column over all leading axes:
-    R²_i = 1 − Σ(target_i − pred_i)² / Σ(target_i − mean target_i)²."""
+    """Coefficient of determination per column over all leading axes (scikit-learn's
+    ``r2_score`` per output, ``multioutput="raw_values"``; not pooled over columns):
+    R²_i = 1 − Σ(target_i − pred_i)² / Σ(target_i − mean target_i)². A constant column gives
+    −inf (or NaN when predicted exactly), not scikit-learn's forced 0 / 1; fewer than two
+    samples give NaN (undefined).
+
+    Parameters
+    ----------
+    target, pred : (..., n) arrays of the same shape.
+
+    Returns
+    -------
+    (n,) R² per column.
+    """
+    from sklearn.metrics import r2_score
+
     t = np.asarray(target, dtype=float).reshape(-1, np.shape(target)[-1])
     p = np.asarray(pred, dtype=float).reshape(t.shape)
-    ss_res = ((t - p) ** 2).sum(axis=0)
-    ss_tot = ((t - t.mean(axis=0)) ** 2).sum(axis=0)
+    if t.shape[0] < 2:
+        return np.full(t.shape[1], np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return 1.0 - ss_res / ss_tot
-
-
+        return np.asarray(r2_score(t, p, multioutput="raw_values", force_finite=False),
+                          dtype=float)
 
 
 def average_r2(r2: np.ndarray, n_terminals: int, held: int) -> tuple[float, float]:
