@@ -168,6 +168,23 @@ jobs_option = click.option("--jobs", "-j", type=click.IntRange(1, 256),
                            help="Worker processes [default: the study's].")
 
 
+def _check_scheduler(ctx: click.Context, param: click.Parameter, value: str | None
+                     ) -> str | None:
+    if value is not None and ctx.params.get("executor", "local") != "dask":
+        raise click.UsageError("--scheduler needs --executor dask")
+    return value
+
+
+def executor_options(f: Callable) -> Callable:
+    """``--executor`` and ``--scheduler`` (dlonid.executor), shared by the parallel stages."""
+    f = click.option("--scheduler", metavar="ADDRESS", callback=_check_scheduler,
+                     help="With --executor dask: the scheduler, tcp://HOST:PORT [default: a "
+                     "local cluster of --jobs workers].")(f)
+    return click.option("--executor", type=click.Choice(["local", "dask"]), default="local",
+                        show_default=True, is_eager=True, help="Where the work runs: local "
+                        "processes, or Dask distributed (needs the dask extra).")(f)
+
+
 def _workdir(study_name: str, workdir: Path | None, check: bool = True) -> Path:
     """The work directory: ``--workdir``, else ``data/<study name>``; with ``check``, refused
     (InputError naming it) when it cannot hold outputs (a file, under a file, unwritable)."""
@@ -215,11 +232,7 @@ def _dataset_provenance(study: Any, path: Path, ds: Any, **extra: Any) -> dict:
 @seed_option
 @jobs_option
 @click.option("--n-trajectories", type=click.IntRange(3), help="Override collect.n_trajectories.")
-@click.option("--executor", type=click.Choice(["local", "dask"]), default="local",
-              show_default=True, help="Where trajectories run: local processes, or Dask "
-              "distributed (needs the dask extra).")
-@click.option("--scheduler", metavar="ADDRESS", help="With --executor dask: the scheduler, "
-              "tcp://HOST:PORT [default: a local cluster of --jobs workers].")
+@executor_options
 @click.pass_context
 def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int | None,
             jobs: int | None, n_trajectories: int | None, executor: str,
@@ -233,8 +246,6 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     With --executor dask the same per-trajectory function runs on a Dask cluster (every
     worker needs dlonid installed); the dataset is the same, byte for byte.
     """
-    if scheduler is not None and executor != "dask":
-        raise click.UsageError("--scheduler needs --executor dask")
     from dlonid.collect import CollectJob, check_size, decimation
     from dlonid.locks import exclusive
     from dlonid.paths import check_final_paths
@@ -297,15 +308,19 @@ def _collect_locked(ctx: click.Context, study: Any, out: Path, job: Any, executo
               "per network).")
 @click.option("--timeout", type=FiniteFloatRange(0, min_open=True),
               help="Override maps.timeout_s (wall-time budget of the stage, s).")
+@executor_options
 @click.pass_context
 def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: int | None,
-             jobs: int | None, trials: int | None, timeout: float | None) -> None:
+             jobs: int | None, trials: int | None, timeout: float | None, executor: str,
+             scheduler: str | None) -> None:
     """Learn the output map ĥ (joint angles -> y_rel) and its inverse Ĥ; write WORKDIR/maps/.
 
     Reads WORKDIR/dataset.h5 (it needs the state /x). Each network is an MLP tuned by an
     Optuna study (seeded TPE, median pruning) stored in WORKDIR/maps/optuna.db: an interrupted
     run continues when re-run, and `optuna-dashboard sqlite:///WORKDIR/maps/optuna.db` shows
     it. Writes h.pt, H.pt, trajectory.csv and metrics.json (Table I rows 1-3, test split).
+    With --executor dask the trials run on a Dask cluster whose workers see WORKDIR at the
+    same path (a local cluster always does).
     """
     from dlonid.maps.fit import MAPS_FILES, write_maps
     from dlonid.maps.fit import fit_maps as run_fit_maps
@@ -319,7 +334,7 @@ def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: in
     check_final_paths(out / "maps" / name for name in MAPS_FILES)
     with progress("fit-maps trials", quiet=ctx.obj["quiet"]) as update:
         result = run_fit_maps(ds, cfg.maps, cfg.seed, out / "maps", progress=update,
-                              where=str(path))
+                              where=str(path), executor=executor, scheduler=scheduler)
     write_maps(result, out / "maps", _dataset_provenance(study, path, ds))
     m = result.metrics
     log.info("wrote %s: ĥ %d params, %.3g m / %.3g rad; Ĥ %d params, %.3g rad; ĥ(Ĥ(y)) "
@@ -440,10 +455,12 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
               help="Run only this model (repeatable) [default: the study's install.models].")
 @click.option("--force", is_flag=True, help="Redo runs whose file was already made with the "
               "same configuration [default: keep them; an interrupted run-install resumes].")
+@executor_options
 @click.pass_context
 def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
                 seed: int | None, jobs: int | None, problems: tuple[str, ...],
-                models: tuple[str, ...], force: bool) -> None:
+                models: tuple[str, ...], force: bool, executor: str,
+                scheduler: str | None) -> None:
     """Install every terminal with Install-DLON and the TM-MPC (Table III); write
     WORKDIR/install/.
 
@@ -457,7 +474,8 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
 
     Each run's file is written as soon as it ends, so an interrupted run-install resumes:
     runs whose file was made with the same install configuration and problem are kept
-    (--force redoes them).
+    (--force redoes them). With --executor dask the runs go to a Dask cluster (each run is
+    one task; its file is written here as it ends).
     """
     from dlonid.control.run import claiming, plan_jobs, read_metrics, run_file
     from dlonid.paths import check_final_paths
@@ -469,11 +487,12 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     read_metrics(out / "metrics.json")  # refused now if it is not ours, before any run
     check_final_paths([*(run_file(out, j.key) for j in job_list), out / "metrics.json"])
     with claiming(out, job_list):
-        _install_claimed(ctx, study, out, job_list, listed, force)
+        _install_claimed(ctx, study, out, job_list, listed, force, (executor, scheduler))
 
 
 def _install_claimed(ctx: click.Context, study: Any, out: Path, job_list: list, listed: Any,
-                     force: bool) -> None:
+                     force: bool, where_run: tuple[str, str | None] = ("local", None)
+                     ) -> None:
     """run-install's work once its runs are claimed: keep the finished ones (unless
     ``force``), run the others (each file written as it ends), merge metrics.json."""
     from dlonid.control.run import (
@@ -511,7 +530,8 @@ def _install_claimed(ctx: click.Context, study: Any, out: Path, job_list: list, 
 
     t0 = time.monotonic()
     with progress("run-install", quiet=ctx.obj["quiet"]) as update:
-        runs = run_jobs(job_list, cfg.install.jobs, progress=update, on_result=done)
+        runs = run_jobs(job_list, cfg.install.jobs, progress=update, on_result=done,
+                        executor=where_run[0], scheduler=where_run[1])
     update_metrics(out / "metrics.json", key, {**kept, **runs}, listed,
                    {**prov, "wall_time_s": round(time.monotonic() - t0, 2)})
     log.info("wrote %s (%.0f s)", out / "metrics.json", time.monotonic() - t0)

@@ -18,9 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,8 +33,8 @@ from dlonid.dataset import (
     assign_splits,
     output_names,
 )
-from dlonid.errors import ConfigError, RunError
-from dlonid.interrupts import process_pool
+from dlonid.errors import ConfigError
+from dlonid.executor import open_executor
 from dlonid.sim.model import build_model
 from dlonid.sim.simulator import DlonSim
 
@@ -181,75 +179,16 @@ def _worker_run(job: CollectJob, index: int) -> tuple[int, dict[str, np.ndarray]
 ProgressFn = Callable[[int, int], None]
 
 
-EXECUTORS = ("local", "dask")
-DASK_CONNECT_TIMEOUT_S = 20
-
-
-@contextmanager
-def open_executor(executor: str, jobs: int, scheduler: str | None = None
-                  ) -> Iterator[tuple[Executor, int]]:
-    """A ``concurrent.futures`` executor and how many tasks it runs at once.
-
-    ``local``: ``jobs`` spawned processes (workers start clean: no inherited physics client
-    or BLAS threads; they ignore SIGINT, the parent stops them). ``dask``: the Dask cluster
-    at ``scheduler`` (``tcp://HOST:PORT``; its workers must have dlonid installed), or
-    without one a local cluster of ``jobs`` single-threaded worker processes
-    (``Client()``)."""
-    if executor == "local":
-        with process_pool(jobs) as pool:  # interrupted: its workers are terminated
-            yield pool, jobs
-        return
-    if executor != "dask":
-        raise ConfigError(f"unknown executor {executor!r}; choose from {', '.join(EXECUTORS)}")
-    try:
-        from distributed import Client
-    except ImportError as exc:
-        raise ConfigError("--executor dask needs Dask distributed: pip install "
-                          "'dlonid[dask]' (or dask[distributed])") from exc
-    try:
-        client = (Client(scheduler, timeout=f"{DASK_CONNECT_TIMEOUT_S}s") if scheduler else
-                  Client(n_workers=jobs, threads_per_worker=1, processes=True,
-                         dashboard_address=None))
-    except (OSError, TimeoutError) as exc:
-        raise RunError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from exc
-    try:
-        slots = max(1, sum(client.nthreads().values()))
-        with client.get_executor() as pool:
-            yield pool, slots
-    finally:
-        client.close()
-
-
 def run_trajectories(job: CollectJob, indices: list[int], jobs: int,
                      on_done: Callable[[int, dict[str, np.ndarray]], None],
                      executor: str = "local", scheduler: str | None = None) -> None:
-    """Run ``simulate_trajectory`` for ``indices`` on ``jobs`` workers of ``executor`` (see
-    :func:`open_executor`); ``on_done`` is called in this process, in completion order, for
-    each result (the caller stores it). At most twice the workers' slots are in flight, so an
-    interrupt loses little."""
-    if executor == "local" and (jobs <= 1 or len(indices) <= 1):
-        for i in indices:
-            on_done(i, simulate_trajectory(job, i))
-        return
-    with open_executor(executor, jobs, scheduler) as (pool, jobs):
-        pending: set[Future] = set()
-        todo = iter(indices)
-        try:
-            for i in todo:
-                pending.add(pool.submit(_worker_run, job, i))
-                if len(pending) >= 2 * jobs:
-                    break
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    on_done(*fut.result())
-                    nxt = next(todo, None)
-                    if nxt is not None:
-                        pending.add(pool.submit(_worker_run, job, nxt))
-        except BaseException:
-            for fut in pending:
-                fut.cancel()
-            raise
+    """Run ``simulate_trajectory`` for ``indices`` on ``jobs`` workers of ``executor``
+    (:func:`dlonid.executor.open_executor`); ``on_done`` is called in this process, in
+    completion order, for each result (the caller stores it). At most twice the workers'
+    slots are in flight, so an interrupt loses little."""
+    with open_executor(executor, jobs, scheduler, n_tasks=len(indices)) as ex:
+        for i, r in ex.imap_unordered(_worker_run, ((job, i) for i in indices)):
+            on_done(i, r)
 
 
 def assemble(job: CollectJob, results: dict[int, dict[str, np.ndarray]],

@@ -160,13 +160,13 @@ def test_dask_executor_refusals(tmp_path, tiny_study, monkeypatch):
     pytest.importorskip("distributed")
     from click.testing import CliRunner
 
-    import dlonid.collect
+    import dlonid.executor
     from dlonid.cli import cli
 
     args = ["collect", "--study", str(tiny_study), "--workdir", str(tmp_path / "w")]
     r = CliRunner().invoke(cli, [*args, "--scheduler", "tcp://127.0.0.1:1"])
     assert r.exit_code == 2 and "--scheduler needs --executor dask" in r.output
-    monkeypatch.setattr(dlonid.collect, "DASK_CONNECT_TIMEOUT_S", 1)
+    monkeypatch.setattr(dlonid.executor, "DASK_CONNECT_TIMEOUT_S", 1)
     r = CliRunner().invoke(cli, [*args, "--executor", "dask", "--scheduler",
                                  "tcp://127.0.0.1:1"])
     assert r.exit_code == 1 and "cannot reach the Dask scheduler" in r.output, r.output

@@ -13,7 +13,6 @@ import json
 import logging
 import os
 from collections.abc import Callable, Iterator
-from concurrent.futures import as_completed
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +35,7 @@ from dlonid.config import (
 )
 from dlonid.control.install import MODELS, InstallRun, install_dlon
 from dlonid.errors import ConfigError, DataError, InputError
-from dlonid.interrupts import process_pool
+from dlonid.executor import open_executor
 from dlonid.locks import exclusive
 from dlonid.paths import check_final_paths, safe_child
 from dlonid.sim.model import build_model
@@ -140,30 +139,29 @@ def _run_job(job: InstallJob) -> InstallRun:
     return install_dlon(job.problem, job.dlon, job.sim, job.install, job.model, job.seed)
 
 
+def _run_keyed(job: InstallJob) -> tuple[str, InstallRun]:
+    return job.key, _run_job(job)
+
+
 def run_jobs(jobs: list[InstallJob], n_jobs: int = 1,
              progress: Callable[[int, int], None] | None = None,
-             on_result: Callable[[InstallJob, InstallRun], None] | None = None
+             on_result: Callable[[InstallJob, InstallRun], None] | None = None,
+             executor: str = "local", scheduler: str | None = None
              ) -> dict[str, InstallRun]:
-    """Run every job (in ``n_jobs`` spawned processes when > 1); results by ``job.key``."""
+    """Run every job on ``n_jobs`` workers of ``executor`` (:func:`dlonid.executor.
+    open_executor`: spawned processes, in this process for one job, or Dask); results by
+    ``job.key``. ``on_result`` is called here, as each run ends (it writes the run's file)."""
     out: dict[str, InstallRun] = {}
+    by_key = {job.key: job for job in jobs}
     total = len(jobs)
     if progress:
         progress(0, total)
-    if n_jobs <= 1 or total <= 1:
-        for i, job in enumerate(jobs):
-            out[job.key] = run = _run_job(job)
+    with open_executor(executor, n_jobs, scheduler, n_tasks=total) as ex:
+        for i, (key, run) in enumerate(ex.imap_unordered(_run_keyed,
+                                                         ((job,) for job in jobs))):
+            out[key] = run
             if on_result:
-                on_result(job, run)
-            if progress:
-                progress(i + 1, total)
-        return out
-    with process_pool(min(n_jobs, total)) as pool:
-        futures = {pool.submit(_run_job, job): job for job in jobs}
-        for i, fut in enumerate(as_completed(futures)):
-            job = futures[fut]
-            out[job.key] = run = fut.result()
-            if on_result:
-                on_result(job, run)
+                on_result(by_key[key], run)
             if progress:
                 progress(i + 1, total)
     return {job.key: out[job.key] for job in jobs}

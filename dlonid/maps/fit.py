@@ -24,7 +24,7 @@ from dlonid.atomic import write_csv, write_json
 from dlonid.config import MapsConfig
 from dlonid.dataset import Dataset
 from dlonid.errors import DataError
-from dlonid.interrupts import process_pool
+from dlonid.executor import open_executor
 from dlonid.locks import exclusive
 from dlonid.maps import encoding
 from dlonid.maps.metrics import joint_error_summary, pose_error_summary, pose_errors
@@ -132,18 +132,21 @@ def _worker(task: TuneTask, deadline: float | None) -> int:
 
 
 def tune_both(tasks: dict[str, TuneTask], cfg: MapsConfig, jobs: int = 1,
-              progress: Callable[[int, int], None] | None = None) -> dict[str, TuneResult]:
-    """Run both studies to their budgets: one after the other (``jobs`` = 1; ĥ gets until half
-    the wall-time budget, Ĥ the rest), or in ``jobs`` worker processes (ĥ and Ĥ at the same
-    time; more than 2 workers also run trials of one study in parallel, which makes the trial
-    order, and so the result, depend on timing)."""
+              progress: Callable[[int, int], None] | None = None, executor: str = "local",
+              scheduler: str | None = None) -> dict[str, TuneResult]:
+    """Run both studies to their budgets: one after the other (``jobs`` = 1 on the local
+    executor; ĥ gets until half the wall-time budget, Ĥ the rest), or on ``jobs`` workers of
+    ``executor`` (:func:`dlonid.executor.open_executor`; ĥ and Ĥ at the same time; more than 2
+    workers also run trials of one study in parallel, which makes the trial order, and so the
+    result, depend on timing). Dask workers must see the work directory (the Optuna storage
+    and trial files) at the same path."""
     t0 = time.time()
     deadline = None if cfg.timeout_s is None else t0 + cfg.timeout_s
     for role, task in tasks.items():
         prepare_study(task, {"role": role, "n_inputs": task.X.shape[1],
                              "n_outputs": task.Y.shape[1], "input_names": list(task.input_names),
                              "output_names": list(task.output_names)})
-    if jobs <= 1:
+    if jobs <= 1 and executor == "local":
         for i, role in enumerate(("h", "H")):
             def update(done: int, total: int, i: int = i) -> None:
                 if progress is not None:
@@ -152,11 +155,11 @@ def tune_both(tasks: dict[str, TuneTask], cfg: MapsConfig, jobs: int = 1,
             half = None if deadline is None else t0 + cfg.timeout_s * (i + 1) / 2
             run_trials(tasks[role], half, update)
     else:
-        roles = [("h", "H")[i % 2] for i in range(jobs)]
-        with process_pool(jobs) as pool:
-            futures = [pool.submit(_worker, tasks[r], deadline) for r in roles]
-            for f in futures:
-                f.result()
+        roles = [("h", "H")[i % 2] for i in range(max(jobs, 2))]
+        with open_executor(executor, jobs, scheduler) as ex:
+            for _ in ex.imap_unordered(_worker, ((tasks[r], deadline) for r in roles),
+                                       in_flight=len(roles)):
+                pass
     return {role: collect_result(task) for role, task in tasks.items()}
 
 
@@ -220,7 +223,8 @@ def representative_trajectory(h: MapNet, H: MapNet, data: MapsData) -> dict[str,
 
 def fit_maps(ds: Dataset, cfg: MapsConfig, seed: int, maps_dir: Path, *, jobs: int | None = None,
              progress: Callable[[int, int], None] | None = None,
-             where: str = "dataset") -> MapsResult:
+             where: str = "dataset", executor: str = "local",
+             scheduler: str | None = None) -> MapsResult:
     """Tune, train and score ĥ and Ĥ on a dataset.
 
     Parameters
@@ -231,7 +235,8 @@ def fit_maps(ds: Dataset, cfg: MapsConfig, seed: int, maps_dir: Path, *, jobs: i
     maps_dir : the output folder: it holds the Optuna storage ``optuna.db`` (one study per
         network, named by the dataset, seed and trial settings, so a re-run resumes it) and the
         trials' networks.
-    jobs : worker processes (default ``cfg.jobs``).
+    jobs : workers (default ``cfg.jobs``).
+    executor, scheduler : where the trials run (:func:`tune_both`).
     """
     t0 = time.monotonic()
     data = prepare(ds, where)
@@ -240,18 +245,19 @@ def fit_maps(ds: Dataset, cfg: MapsConfig, seed: int, maps_dir: Path, *, jobs: i
     make_dir(maps_dir)
     # A second fit-maps on the same folder would mark this one's running trials as failed.
     with exclusive(maps_dir / ".lock", "fit-maps"):
-        return _fit_maps(data, cfg, seed, maps_dir, jobs, progress, t0)
+        return _fit_maps(data, cfg, seed, maps_dir, jobs, progress, t0, (executor, scheduler))
 
 
 def _fit_maps(data: MapsData, cfg: MapsConfig, seed: int, maps_dir: Path, jobs: int,
-              progress: Callable[[int, int], None] | None, t0: float) -> MapsResult:
+              progress: Callable[[int, int], None] | None, t0: float,
+              where_run: tuple[str, str | None] = ("local", None)) -> MapsResult:
     tasks = _tasks(data, cfg, seed, maps_dir)
     log.info("fit-maps: %d joint angles <-> %d encoded outputs (%d free terminals, held %d); "
              "train %d / validation %d / test %d samples; %d trials per network",
              len(data.joint_names), len(data.y_rel_names), len(data.free), data.held_terminal,
              len(tasks["h"].X), len(tasks["h"].X_val), int((data.split == 2).sum()) *
              data.q.shape[1], cfg.n_trials)
-    tuning = tune_both(tasks, cfg, jobs, progress)
+    tuning = tune_both(tasks, cfg, jobs, progress, *where_run)
     h, H = tuning["h"].module, tuning["H"].module
     metrics = evaluate(h, H, data)
     for role, r in tuning.items():
