@@ -19,7 +19,7 @@ from dlonid.paths import check_final_paths
 from dlonid.report import tables as T
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
 from dlonid.report.install import install_section
-from dlonid.report.page import Figure, Report, Section, Text
+from dlonid.report.page import Figure, Report, Section, Text, stage_section
 from dlonid.report.page import stage_command as _cmd
 from dlonid.stamps import STAGES, config_part, normalise_resolved, recorded_config
 
@@ -61,9 +61,10 @@ def _sindy_frame_rollout(a: Artifacts, index: int, terminal: int
 def trajectory_section(a: Artifacts, study: str, wd: str | None) -> Section:
     from dlonid.report.figures import first_exit, plot_window, png_bytes, trajectory_figure
 
-    sec = Section("trajectory", "Trajectory of one free terminal (paper Fig. 2)")
-    if a.maps is None and a.sindy is None:
-        sec.commands = [_cmd("fit-maps", study, wd), _cmd("fit-sindy", study, wd)]
+    sec = stage_section("trajectory", "Trajectory of one free terminal (paper Fig. 2)",
+                        a.maps is not None or a.sindy is not None, ["fit-maps", "fit-sindy"],
+                        study, wd)
+    if sec.commands:
         return sec
     if a.maps is not None and a.maps.trajectory is not None:
         tr = a.maps.trajectory
@@ -112,9 +113,9 @@ def trajectory_section(a: Artifacts, study: str, wd: str | None) -> Section:
 
 
 def sindy_section(a: Artifacts, study: str, wd: str | None) -> Section:
-    sec = Section("sindy", "SINDy output dynamics and the rigid-body term (paper §III-C)")
+    sec = stage_section("sindy", "SINDy output dynamics and the rigid-body term (paper §III-C)",
+                        a.sindy is not None, ["fit-sindy"], study, wd)
     if a.sindy is None:
-        sec.commands = [_cmd("fit-sindy", study, wd)]
         return sec
     sec.blocks += [T.sindy_summary(a.sindy), T.sindy_c_estimates(a.sindy)]
     if a.sindy.features:
@@ -127,9 +128,9 @@ def sindy_section(a: Artifacts, study: str, wd: str | None) -> Section:
 def composite_section(a: Artifacts, study: str, wd: str | None) -> Section:
     from dlonid.report.figures import error_horizon_figure, gamma_sweep_figure, png_bytes
 
-    sec = Section("composite", "Output-dynamics models open loop (paper §IV-B, Table II)")
+    sec = stage_section("composite", "Output-dynamics models open loop (paper §IV-B, Table II)",
+                        a.composite is not None, ["eval-composite"], study, wd)
     if a.composite is None:
-        sec.commands = [_cmd("eval-composite", study, wd)]
         return sec
     m = a.composite.metrics
     sec.blocks.append(T.table2(a))
@@ -172,9 +173,9 @@ def composite_section(a: Artifacts, study: str, wd: str | None) -> Section:
 
 
 def collect_section(a: Artifacts, study: str, wd: str | None) -> Section:
-    sec = Section("dataset", "Dataset (paper §III-A)")
+    sec = stage_section("dataset", "Dataset (paper §III-A)", a.collect is not None,
+                        ["collect"], study, wd)
     if a.collect is None:
-        sec.commands = [_cmd("collect", study, wd)]
         return sec
     ds = a.collect.dataset
     counts = a.collect.summary.get("split_counts") or [int((ds.split == i).sum())

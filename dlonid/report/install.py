@@ -19,7 +19,7 @@ import numpy as np
 
 from dlonid.report import tables as T
 from dlonid.report.artifacts import Artifacts, InstallRecord, install_entries
-from dlonid.report.page import Figure, Section
+from dlonid.report.page import Figure, stage_section
 from dlonid.report.page import stage_command as _cmd
 
 log = logging.getLogger("dlonid")
@@ -89,9 +89,9 @@ def install_section(a: Artifacts, study: str, wd: str | None, study_dir: Path | 
     from dlonid.sim.model import build_model
     from dlonid.sim.scene import problem_scene
 
-    sec = Section("install", "Installation in simulation (paper §V-A, Table III, Fig. 4)")
+    sec = stage_section("install", "Installation in simulation (paper §V-A, Table III, Fig. 4)",
+                        a.install is not None, ["run-install"], study, wd)
     if a.install is None:
-        sec.commands = [_cmd("run-install", study, wd)]
         return sec
     sec.blocks.append(T.table3(a))
     inst = a.install

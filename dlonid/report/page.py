@@ -66,4 +66,15 @@ def stage_command(stage: str, study: str, workdir: str | None) -> str:
     return command_hint(stage, study, workdir or None)
 
 
-__all__ = ["Figure", "Report", "Section", "Text", "stage_command"]
+
+def stage_section(id: str, title: str, ready: bool, stages: list[str], study: str,
+                  wd: str | None) -> Section:
+    """A section of the page; when what it shows is not ``ready``, it lists the commands of
+    ``stages`` that make it (``Section.commands`` set: the caller returns it as it is)."""
+    sec = Section(id, title)
+    if not ready:
+        sec.commands = [stage_command(s, study, wd) for s in stages]
+    return sec
+
+
+__all__ = ["Figure", "Report", "Section", "Text", "stage_command", "stage_section"]
