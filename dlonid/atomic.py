@@ -81,11 +81,11 @@ def json_safe(obj: Any) -> Any:
     return obj
 
 
-def write_json(path: Path | str, obj: Any) -> None:
-    """Write ``obj`` atomically as pretty, key-sorted, strict JSON (see :func:`json_safe`):
-    the one JSON writer of every stage's metrics."""
-    write_text(path, json.dumps(json_safe(obj), indent=2, sort_keys=True, allow_nan=False)
-               + "\n")
+def write_json(path: Path | str, obj: Any, *, indent: int = 2, sort_keys: bool = True) -> None:
+    """Write ``obj`` atomically as pretty, strict JSON (see :func:`json_safe`), keys sorted
+    unless ``sort_keys`` is false: the one JSON writer of every stage's files."""
+    write_text(path, json.dumps(json_safe(obj), indent=indent, sort_keys=sort_keys,
+                                allow_nan=False) + "\n")
 
 
 def _cell(v: Any) -> Any:

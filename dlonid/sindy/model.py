@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from dlonid.atomic import write_text
+from dlonid.atomic import write_json
 from dlonid.errors import DataError, MissingArtifactError
 from dlonid.sindy.library import feature_names, theta
 
@@ -111,8 +111,9 @@ class SindyModel:
         }
 
     def save(self, path: Path) -> None:
-        """Write the model as JSON (atomic: a temporary file renamed)."""
-        write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
+        """Write the model as JSON (atomic: a temporary file renamed), keys in
+        :meth:`to_dict`'s order."""
+        write_json(path, self.to_dict(), indent=1, sort_keys=False)
 
 
 def _stack(y: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
