@@ -139,7 +139,8 @@ def tune_both(tasks: dict[str, TuneTask], cfg: MapsConfig, jobs: int = 1,
     ``executor`` (:func:`dlonid.executor.open_executor`; ĥ and Ĥ at the same time; more than 2
     workers also run trials of one study in parallel, which makes the trial order, and so the
     result, depend on timing). Dask workers must see the work directory (the Optuna storage
-    and trial files) at the same path."""
+    and trial files) at the same path; on a one-worker cluster the two studies run one after
+    the other, each until the whole deadline."""
     t0 = time.time()
     deadline = None if cfg.timeout_s is None else t0 + cfg.timeout_s
     for role, task in tasks.items():
