@@ -197,6 +197,23 @@ jobs_option = click.option("--jobs", "-j", type=click.IntRange(1, 256),
                            help="Worker processes [default: the study's].")
 
 
+def _check_scheduler(ctx: click.Context, param: click.Parameter, value: str | None
+                     ) -> str | None:
+    if value is not None and ctx.params.get("executor", "local") != "dask":
+        raise click.UsageError("--scheduler needs --executor dask")
+    return value
+
+
+def executor_options(f: Callable) -> Callable:
+    """``--executor`` and ``--scheduler`` (dlonid.executor), shared by the parallel stages."""
+    f = click.option("--scheduler", metavar="ADDRESS", callback=_check_scheduler,
+                     help="With --executor dask: the scheduler, tcp://HOST:PORT [default: a "
+                     "local cluster of --jobs workers].")(f)
+    return click.option("--executor", type=click.Choice(["local", "dask"]), default="local",
+                        show_default=True, is_eager=True, help="Where the work runs: local "
+                        "processes, or Dask distributed (needs the dask extra).")(f)
+
+
 def _workdir(study_name: str, workdir: Path | None, check: bool = True) -> Path:
     """The work directory: ``--workdir``, else ``data/<study name>``; with ``check``, refused
     (InputError naming it) when it cannot hold outputs (a file, under a file, unwritable)."""
@@ -204,12 +221,6 @@ def _workdir(study_name: str, workdir: Path | None, check: bool = True) -> Path:
 
     wd = workdir if workdir is not None else safe_child(Path("data"), study_name)
     return check_output_dir(wd) if check else wd
-
-
-def _write_json(path: Path, obj: Any) -> None:
-    from dlonid.atomic import write_json
-
-    write_json(path, obj)
 
 
 def _dataset_stage(study_name: str, workdir: Path | None, overrides: dict[str, Any]
@@ -250,11 +261,7 @@ def _dataset_provenance(study: Any, path: Path, ds: Any, **extra: Any) -> dict:
 @seed_option
 @jobs_option
 @click.option("--n-trajectories", type=click.IntRange(3), help="Override collect.n_trajectories.")
-@click.option("--executor", type=click.Choice(["local", "dask"]), default="local",
-              show_default=True, help="Where trajectories run: local processes, or Dask "
-              "distributed (needs the dask extra).")
-@click.option("--scheduler", metavar="ADDRESS", help="With --executor dask: the scheduler, "
-              "tcp://HOST:PORT [default: a local cluster of --jobs workers].")
+@executor_options
 @click.pass_context
 def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int | None,
             jobs: int | None, n_trajectories: int | None, executor: str,
@@ -268,8 +275,6 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     With --executor dask the same per-trajectory function runs on a Dask cluster (every
     worker needs dlonid installed); the dataset is the same, byte for byte.
     """
-    if scheduler is not None and executor != "dask":
-        raise click.UsageError("--scheduler needs --executor dask")
     from dlonid.collect import CollectJob, check_size, decimation
     from dlonid.locks import exclusive
     from dlonid.paths import check_final_paths
@@ -290,6 +295,7 @@ def _collect_locked(ctx: click.Context, study: Any, out: Path, job: Any, executo
                     scheduler: str | None) -> None:
     """collect's work, under the work directory's collect lock: simulate (resuming from
     ``.collect-partial``), write the dataset and collect.json."""
+    from dlonid.atomic import write_json
     from dlonid.collect import collect as run_collect
     from dlonid.dataset import TrajectoryStore, write_dataset
     from dlonid.progress import progress
@@ -311,7 +317,7 @@ def _collect_locked(ctx: click.Context, study: Any, out: Path, job: Any, executo
     path = out / "dataset.h5"
     write_dataset(path, ds)
     store.remove()
-    _write_json(out / "collect.json", {
+    write_json(out / "collect.json", {
         "dataset": str(path), "n_trajectories": ds.n_trajectories, "n_steps": ds.n_steps,
         "n_terminals": ds.n_terminals, "split_counts": [int((ds.split == s).sum())
                                                          for s in range(3)],
@@ -331,15 +337,19 @@ def _collect_locked(ctx: click.Context, study: Any, out: Path, job: Any, executo
               "per network).")
 @click.option("--timeout", type=FiniteFloatRange(0, min_open=True),
               help="Override maps.timeout_s (wall-time budget of the stage, s).")
+@executor_options
 @click.pass_context
 def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: int | None,
-             jobs: int | None, trials: int | None, timeout: float | None) -> None:
+             jobs: int | None, trials: int | None, timeout: float | None, executor: str,
+             scheduler: str | None) -> None:
     """Learn the output map ĥ (joint angles -> y_rel) and its inverse Ĥ; write WORKDIR/maps/.
 
     Reads WORKDIR/dataset.h5 (it needs the state /x). Each network is an MLP tuned by an
     Optuna study (seeded TPE, median pruning) stored in WORKDIR/maps/optuna.db: an interrupted
     run continues when re-run, and `optuna-dashboard sqlite:///WORKDIR/maps/optuna.db` shows
     it. Writes h.pt, H.pt, trajectory.csv and metrics.json (Table I rows 1-3, test split).
+    With --executor dask the trials run on a Dask cluster whose workers see WORKDIR at the
+    same path (a local cluster always does).
     """
     from dlonid.maps.fit import MAPS_FILES, write_maps
     from dlonid.maps.fit import fit_maps as run_fit_maps
@@ -353,7 +363,7 @@ def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: in
     check_final_paths(out / "maps" / name for name in MAPS_FILES)
     with progress("fit-maps trials", quiet=ctx.obj["quiet"]) as update:
         result = run_fit_maps(ds, cfg.maps, cfg.seed, out / "maps", progress=update,
-                              where=str(path))
+                              where=str(path), executor=executor, scheduler=scheduler)
     write_maps(result, out / "maps", _dataset_provenance(study, path, ds))
     m = result.metrics
     log.info("wrote %s: ĥ %d params, %.3g m / %.3g rad; Ĥ %d params, %.3g rad; ĥ(Ĥ(y)) "
@@ -474,10 +484,12 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
               help="Run only this model (repeatable) [default: the study's install.models].")
 @click.option("--force", is_flag=True, help="Redo runs whose file was already made with the "
               "same configuration [default: keep them; an interrupted run-install resumes].")
+@executor_options
 @click.pass_context
 def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
                 seed: int | None, jobs: int | None, problems: tuple[str, ...],
-                models: tuple[str, ...], force: bool) -> None:
+                models: tuple[str, ...], force: bool, executor: str,
+                scheduler: str | None) -> None:
     """Install every terminal with Install-DLON and the TM-MPC (Table III); write
     WORKDIR/install/.
 
@@ -491,7 +503,8 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
 
     Each run's file is written as soon as it ends, so an interrupted run-install resumes:
     runs whose file was made with the same install configuration and problem are kept
-    (--force redoes them).
+    (--force redoes them). With --executor dask the runs go to a Dask cluster (each run is
+    one task; its file is written here as it ends).
     """
     from dlonid.control.run import claiming, plan_jobs, read_metrics, run_file
     from dlonid.paths import check_final_paths
@@ -504,11 +517,12 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
     read_metrics(out / "metrics.json")  # refused now if it is not ours, before any run
     check_final_paths([*(run_file(out, j.key) for j in job_list), out / "metrics.json"])
     with claiming(out, job_list):
-        _install_claimed(ctx, study, out, job_list, listed, force)
+        _install_claimed(ctx, study, out, job_list, listed, force, (executor, scheduler))
 
 
 def _install_claimed(ctx: click.Context, study: Any, out: Path, job_list: list, listed: Any,
-                     force: bool) -> None:
+                     force: bool, where_run: tuple[str, str | None] = ("local", None)
+                     ) -> None:
     """run-install's work once its runs are claimed: keep the finished ones (unless
     ``force``), run the others (each file written as it ends), merge metrics.json."""
     from dlonid.control.run import (
@@ -547,7 +561,8 @@ def _install_claimed(ctx: click.Context, study: Any, out: Path, job_list: list, 
 
     t0 = time.monotonic()
     with progress("run-install", quiet=ctx.obj["quiet"]) as update:
-        runs = run_jobs(job_list, cfg.install.jobs, progress=update, on_result=done)
+        runs = run_jobs(job_list, cfg.install.jobs, progress=update, on_result=done,
+                        executor=where_run[0], scheduler=where_run[1])
     update_metrics(out / "metrics.json", key, {**kept, **runs}, listed,
                    {**prov, "wall_time_s": round(time.monotonic() - t0, 2)})
     log.info("wrote %s (%.0f s)", out / "metrics.json", time.monotonic() - t0)
@@ -673,8 +688,8 @@ def config_hash(study_name: str, workdir: Path | None, stages: tuple[str, ...],
     fit-sindy the seed and sindy; eval-composite composite; run-install the seed, sim, install
     and the problem files (with their DLONs).
     """
-    from dlonid.report.pipeline import STAGE_NAMES, part_sha256
-    from dlonid.report.pipeline import write_stamps as run_write_stamps
+    from dlonid.stamps import STAGE_NAMES, part_sha256
+    from dlonid.stamps import write_stamps as run_write_stamps
 
     study = _load_study(study_name)
     wd = _workdir(study.config.name, workdir, check=write_stamps)

@@ -30,7 +30,7 @@ from dlonid.control.run import load_problem
 from dlonid.errors import ConfigError
 from dlonid.report.artifacts import InstallRecord
 from dlonid.report.install import _problem_and_dlon
-from dlonid.report.pipeline import config_part
+from dlonid.stamps import config_part
 
 from .conftest import CONFIGS, ROOT
 

@@ -1,7 +1,7 @@
 """Reading the stages' artifacts for the report: metrics.json and the files beside it.
 
 Nothing here fits or re-runs a stage. A stage whose finished marker (the file it writes last,
-:data:`dlonid.report.pipeline.STAGES`) is absent has *not run*: its field is None and the
+:data:`dlonid.stamps.STAGES`) is absent has *not run*: its field is None and the
 report says so. A marker that exists but cannot be read is bad input (:class:`DataError`, exit
 2) naming the file and the command that remakes it.
 """

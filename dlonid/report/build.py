@@ -8,77 +8,25 @@ reads a clock, ids are fixed, PNGs carry no metadata and GIFs no timestamps.
 
 from __future__ import annotations
 
-import base64
 import logging
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dlonid import __version__
-from dlonid.atomic import write_bytes
-from dlonid.errors import command_hint
+from dlonid.atomic import write_bytes, write_csv
 from dlonid.paths import check_final_paths
 from dlonid.report import tables as T
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
-from dlonid.report.pipeline import STAGES, config_part, normalise_resolved, recorded_config
+from dlonid.report.install import install_section
+from dlonid.report.page import Figure, Report, Section, Text, stage_section
+from dlonid.report.page import stage_command as _cmd
+from dlonid.stamps import STAGES, config_part, normalise_resolved, recorded_config
 
 log = logging.getLogger("dlonid")
 
 
-@dataclass(frozen=True)
-class Figure:
-    id: str
-    caption: str
-    mime: str
-    data: bytes
-    alt: str = ""
-
-    @property
-    def src(self) -> str:
-        return f"data:{self.mime};base64,{base64.b64encode(self.data).decode('ascii')}"
-
-
-@dataclass
-class Section:
-    """One part of the page; ``commands`` set means stages it needs have not run yet (the
-    commands that make them, in order)."""
-
-    id: str
-    title: str
-    commands: list[str] = field(default_factory=list)
-    intro: list[str] = field(default_factory=list)
-    blocks: list[Any] = field(default_factory=list)   # Table, Figure or Text, in page order
-    notes: list[str] = field(default_factory=list)
-
-
-@dataclass(frozen=True)
-class Text:
-    text: str
-    pre: bool = False
-    title: str = ""
-
-
-@dataclass
-class Report:
-    study: str
-    description: str
-    workdir: str
-    sections: list[Section]
-    stages: list[dict[str, str]]
-    version: str = __version__
-
-    @property
-    def tables(self) -> list[T.Table]:
-        return [b for s in self.sections for b in s.blocks if isinstance(b, T.Table)]
-
-
 # ----------------------------------------------------------------------------- helpers
-def _cmd(stage: str, study: str, workdir: str | None) -> str:
-    return command_hint(stage, study, workdir or None)
-
-
 def _sindy_frame_rollout(a: Artifacts, index: int, terminal: int
                          ) -> tuple[np.ndarray, np.ndarray] | None:
     """SINDy's open-loop rollout of dataset trajectory ``index`` for ``terminal``: from
@@ -113,9 +61,10 @@ def _sindy_frame_rollout(a: Artifacts, index: int, terminal: int
 def trajectory_section(a: Artifacts, study: str, wd: str | None) -> Section:
     from dlonid.report.figures import first_exit, plot_window, png_bytes, trajectory_figure
 
-    sec = Section("trajectory", "Trajectory of one free terminal (paper Fig. 2)")
-    if a.maps is None and a.sindy is None:
-        sec.commands = [_cmd("fit-maps", study, wd), _cmd("fit-sindy", study, wd)]
+    sec = stage_section("trajectory", "Trajectory of one free terminal (paper Fig. 2)",
+                        a.maps is not None or a.sindy is not None, ["fit-maps", "fit-sindy"],
+                        study, wd)
+    if sec.commands:
         return sec
     if a.maps is not None and a.maps.trajectory is not None:
         tr = a.maps.trajectory
@@ -164,9 +113,9 @@ def trajectory_section(a: Artifacts, study: str, wd: str | None) -> Section:
 
 
 def sindy_section(a: Artifacts, study: str, wd: str | None) -> Section:
-    sec = Section("sindy", "SINDy output dynamics and the rigid-body term (paper §III-C)")
+    sec = stage_section("sindy", "SINDy output dynamics and the rigid-body term (paper §III-C)",
+                        a.sindy is not None, ["fit-sindy"], study, wd)
     if a.sindy is None:
-        sec.commands = [_cmd("fit-sindy", study, wd)]
         return sec
     sec.blocks += [T.sindy_summary(a.sindy), T.sindy_c_estimates(a.sindy)]
     if a.sindy.features:
@@ -179,9 +128,9 @@ def sindy_section(a: Artifacts, study: str, wd: str | None) -> Section:
 def composite_section(a: Artifacts, study: str, wd: str | None) -> Section:
     from dlonid.report.figures import error_horizon_figure, gamma_sweep_figure, png_bytes
 
-    sec = Section("composite", "Output-dynamics models open loop (paper §IV-B, Table II)")
+    sec = stage_section("composite", "Output-dynamics models open loop (paper §IV-B, Table II)",
+                        a.composite is not None, ["eval-composite"], study, wd)
     if a.composite is None:
-        sec.commands = [_cmd("eval-composite", study, wd)]
         return sec
     m = a.composite.metrics
     sec.blocks.append(T.table2(a))
@@ -224,9 +173,9 @@ def composite_section(a: Artifacts, study: str, wd: str | None) -> Section:
 
 
 def collect_section(a: Artifacts, study: str, wd: str | None) -> Section:
-    sec = Section("dataset", "Dataset (paper §III-A)")
+    sec = stage_section("dataset", "Dataset (paper §III-A)", a.collect is not None,
+                        ["collect"], study, wd)
     if a.collect is None:
-        sec.commands = [_cmd("collect", study, wd)]
         return sec
     ds = a.collect.dataset
     counts = a.collect.summary.get("split_counts") or [int((ds.split == i).sum())
@@ -343,8 +292,6 @@ def build_report(workdir: Path, study_name: str, description: str = "",
     gifs : animate the installation runs.
     title : the study's name for the title (default ``study_name``).
     """
-    from dlonid.report.install import install_section
-
     a = load_artifacts(Path(workdir), study_name, workdir_option)
     wd = workdir_option
     sections = [collect_section(a, study_name, wd)]
@@ -393,7 +340,7 @@ def write_report(report: Report, out: Path) -> list[Path]:
     names = set()
     for t in report.tables:
         p = out.parent / f"{t.id}.csv"
-        write_bytes(p, t.csv_text().encode("utf-8"))
+        write_csv(p, t.frame())
         names.add(p.name)
         written.append(p)
     for stale in out.parent.glob("table-*.csv"):

@@ -19,6 +19,8 @@ import numpy as np
 
 from dlonid.report import tables as T
 from dlonid.report.artifacts import Artifacts, InstallRecord, install_entries
+from dlonid.report.page import Figure, stage_section
+from dlonid.report.page import stage_command as _cmd
 
 log = logging.getLogger("dlonid")
 
@@ -78,7 +80,6 @@ def _shape(run: InstallRecord) -> tuple[np.ndarray, np.ndarray] | None:
 def install_section(a: Artifacts, study: str, wd: str | None, study_dir: Path | None,
                     gifs: bool = True) -> Any:
     from dlonid.report.animate import Frames, frame_indices, gif_bytes
-    from dlonid.report.build import Figure, Section, _cmd
     from dlonid.report.draw import cable_segments
     from dlonid.report.figures import (
         InstallPanel,
@@ -91,9 +92,9 @@ def install_section(a: Artifacts, study: str, wd: str | None, study_dir: Path | 
     from dlonid.sim.model import build_model
     from dlonid.sim.scene import problem_scene
 
-    sec = Section("install", "Installation in simulation (paper §V-A, Table III, Fig. 4)")
+    sec = stage_section("install", "Installation in simulation (paper §V-A, Table III, Fig. 4)",
+                        a.install is not None, ["run-install"], study, wd)
     if a.install is None:
-        sec.commands = [_cmd("run-install", study, wd)]
         return sec
     sec.blocks.append(T.table3(a))
     inst = a.install
