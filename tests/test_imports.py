@@ -1,5 +1,6 @@
-"""The import graph of dlonid/ has no cycle, counting every import that runs (a function-level import
-hides a cycle from Python but not from a reader; `if TYPE_CHECKING:` imports never run), and every module imports on its own."""
+"""The import graph of dlonid/ has no cycle, counting every import that runs (a
+function-level import hides a cycle from Python but not from a reader; imports under
+``if TYPE_CHECKING:`` never run), and every module imports on its own."""
 
 from __future__ import annotations
 
