@@ -43,8 +43,18 @@ install: $(INSTALLED)
 # The stage stamps: one run of `dlonid config-hash` (every make) rewrites a stamp only when its
 # hash changed; a new stamp whose stage output already records that config is dated to the
 # epoch, so existing outputs are adopted rather than re-made.
-$(STAGE_STAMPS) &: $(INSTALLED) FORCE
+# It also writes $(STAMPS)/needs.mk, the edges that depend on the study: run-install follows
+# the stages that make its models' artifacts (fit-sindy when install.models has sindy; the
+# registry's ModelSpec.stage). Make remakes an included file before anything else, and
+# restarts only when its text changed, so these edges hold from a fresh clone and under -j.
+# Goals that run no stage do not include it (`make clean` builds no venv to compute it).
+NEEDS := $(STAMPS)/needs.mk
+$(STAGE_STAMPS) $(NEEDS) &: $(INSTALLED) FORCE
 	@$(BIN)/dlonid -q config-hash --study $(STUDY) --workdir $(WORK) --write-stamps
+
+ifneq ($(filter-out install test test-slow lint bench clean show smoke,$(or $(MAKECMDGOALS),all)),)
+include $(NEEDS)
+endif
 
 stamps: $(STAGE_STAMPS)
 
@@ -82,7 +92,8 @@ eval-composite: $(WORK)/composite/metrics.json
 
 # Stage: Install-DLON with the TM-MPC on every problem x model -> Table III. Needs no dataset
 # (the controller learns online); re-runs when the seed, sim, install settings or a problem
-# file (or its DLON) change.
+# file (or its DLON) change, and, with a model that reads an artifact (the offline SINDy
+# model), after the stage that makes it (needs.mk, above).
 $(WORK)/install/metrics.json: $(STAMPS)/run-install.sha256 $(wildcard dlonid/control/*.py) \
 		$(wildcard dlonid/models/*.py) $(wildcard dlonid/sim/*.py)
 	$(BIN)/dlonid run-install --study $(STUDY) $(JOBS_OPT)

@@ -10,6 +10,12 @@ A stamp written for the first time (a fresh clone, or a work directory made by h
 stage commands) would make every existing artifact look stale. So when the stamp changes and
 the stage's artifact already records a config whose part has the same hash, the stamp is dated
 back to the epoch: the artifact is up to date with this config and nothing re-runs.
+
+Which stages run-install waits for depends on the study: a model that reads another stage's
+artifact (its registry spec's ``stage``, e.g. the offline SINDy model and fit-sindy) makes
+run-install follow that stage, and only a study that runs such a model does.
+:func:`write_needs` writes these edges as a Make fragment, ``WORKDIR/.stamps/needs.mk``, that
+the Makefile includes (docs/architecture.md#make).
 """
 
 from __future__ import annotations
@@ -169,14 +175,52 @@ def recorded_part_sha256(workdir: Path, name: str, study_dir: Path | None = None
     return config_sha256(config_part(norm, name, study_dir))
 
 
+def stage_needs(study: Study) -> dict[str, tuple[str, ...]]:
+    """Stage -> the other stages whose artifacts it reads because of the study's settings
+    (not the fixed edges of the Makefile): run-install -> the stages that make its models'
+    artifacts, e.g. ``{"run-install": ("fit-sindy",)}`` for a study that runs ``sindy``."""
+    # the registry (a domain module) inside the function, as config's validator of
+    # install.models does: loading the study has imported the model modules already
+    from dlonid.models import registry
+
+    made_by = {registry.get(m).stage for m in study.config.install.models}
+    return {"run-install": tuple(s.name for s in STAGES if s.name in made_by)}
+
+
+def needs_makefile(needs: dict[str, tuple[str, ...]]) -> str:
+    """The Make fragment of ``needs``: ``$(WORK)/<artifact>: $(WORK)/<artifact> ...`` per stage
+    (``$(WORK)`` is the Makefile's work directory, however it is spelled)."""
+    lines = ["# Written by `dlonid config-hash --write-stamps` (dlonid/stamps.py write_needs):",
+             "# the stages a stage waits for because of this study's settings. Included by the",
+             "# Makefile; do not edit."]
+    for name, needed in needs.items():
+        if needed:
+            deps = " ".join(f"$(WORK)/{stage(n).artifact}" for n in needed)
+            lines.append(f"$(WORK)/{stage(name).artifact}: {deps}")
+    return "\n".join(lines) + "\n"
+
+
+def write_needs(study: Study, stamp_dir: Path) -> bool:
+    """Write ``<stamp_dir>/needs.mk`` (:func:`needs_makefile` of :func:`stage_needs`) only when
+    its text changes, so that Make, which includes it, restarts only then; True if written."""
+    path = Path(stamp_dir) / "needs.mk"
+    text = needs_makefile(stage_needs(study))
+    if path.is_file() and path.read_text(encoding="utf-8") == text:
+        return False
+    write_text(path, text)
+    return True
+
+
 def write_stamps(study: Study, workdir: Path, stamp_dir: Path | None = None
                  ) -> dict[str, str]:
     """Write ``<stamp_dir>/<stage>.sha256`` for every stage whose hash changed (default
-    ``WORKDIR/.stamps``); returns {stage: 'unchanged' | 'changed' | 'adopted'} ('adopted': new
-    hash, but the stage's artifact already matches it, so the stamp is dated to the epoch)."""
+    ``WORKDIR/.stamps``), and ``needs.mk`` (:func:`write_needs`); returns {stage: 'unchanged'
+    | 'changed' | 'adopted'} ('adopted': new hash, but the stage's artifact already matches
+    it, so the stamp is dated to the epoch)."""
     workdir = Path(workdir)
     stamp_dir = Path(stamp_dir) if stamp_dir is not None else workdir / ".stamps"
     make_dir(stamp_dir)
+    write_needs(study, stamp_dir)
     status = {}
     for s in STAGES:
         h = part_sha256(study, s.name)
@@ -194,4 +238,5 @@ def write_stamps(study: Study, workdir: Path, stamp_dir: Path | None = None
 
 
 __all__ = ["STAGES", "STAGE_NAMES", "Stage", "config_part", "normalise_resolved",
-           "part_sha256", "recorded_config", "recorded_part_sha256", "stage", "write_stamps"]
+           "needs_makefile", "part_sha256", "recorded_config", "recorded_part_sha256", "stage",
+           "stage_needs", "write_needs", "write_stamps"]

@@ -156,3 +156,34 @@ def test_a_failing_stage_leaves_no_output(env, tmp_path):
                             "FAKE_LOG": str(env["log"])}, capture_output=True, text=True)
     assert r.returncode != 0
     assert not (env["work"] / "sindy" / "metrics.json").exists()  # .DELETE_ON_ERROR
+
+
+def test_a_model_that_reads_an_artifact_makes_run_install_follow_its_stage(env):
+    """With the offline SINDy model in install.models, run-install follows fit-sindy (also
+    under -j, from an empty work directory) and re-runs when SINDy is re-fitted; without it,
+    run-install is independent again (test_parallel_make_respects_the_order)."""
+    os.utime(env["installed"], None)
+    edit(env["study"], "install.models", ["rigid", "sindy"])
+    ran, events = make(env, "-j4")
+    assert sorted(ran) == sorted(ORDER)
+    t = {(kind, name): float(ts) for kind, name, ts in events}
+    assert t[("start", "run-install")] >= t[("end", "fit-sindy")]
+    needs = (env["work"] / ".stamps" / "needs.mk").read_text()
+    assert "$(WORK)/install/metrics.json: $(WORK)/sindy/metrics.json" in needs
+    assert make(env, "-j4")[0] == []
+    edit(env["study"], "sindy.degree", 3)
+    assert make(env)[0] == ["fit-sindy", "eval-composite", "run-install", "report"]
+    edit(env["study"], "install.models", ["rigid"])   # run-install's part changed
+    assert make(env)[0] == ["run-install", "report"]
+    assert "install/metrics.json:" not in (env["work"] / ".stamps" / "needs.mk").read_text()
+    edit(env["study"], "sindy.degree", 2)
+    assert make(env)[0] == ["fit-sindy", "eval-composite", "report"]
+
+
+def test_every_artifact_stage_is_a_stage():
+    """A model's ``stage`` names a pipeline stage, so needs.mk can name its artifact."""
+    from dlonid.models import registry
+    from dlonid.stamps import STAGE_NAMES
+
+    for spec in registry.specs():
+        assert (spec.stage in STAGE_NAMES) == ("artifact" in spec.needs), spec.name

@@ -93,6 +93,9 @@ class ModelSpec:
         kind for :func:`~dlonid.models.check.check_model` (required with ``load``).
     files : the work-directory files ``load`` reads (relative paths); their SHA-256 is
         recorded with each run.
+    stage : the pipeline stage that makes those files (e.g. ``"fit-sindy"``; required with
+        ``load``): a study that runs this model makes run-install wait for that stage
+        (:func:`dlonid.stamps.stage_needs`, the Makefile's ``needs.mk``).
     """
 
     name: str
@@ -106,12 +109,14 @@ class ModelSpec:
     variants: tuple[tuple[str, str], ...] = ()
     example: Callable[[int, int, Any], Any] | None = None
     files: tuple[str, ...] = ()
+    stage: str = ""
 
     def __post_init__(self) -> None:
         bad = set(self.needs) - {"N_e", "install", "artifact"}
         if bad:
             raise ValueError(f"model {self.name!r}: unknown needs {sorted(bad)}")
-        parts = (self.load is not None, self.example is not None, bool(self.files))
+        parts = (self.load is not None, self.example is not None, bool(self.files),
+                 bool(self.stage))
         if any(p != ("artifact" in self.needs) for p in parts):
             raise ValueError(f"model {self.name!r}: a model that needs an artifact has a "
                              "load and an example function and its files, and only such a "

@@ -141,6 +141,6 @@ def _build(ctx: ModelContext) -> SindyOfflineModel:
 register(ModelSpec(
     "sindy", "SINDy f_s (offline)", _build, needs=frozenset({"artifact"}),
     table_label="SINDy f_s (fitted)", colour="tab:purple", load=_load, example=_example,
-    files=("sindy/model.json",),
+    files=("sindy/model.json",), stage="fit-sindy",
     description="baseline: B(y) = d f_s/du at u = 0 of fit-sindy's model, fixed (no online "
     "data); B_rb while a terminal other than the fitted one is held"))

@@ -59,7 +59,9 @@ sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   rollout_s: 11.0            # the figure's rollout; clipped to the 10.5 s trajectories
 install:                     # run-install (Table III): Install-DLON with the TM-MPC, docs/methods.md#install-dlon
   problems: [easy, rotated, obstacles, wall]   # dlonid/configs/problems/NAME.yaml
-  models: [rigid, composite, composite_residual, composite_guarded]  # the last two are ours
+  # residual and guarded are ours; sindy is fit-sindy's model as a closed-loop baseline (so
+  # run-install follows fit-sindy)
+  models: [rigid, composite, composite_residual, composite_guarded, sindy]
   control_rate_hz: 30        # F_c
   eps_g: 2.5e-5              # goal tolerance on d_beta, m^2 (5 mm)
   N_bar: 1800                # max control steps of one TM (60 s)
