@@ -39,6 +39,7 @@ _API: dict[str, str] = {
         "OutputModel", "RigidBodyModel", "LeastSquaresModel", "CompositeModel")},
     "SindyModel": "dlonid.sindy.model",
     "build_model": "dlonid.sim.model",
+    "sim_model": "dlonid.sim.model",
 }
 
 __all__ = ["__version__", *_API]

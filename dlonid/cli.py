@@ -741,7 +741,7 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
     from dlonid.control.run import load_problem
     from dlonid.paths import check_output_dir, safe_child
     from dlonid.report.draw import save_png, top_view
-    from dlonid.sim.model import build_model
+    from dlonid.sim.model import sim_model
     from dlonid.sim.scene import problem_scene
 
     given = [n for n in (study_name, dlon_name, problem_name) if n]
@@ -750,7 +750,7 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
     scene, r_clear = None, None
     if problem_name:
         problem, dlon, _ = load_problem(problem_name)
-        model = build_model(dlon, 1 / 240)
+        model = sim_model(dlon)
         scene, r_clear = problem_scene(problem), problem.r_t + problem.r_eps
         pose, name = np.array(problem.initial_pose), problem.name
         title = f"problem {problem.name} ({dlon.name})"
@@ -758,11 +758,11 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
         study = _load_study(study_name)
         dlon, pose = study.dlon, np.array(study.config.collect.initial_pose)
         name = study.config.name
-        model = build_model(dlon, 1 / study.config.sim.rate_hz)
+        model = sim_model(dlon, study.config.sim)
         title = f"study {study.config.name}: DLON {dlon.name}"
     else:
         dlon, _ = load_dlon(dlon_name)
-        model, pose, name = build_model(dlon, 1 / 240), np.zeros(3), dlon.name
+        model, pose, name = sim_model(dlon), np.zeros(3), dlon.name
         title = f"DLON {dlon.name}"
     out = out or safe_child(Path("reports") / "show", f"{name}.png")
     check_output_dir(out.parent, "folder of --out")

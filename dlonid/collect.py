@@ -35,7 +35,7 @@ from dlonid.dataset import (
 )
 from dlonid.errors import ConfigError
 from dlonid.executor import open_executor
-from dlonid.sim.model import build_model
+from dlonid.sim.model import sim_model
 from dlonid.sim.simulator import DlonSim
 
 log = logging.getLogger(__name__)
@@ -87,7 +87,7 @@ STEP_COST_S = 4.5e-4
 
 def estimate(job: CollectJob, jobs: int = 1) -> tuple[float, float]:
     """(bytes of memory, seconds of one core) a collection needs, from its sizes alone."""
-    model = build_model(job.dlon, 1.0 / job.sim.rate_hz)
+    model = sim_model(job.dlon, job.sim)
     c = job.collect
     n_sim = c.duration_s * job.sim.rate_hz + 1
     n_t, n_x = model.n_terminals, 3 + model.n_joints
@@ -152,7 +152,7 @@ def simulate_trajectory(job: CollectJob, index: int) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     u = rng.uniform(np.array(c.u_low), np.array(c.u_high))
     trim = float(rng.uniform(*c.trim_s))
-    model = build_model(job.dlon, 1.0 / s.rate_hz)
+    model = sim_model(job.dlon, s)
     n_sim = int(round(c.duration_s * s.rate_hz))
     h = c.held_terminal
     ys = np.empty((n_sim + 1, model.n_terminals, 3))
@@ -196,7 +196,7 @@ def assemble(job: CollectJob, results: dict[int, dict[str, np.ndarray]],
     """Stack per-trajectory arrays (in index order) into a Dataset with splits."""
     n = job.collect.n_trajectories
     order = [results[i] for i in range(n)]
-    model = build_model(job.dlon, 1.0 / job.sim.rate_hz)
+    model = sim_model(job.dlon, job.sim)
     n_steps = n_stored_steps(job.collect)
     return Dataset(
         y=np.stack([r["y"] for r in order]),

@@ -19,7 +19,7 @@ import numpy as np
 
 from dlonid.config import DlonConfig, SimConfig
 from dlonid.errors import DivergenceError, InputError
-from dlonid.sim.model import build_model
+from dlonid.sim.model import sim_model
 from dlonid.sim.simulator import DlonSim
 
 #: How long the unperturbed rest shape is simulated to confirm it is stationary, s.
@@ -147,7 +147,7 @@ def check_stiff_dlo(dlon: DlonConfig, sim_cfg: SimConfig, *, held: int = 0,
                          "tol_m and amplitude_rad, and hold_s >= 0")
     end_s = settle_s + hold_s
     i_settle = int(round(settle_s * SAMPLE_HZ))
-    model = build_model(dlon, 1.0 / sim_cfg.rate_hz)
+    model = sim_model(dlon, sim_cfg)
     if not 0 <= held < model.n_terminals:
         raise InputError(f"held terminal {held}: the DLON has {model.n_terminals} terminals")
     free = [t for t in range(model.n_terminals) if t != held]

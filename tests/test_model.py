@@ -5,7 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from dlonid.sim.model import base_pose_holding, build_model, forward_kinematics, terminal_poses
+from dlonid.config import SimConfig
+from dlonid.sim.model import (
+    base_pose_holding,
+    build_model,
+    forward_kinematics,
+    sim_model,
+    terminal_poses,
+)
 from dlonid.sim.simulator import DlonSim
 
 
@@ -70,3 +77,13 @@ def test_fk_matches_pybullet(request, dlon, sim_cfg):
         np.testing.assert_allclose(y[:, :2], frames[list(m.terminal_links), :2], atol=1e-7)
         d = (y[:, 2] - frames[list(m.terminal_links), 2] + np.pi) % (2 * np.pi) - np.pi
         np.testing.assert_allclose(d, 0, atol=5e-7)
+
+
+def test_sim_model_takes_dt_from_the_sim_config(paper_dlon):
+    """sim_model is build_model at dt = 1 / sim.rate_hz (the inertia floor grows with dt);
+    without a sim config, the default physics rate."""
+    fast, slow = sim_model(paper_dlon, SimConfig(rate_hz=1000)), sim_model(paper_dlon,
+                                                                           SimConfig(rate_hz=60))
+    assert fast == build_model(paper_dlon, 1 / 1000) and slow == build_model(paper_dlon, 1 / 60)
+    assert fast != slow
+    assert sim_model(paper_dlon) == build_model(paper_dlon, 1 / SimConfig().rate_hz)

@@ -46,7 +46,7 @@ from dlonid.errors import ConfigError, SimulationError
 from dlonid.interrupts import raise_if_interrupted
 from dlonid.models import registry
 from dlonid.models.base import OutputModel
-from dlonid.sim.model import build_model
+from dlonid.sim.model import sim_model
 from dlonid.sim.scene import problem_scene
 from dlonid.sim.simulator import DlonSim
 
@@ -253,7 +253,7 @@ class _Loop:
         self.problem, self.cfg, self.model_name = problem, cfg, model_name
         self.n_sub = sim_cfg.rate_hz // cfg.control_rate_hz
         self.dt = 1.0 / cfg.control_rate_hz
-        self.model = build_model(dlon, 1.0 / sim_cfg.rate_hz)
+        self.model = sim_model(dlon, sim_cfg)
         self.n_t = self.model.n_terminals
         self.scene = problem_scene(problem)
         self.geom = Clearance.from_scene(self.scene, problem.r_t, problem.r_eps)

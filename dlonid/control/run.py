@@ -38,7 +38,7 @@ from dlonid.locks import exclusive
 from dlonid.models import registry
 from dlonid.models.registry import Artifact
 from dlonid.paths import check_final_paths, safe_child
-from dlonid.sim.model import build_model
+from dlonid.sim.model import sim_model
 from dlonid.sim.scene import check_problem
 
 log = logging.getLogger(__name__)
@@ -83,7 +83,7 @@ def load_problem(name_or_path: str, base: Path | None = None
     study's folder), validated (the DLON must fit the receptacles and must not start inside an
     obstacle)."""
     problem, dlon, path = load_problem_config(name_or_path, base)
-    check_problem(problem, build_model(dlon, 1 / 240), str(path))
+    check_problem(problem, sim_model(dlon), str(path))
     return problem, dlon, path
 
 

@@ -89,7 +89,7 @@ def install_section(a: Artifacts, study: str, wd: str | None, study_dir: Path | 
         install_figure,
         png_bytes,
     )
-    from dlonid.sim.model import build_model
+    from dlonid.sim.model import sim_model
     from dlonid.sim.scene import problem_scene
 
     sec = stage_section("install", "Installation in simulation (paper §V-A, Table III, Fig. 4)",
@@ -112,7 +112,7 @@ def install_section(a: Artifacts, study: str, wd: str | None, study_dir: Path | 
         except Exception as exc:  # noqa: BLE001 - draw what can be drawn, say what cannot
             sec.notes.append(f"{prob}: not drawn ({exc})")
             continue
-        model = build_model(dlon, 1.0 / 240.0)
+        model = sim_model(dlon)  # geometry only
         scene = problem_scene(problem)
         r_clear = problem.r_t + problem.r_eps
         start_base, start_q = np.asarray(problem.initial_pose, float), model.rest_q

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dlonid.config import DlonConfig
+from dlonid.config import DlonConfig, SimConfig
 from dlonid.se2 import compose, inverse
 
 
@@ -163,6 +163,16 @@ def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
         terminal_size=s, linear_drag=cfg.drag.linear, angular_drag=cfg.drag.angular,
         total_length=sum(b.length for b in cfg.branches) + cfg.n_terminals * s,
     )
+
+
+def sim_model(dlon: DlonConfig, sim: SimConfig | None = None) -> DlonModel:
+    """The DLON's bodies and joints as the simulator at ``sim.rate_hz`` takes them: the one way
+    every stage gets the model of a DLON (:func:`build_model` with dt = 1 / ``sim.rate_hz``).
+
+    ``sim`` None is the default physics (:class:`SimConfig`), for uses that only read the
+    geometry (drawing, checking a problem): dt sets only the inertia floor, never a length.
+    """
+    return build_model(dlon, 1.0 / (sim if sim is not None else SimConfig()).rate_hz)
 
 
 def forward_kinematics(model: DlonModel, base_pose: np.ndarray, q: np.ndarray) -> np.ndarray:
