@@ -185,6 +185,18 @@ def test_unreadable_artifact_is_exit_2_and_keeps_the_page(pipeline, tmp_path):
     assert out.read_bytes() == before
 
 
+def test_a_truncated_run_file_is_exit_2_naming_run_install(pipeline, tmp_path):
+    study, w = pipeline
+    bad = tmp_path / "w"
+    shutil.copytree(w, bad)
+    run_file = next((bad / "install").glob("*.h5"))
+    run_file.write_bytes(run_file.read_bytes()[:1000])
+    r = run("report", "--study", study, "--workdir", bad, "--out", tmp_path / "r" / "i.html")
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    assert run_file.name in r.output and "not a readable HDF5 file" in r.output
+    assert "dlonid run-install" in r.output
+
+
 # ----------------------------------------------------------------------------- the figure data
 def test_sindy_rollout_on_the_maps_trajectory_matches_the_stage(pipeline):
     """The report's own rollout (saved model, no re-fit) of the trajectory fit-sindy rolled out

@@ -324,6 +324,17 @@ def _read_file(f: h5py.File, path: Path, made_by: str) -> tuple[dict[str, Any], 
     return attrs, arrays
 
 
+def open_hdf5(path: Path, made_by: str) -> h5py.File:
+    """``path`` opened read-only; a file HDF5 cannot open (truncated, corrupt, not HDF5) is a
+    DataError naming the command ``made_by`` that re-creates it (every reader of our HDF5
+    artifacts: datasets, run-install's run files)."""
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        raise DataError(f"{path}: not a readable HDF5 file (truncated or corrupt?): {exc}; "
+                        f"re-create it with `{made_by}`") from exc
+
+
 def read_dataset(path: Path, *, made_by: str = "dlonid collect") -> Dataset:
     """Read and validate a schema-v1 dataset.
 
@@ -343,12 +354,7 @@ def read_dataset(path: Path, *, made_by: str = "dlonid collect") -> Dataset:
     if path.is_dir():
         raise DataError(f"{path}: is a folder, not a dataset file; remove it and make the "
                         f"dataset with `{made_by}`")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise DataError(f"{path}: not a readable HDF5 file (truncated or corrupt?): {exc}; "
-                        f"re-create it with `{made_by}`") from exc
-    with f:
+    with open_hdf5(path, made_by) as f:
         attrs, arrays = _read_file(f, path, made_by)
     n_t = _integer(attrs.pop("n_terminals"))
     extra = {k: (v.decode(errors="replace") if isinstance(v, bytes) else v)

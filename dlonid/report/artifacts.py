@@ -219,12 +219,9 @@ def read_install_run(path: Path, command: str) -> InstallRecord:
     """One run file of ``run-install`` (schema ``dlonid.install`` v1)."""
     import h5py
 
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise DataError(f"{path}: not a readable HDF5 file (truncated or corrupt?): {exc}; "
-                        f"re-create it with `{command}`") from exc
-    with f:
+    from dlonid.dataset.schema import open_hdf5
+
+    with open_hdf5(path, command) as f:
         attrs = {k: _attr(v) for k, v in f.attrs.items()}
         if attrs.get("schema") != INSTALL_SCHEMA:
             raise DataError(f"{path}: not a {INSTALL_SCHEMA} file (schema attribute: "
