@@ -44,6 +44,21 @@ def png_bytes(fig, dpi: int | None = None) -> bytes:
     return buf.getvalue()
 
 
+def _labelled(ax, xlabel: str, ylabel: str) -> None:
+    """Axis labels and the light grid every figure's axes share."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, lw=0.3, alpha=0.5)
+
+
+def _finished(fig, title: str = ""):
+    """``fig`` with its title (if any) above all panels, laid out; returned."""
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
 def plot_window(recorded: np.ndarray, *others: np.ndarray | None,
                 min_pad: tuple[float, float, float] = (0.02, 0.02, 0.05)
                 ) -> np.ndarray:
@@ -132,14 +147,9 @@ def gamma_sweep_figure(series: dict[tuple[str, str], tuple[np.ndarray, np.ndarra
         if chosen is not None:
             ax.axvline(chosen, color="tab:orange", lw=1.0, ls=":",
                        label=f"chosen γ = {chosen:g}")
-        ax.set_xlabel("γ")
-        ax.set_ylabel(lab)
-        ax.grid(True, lw=0.3, alpha=0.5)
+        _labelled(ax, "γ", lab)
     axes[1].legend(fontsize=6, loc="best")
-    if title:
-        fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    return fig
+    return _finished(fig, title)
 
 
 def error_horizon_figure(curves: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]],
@@ -158,14 +168,9 @@ def error_horizon_figure(curves: dict[str, tuple[np.ndarray, np.ndarray, np.ndar
         axes[1].plot(t, ro, color=colour, lw=1.3, label=label)
     for ax, lab in zip(axes, ("mean translational error (m)", "mean rotational error (rad)"),
                        strict=True):
-        ax.set_xlabel("prediction time (s)")
-        ax.set_ylabel(lab)
-        ax.grid(True, lw=0.3, alpha=0.5)
+        _labelled(ax, "prediction time (s)", lab)
     axes[0].legend(fontsize=7, loc="upper left")
-    if title:
-        fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    return fig
+    return _finished(fig, title)
 
 
 @dataclass(frozen=True)
@@ -218,9 +223,7 @@ def install_axes(ax, scene: Scene, model: DlonModel, panel: InstallPanel,
     ax.set_xlim(limits[0], limits[1])
     ax.set_ylim(limits[2], limits[3])
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.grid(True, lw=0.3, alpha=0.5)
+    _labelled(ax, "x (m)", "y (m)")
     ax.set_title(panel.title)
 
 
@@ -234,10 +237,7 @@ def install_figure(scene: Scene, model: DlonModel, panels: list[InstallPanel],
     fig, axes = plt.subplots(1, n, figsize=(3.9 * n, 3.6), dpi=110, squeeze=False)
     for ax, panel in zip(axes[0], panels, strict=False):
         install_axes(ax, scene, model, panel, r_clear, limits)
-    if title:
-        fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    return fig
+    return _finished(fig, title)
 
 
 def install_background(scene: Scene, model: DlonModel, base: np.ndarray, q: np.ndarray,
@@ -268,9 +268,7 @@ def install_c_figure(runs: dict[str, tuple[np.ndarray, np.ndarray]], title: str 
         colour, label = MODEL_STYLE.get(model, (terminal_colour(i + 4), model))
         ax.plot(t, cc, lw=1.0, color=colour, label=label)
     ax.axhline(0.0, color="tab:red", lw=0.8, ls="--")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("c(y) (m)")
-    ax.grid(True, lw=0.3, alpha=0.5)
+    _labelled(ax, "t (s)", "c(y) (m)")
     ax.legend(fontsize=7, loc="best")
     if title:
         ax.set_title(title)
