@@ -97,7 +97,9 @@ def test_config_hash_command(tmp_path):
     assert r.output.split() == ["fit-maps", part_sha256(load_study(path), "fit-maps")]
     r = CliRunner().invoke(cli, ["config-hash", "--study", str(path), "--workdir",
                                  str(tmp_path / "w"), "--write-stamps"])
-    assert r.exit_code == 0 and len(list((tmp_path / "w" / ".stamps").iterdir())) == 5
+    assert r.exit_code == 0
+    assert sorted(p.name for p in (tmp_path / "w" / ".stamps").iterdir()) == sorted(
+        [f"{s}.sha256" for s in STAGE_NAMES] + ["needs.mk"])
     bad = write_study(tmp_path / "bad", **{"maps.n_trails": 3})
     r = CliRunner().invoke(cli, ["config-hash", "--study", str(bad)])
     assert r.exit_code == 2 and "maps.n_trails" in r.output and "Traceback" not in r.output
