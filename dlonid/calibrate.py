@@ -178,6 +178,8 @@ def behaviour(dlon: DlonConfig, problem: CalibrateProblem) -> dict[str, Any]:
     ds = assemble(job, results, {})
     r2 = r2_per_output(ds.ydot, rigid_body_rates(ds.y, ds.u, ds.held_terminal))
     trans, rot = average_r2(r2, ds.n_terminals, ds.held_terminal)
+    if ds.x is None:  # assemble keeps every trajectory's states; a dataset without is a bug
+        raise RunError("calibrate: the collected dataset has no states x")
     q = ds.x[..., 3:]
     return {"r2_trans": trans, "r2_rot": rot, "r2_per_output": r2.tolist(),
             "joint_excursion_rad": float(np.median(np.ptp(q, axis=1))),

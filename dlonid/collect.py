@@ -168,8 +168,9 @@ def simulate_trajectory(job: CollectJob, index: int) -> dict[str, np.ndarray]:
     std = np.array([c.noise.pos_std_m, c.noise.pos_std_m, c.noise.rot_std_rad])
     y = (ys + rng.normal(size=ys.shape) * std).reshape(n_sim + 1, -1)
     y_s, ydot_s, x_s = process_recording(y, x, trim, c, s.rate_hz)
-    return {"y": y_s, "ydot": ydot_s, "x": x_s, "u": u, "trim_s": np.float64(trim),
-            "traj_seed": np.uint64(seed)}
+    # the scalars as 0-d arrays, as a resumed trajectory's .npz gives them back
+    return {"y": y_s, "ydot": ydot_s, "x": x_s, "u": u, "trim_s": np.array(trim, np.float64),
+            "traj_seed": np.array(seed, np.uint64)}
 
 
 def _worker_run(job: CollectJob, index: int) -> tuple[int, dict[str, np.ndarray]]:

@@ -28,10 +28,10 @@ def progress(description: str, *, quiet: bool = False) -> Iterator[Callable[[int
                       transient=False) as bar:
             task = bar.add_task(description, total=None)
 
-            def update(done: int, total: int) -> None:
+            def draw(done: int, total: int) -> None:
                 bar.update(task, completed=done, total=total)
 
-            yield update
+            yield draw
         return
     state = {"next": 0.0, "t0": time.monotonic()}
 

@@ -332,7 +332,7 @@ class _Loop:
             between_k=np.array(self.between_k, int), between_c=np.array(self.between_c, float),
             events=self.events, finished=finished, reason=reason, n_tms=self.n_tms,
             mated=tuple(sorted(self.mated)), solver_failures=self.mpc.failures_,
-            goals={t: tuple(float(v) for v in g) for t, g in self.goals.items()},
+            goals={t: (float(g[0]), float(g[1]), float(g[2])) for t, g in self.goals.items()},
             wall_s=time.perf_counter() - wall0)
 
     def terminal_manipulation(self, t_h: int, y: np.ndarray) -> np.ndarray:

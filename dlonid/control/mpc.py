@@ -284,10 +284,11 @@ class TmMpc:
             w, ok, status, dt, n_it = None, False, "non-finite parameters", 0.0, 0
         else:
             cold = self._w is None
-            w0 = pb.cold_guess(y, self.u_prev) if cold else pb.shift(self._w, y, self.u_prev)
+            w0 = (pb.cold_guess(y, self.u_prev) if self._w is None
+                  else pb.shift(self._w, y, self.u_prev))
             iters = self.cfg.rti_cold_iters if cold else 1
             w, ok, status, dt, n_it = pb.solve(p, w0, iters)
-        if ok:
+        if ok and w is not None:  # (a successful solve always returns its w)
             plan = pb.inputs(w)
             self._w, self._plan, self._since_ok = w, plan, 0
             step = MpcStep(plan[0].copy(), True, status, dt, plan, pb.states(w),

@@ -64,7 +64,9 @@ class TrajectoryStore:
 
     def save(self, index: int, arrays: dict[str, np.ndarray]) -> None:
         with atomic_path(self._path(index)) as tmp, open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)  # a file object: np.savez would append .npz to a name
+            # a file object: np.savez would append .npz to a name. The ignore: numpy's stub
+            # types **kwds against savez's own allow_pickle: bool, which no array key names.
+            np.savez(fh, **arrays)  # type: ignore[arg-type]
 
     def load(self, index: int) -> dict[str, np.ndarray] | None:
         """The stored arrays, or None if the file is unreadable (it is then removed)."""

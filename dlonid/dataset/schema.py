@@ -351,6 +351,10 @@ def read_dataset(path: Path, *, made_by: str = "dlonid collect") -> Dataset:
     with f:
         attrs, arrays = _read_file(f, path, made_by)
     n_t = _integer(attrs.pop("n_terminals"))
+    held, rate = _integer(attrs["held_terminal"]), _real(attrs["sample_rate_hz"])
+    if n_t is None or held is None or rate is None:  # _read_file refused such files already
+        raise DataError(f"{path}: n_terminals, held_terminal or sample_rate_hz is not a "
+                        f"number; re-create it with `{made_by}`")
     extra = {k: (v.decode(errors="replace") if isinstance(v, bytes) else v)
              for k, v in attrs.items() if k not in _REQUIRED_ATTRS and k != "state_names"}
     extra = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in extra.items()}
@@ -365,8 +369,7 @@ def read_dataset(path: Path, *, made_by: str = "dlonid collect") -> Dataset:
     ds = Dataset(
         y=arrays["y"], ydot=arrays["ydot"], u=arrays["u"], t=arrays["t"],
         split=np.asarray(split, dtype=np.int8), n_terminals=n_t,
-        held_terminal=_integer(attrs["held_terminal"]),
-        sample_rate_hz=_real(attrs["sample_rate_hz"]),
+        held_terminal=held, sample_rate_hz=rate,
         output_names=_names(attrs["output_names"]), input_names=_names(attrs["input_names"]),
         x=arrays.get("x"),
         state_names=_names(attrs["state_names"]) if "state_names" in attrs else None,

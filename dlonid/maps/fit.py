@@ -14,6 +14,7 @@ import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -118,12 +119,12 @@ def _tasks(data: MapsData, cfg: MapsConfig, seed: int, maps_dir: Path) -> dict[s
     q_va, y_va = data.rows(1)
     key = study_key(cfg, seed, data.sha256())
     url = sqlite_url(maps_dir / "optuna.db")
-    common = {"storage_url": url, "trial_dir": maps_dir / "trials", "cfg": cfg, "seed": seed}
+    task = partial(TuneTask, storage_url=url, trial_dir=maps_dir / "trials", cfg=cfg, seed=seed)
     return {
-        "h": TuneTask(role="h", study_name=f"h-{key}", X=q_tr, Y=y_tr, X_val=q_va, Y_val=y_va,
-                      input_names=data.joint_names, output_names=data.y_rel_names, **common),
-        "H": TuneTask(role="H", study_name=f"H-{key}", X=y_tr, Y=q_tr, X_val=y_va, Y_val=q_va,
-                      input_names=data.y_rel_names, output_names=data.joint_names, **common),
+        "h": task(role="h", study_name=f"h-{key}", X=q_tr, Y=y_tr, X_val=q_va, Y_val=y_va,
+                  input_names=data.joint_names, output_names=data.y_rel_names),
+        "H": task(role="H", study_name=f"H-{key}", X=y_tr, Y=q_tr, X_val=y_va, Y_val=q_va,
+                  input_names=data.y_rel_names, output_names=data.joint_names),
     }
 
 
@@ -153,7 +154,7 @@ def tune_both(tasks: dict[str, TuneTask], cfg: MapsConfig, jobs: int = 1,
                 if progress is not None:
                     progress(i * total + done, 2 * total)
 
-            half = None if deadline is None else t0 + cfg.timeout_s * (i + 1) / 2
+            half = None if cfg.timeout_s is None else t0 + cfg.timeout_s * (i + 1) / 2
             run_trials(tasks[role], half, update)
     else:
         roles = [("h", "H")[i % 2] for i in range(max(jobs, 2))]

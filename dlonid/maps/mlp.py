@@ -69,6 +69,12 @@ class MapNet(nn.Module):
     input_names, output_names : column names (carried into the saved file).
     """
 
+    # the standardisation buffers (register_buffer in __init__), declared for the type checker
+    x_mean: torch.Tensor
+    x_std: torch.Tensor
+    y_mean: torch.Tensor
+    y_std: torch.Tensor
+
     def __init__(self, n_in: int, n_out: int, hidden: Sequence[int], activation: str,
                  x_mean: np.ndarray, x_std: np.ndarray, y_mean: np.ndarray, y_std: np.ndarray,
                  input_names: Sequence[str] = (), output_names: Sequence[str] = ()) -> None:

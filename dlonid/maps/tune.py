@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import optuna
@@ -216,6 +216,7 @@ def collect_result(task: TuneTask, threads: int = 1) -> TuneResult:
                if t.state in _FINISHED and t.datetime_complete and t.datetime_start]
     return TuneResult(
         study_name=task.study_name, module=net, best_number=best.number,
-        best_value=float(best.value), best_params=dict(best.params),
+        # cast: optuna types value float | None; a COMPLETE single-objective trial has one
+        best_value=float(cast(float, best.value)), best_params=dict(best.params),
         n_complete=len(complete), n_pruned=sum(t.state == TrialState.PRUNED for t in trials),
         n_failed=sum(t.state == TrialState.FAIL for t in trials), trial_seconds=seconds)

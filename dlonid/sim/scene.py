@@ -64,15 +64,18 @@ class Scene:
 
 def problem_scene(problem: ProblemConfig) -> Scene:
     """The static scene of a problem: workspace, obstacles, and receptacles with their goals."""
-    w = problem.workspace
     recs = []
     for r in problem.receptacles:
-        goal = compose(np.array(r.pose), np.array(r.offset))
-        recs.append(Receptacle(Circle(r.pose[0], r.pose[1], r.r), r.terminal,
-                               tuple(float(v) for v in goal)))
-    return Scene(workspace=Workspace(w.x_min, w.x_max, w.y_min, w.y_max),
+        x, y, th = (float(v) for v in compose(np.array(r.pose), np.array(r.offset)))
+        recs.append(Receptacle(Circle(r.pose[0], r.pose[1], r.r), r.terminal, (x, y, th)))
+    return Scene(workspace=_workspace(problem),
                  obstacles=tuple(Circle(o.x, o.y, o.r) for o in problem.obstacles),
                  receptacles=tuple(recs))
+
+
+def _workspace(problem: ProblemConfig) -> Workspace:
+    w = problem.workspace
+    return Workspace(w.x_min, w.x_max, w.y_min, w.y_max)
 
 
 def circle_rect_distance(cx: float, cy: float, centre: tuple[float, float], heading: float,
@@ -128,7 +131,8 @@ def rects_overlap(a: tuple[tuple[float, float], float, tuple[float, float]],
     return all(abs(d @ ax) < radius(a, ax) + radius(b, ax) for ax in axes)
 
 
-def _check_start(problem: ProblemConfig, model: DlonModel, scene: Scene, path: str) -> None:
+def _check_start(problem: ProblemConfig, model: DlonModel, scene: Scene, w: Workspace,
+                 path: str) -> None:
     """The DLON at its start pose: clear of every circle (true footprints) and every terminal
     inside the workspace (where SELECT can grasp it)."""
     feet = link_footprints(model, np.array(problem.initial_pose), model.rest_q)
@@ -140,10 +144,10 @@ def _check_start(problem: ProblemConfig, model: DlonModel, scene: Scene, path: s
                 raise ConfigError(f"{path}: {field_name}: overlaps the DLON's {name} at the "
                                   "start pose (initial_pose); move one of them")
     y0 = terminal_poses(model, np.array(problem.initial_pose), model.rest_q)
-    for t, ok in enumerate(scene.workspace.contains(y0[:, :2])):
+    for t, ok in enumerate(w.contains(y0[:, :2])):
         if not ok:
             raise ConfigError(f"{path}: initial_pose: terminal {t} starts at ({y0[t, 0]:.4g}, "
-                              f"{y0[t, 1]:.4g}), outside the workspace {_box(scene.workspace)}, "
+                              f"{y0[t, 1]:.4g}), outside the workspace {_box(w)}, "
                               "where it cannot be grasped; move the start or the workspace")
 
 
@@ -151,14 +155,14 @@ def _box(w: Workspace) -> str:
     return f"x in [{w.x_min:g}, {w.x_max:g}], y in [{w.y_min:g}, {w.y_max:g}]"
 
 
-def _check_receptacles(scene: Scene, path: str) -> None:
+def _check_receptacles(scene: Scene, w: Workspace, path: str) -> None:
     """Every receptacle inside the workspace, and no cylinder overlapping a receptacle's."""
     recs = scene.receptacles
     for i, r in enumerate(recs):
-        if not scene.workspace.contains(np.array([r.circle.x, r.circle.y])):
+        if not w.contains(np.array([r.circle.x, r.circle.y])):
             raise ConfigError(f"{path}: receptacles.{i}.pose: the receptacle at "
                               f"({r.circle.x:g}, {r.circle.y:g}) lies outside the workspace "
-                              f"{_box(scene.workspace)}; move it or the workspace")
+                              f"{_box(w)}; move it or the workspace")
         others = [(f"receptacles.{j}", o.circle) for j, o in enumerate(recs) if j < i]
         others += [(f"obstacles.{j}", o) for j, o in enumerate(scene.obstacles)]
         for name, c in others:
@@ -167,12 +171,13 @@ def _check_receptacles(scene: Scene, path: str) -> None:
                                   "move one of them")
 
 
-def _check_goals(problem: ProblemConfig, model: DlonModel, scene: Scene, path: str) -> None:
+def _check_goals(problem: ProblemConfig, model: DlonModel, scene: Scene, w: Workspace,
+                 path: str) -> None:
     """Every goal reachable as the controller sees it (:mod:`dlonid.control.constraints`):
     inside the workspace W the MPC keeps terminals in; clear of every obstacle and other
     receptacle by r_o + r_t + r_eps (the held terminal's c_{t,o} <= 0); its cube clear of its
     own receptacle's cylinder and of the other goals' cubes (true footprints)."""
-    recs, w = scene.receptacles, scene.workspace
+    recs = scene.receptacles
     feet = [terminal_footprint(model, r.terminal, np.array(r.goal)) for r in recs]
     for i, r in enumerate(recs):
         g, t = r.goal, r.terminal
@@ -211,7 +216,7 @@ def check_problem(problem: ProblemConfig, model: DlonModel, path: str) -> None:
         if r.terminal >= nt:
             raise ConfigError(f"{path}: receptacles.{i}.terminal: {r.terminal}, but DLON "
                               f"{model.name!r} has terminals 0..{nt - 1}")
-    scene = problem_scene(problem)
-    _check_start(problem, model, scene, path)
-    _check_receptacles(scene, path)
-    _check_goals(problem, model, scene, path)
+    scene, w = problem_scene(problem), _workspace(problem)
+    _check_start(problem, model, scene, w, path)
+    _check_receptacles(scene, w, path)
+    _check_goals(problem, model, scene, w, path)

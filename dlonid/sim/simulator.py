@@ -21,6 +21,7 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -85,7 +86,7 @@ class DlonSim:
         self.sim = sim
         self.scene = scene or Scene()
         self.dt = 1.0 / sim.rate_hz
-        self._p = None
+        self._p: Any = None  # the pybullet client (BulletClient: untyped), made by _client()
         self._body = -1
         self._hold: _Hold | None = None
         self._mated: dict[int, int] = {}

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from pysindy.optimizers import STLSQ, BaseOptimizer
@@ -51,7 +51,8 @@ def compress(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m = y.shape[1]
     if n <= p + m:
         return x, y
-    R = np.linalg.qr(np.hstack([x, y]), mode="r")
+    # cast: numpy's stub gives qr a QRResult for every mode, but mode="r" returns R alone
+    R = cast(np.ndarray, np.linalg.qr(np.hstack([x, y]), mode="r"))
     return (np.ascontiguousarray(np.vstack([R[:p, :p], np.zeros((m, p))])),
             np.ascontiguousarray(R[:, p:]))
 
@@ -135,7 +136,7 @@ def lasso(x: np.ndarray, y: np.ndarray, lam: float, start: np.ndarray | None = N
     return w, False
 
 
-class CompressedFit:
+class CompressedFit(BaseOptimizer):
     """Mixin for a pysindy optimizer: fit on the compressed problem (:func:`compress`).
 
     Every step of the optimizers here (initial least-squares guess, ridge or Lasso solves,
