@@ -760,7 +760,7 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
         name = study.config.name
         model = build_model(dlon, 1 / study.config.sim.rate_hz)
         title = f"study {study.config.name}: DLON {dlon.name}"
-    else:
+    elif dlon_name:  # (exactly one of the three is given)
         dlon, _ = load_dlon(dlon_name)
         model, pose, name = build_model(dlon, 1 / 240), np.zeros(3), dlon.name
         title = f"DLON {dlon.name}"
