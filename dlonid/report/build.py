@@ -16,7 +16,8 @@ import numpy as np
 
 from dlonid.atomic import write_bytes, write_csv
 from dlonid.paths import check_final_paths
-from dlonid.report import tables as T
+from dlonid.report import cells as C
+from dlonid.report import sindy_tables, tables
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
 from dlonid.report.install import install_section
 from dlonid.report.page import Figure, Report, Section, Text, stage_section
@@ -81,12 +82,12 @@ def trajectory_section(a: Artifacts, study: str, wd: str | None) -> Section:
                          f"re-run `{_cmd('fit-maps', study, wd)}`.")
         return sec
     else:
-        s = a.sindy
+        s, ro = a.sindy, a.sindy.rollout
         index = int(get(s.metrics, "rollout.trajectory", -1))
         free = get(s.metrics, "rigid_body.free_terminals") or [1]
         terminal = int(free[0])
-        t = s.rollout["t"]
-        rec = np.column_stack([s.rollout[f"{c}{terminal}"] for c in ("x", "y", "theta")])
+        t = ro["t"]
+        rec = np.column_stack([ro[f"{c}{terminal}"] for c in ("x", "y", "theta")])
         recon, roll = None, _sindy_frame_rollout(a, index, terminal)
         src = "fit-sindy's rollout trajectory"
         sec.notes.append("ĥ(Ĥ(y)) is missing: not run yet: `"
@@ -117,9 +118,9 @@ def sindy_section(a: Artifacts, study: str, wd: str | None) -> Section:
                         a.sindy is not None, ["fit-sindy"], study, wd)
     if a.sindy is None:
         return sec
-    sec.blocks += [T.sindy_summary(a.sindy), T.sindy_c_estimates(a.sindy)]
+    sec.blocks += [sindy_tables.sindy_summary(a.sindy), sindy_tables.sindy_c_estimates(a.sindy)]
     if a.sindy.features:
-        sec.blocks.append(T.sindy_coefficients(a.sindy))
+        sec.blocks.append(sindy_tables.sindy_coefficients(a.sindy))
     if a.sindy.equations:
         sec.blocks.append(Text(a.sindy.equations, pre=True, title="equations.txt"))
     return sec
@@ -133,7 +134,7 @@ def composite_section(a: Artifacts, study: str, wd: str | None) -> Section:
     if a.composite is None:
         return sec
     m = a.composite.metrics
-    sec.blocks.append(T.table2(a))
+    sec.blocks.append(tables.table2(a))
     sw = a.composite.gamma_sweep
     if sw is not None and "gamma" in sw:
         series, refs = {}, {}
@@ -223,7 +224,7 @@ def provenance_section(a: Artifacts, current: dict[str, Any] | None, study_dir: 
     import json
 
     sec = Section("provenance", "Provenance")
-    cols = [T.Column(x, k) for x, k in (
+    cols = [C.Column(x, k) for x, k in (
         ("stage", "stage"), ("status", "status"), ("created (UTC)", "created_utc"),
         ("dlonid", "dlonid_version"), ("git commit", "git_commit"), ("seed", "seed"),
         ("config SHA-256", "config_sha256"), ("stage-config SHA-256", "part_sha256"),
@@ -232,14 +233,14 @@ def provenance_section(a: Artifacts, current: dict[str, Any] | None, study_dir: 
     for s in STAGES:
         p = _prov(a, s.name)
         if p is None:
-            rows.append([T.text(s.name, "mono"), T.Cell("not run yet", cls="notrun"),
-                         *[T.Cell(T.MISSING, value="") for _ in range(8)]])
+            rows.append([C.text(s.name, "mono"), C.Cell("not run yet", cls="notrun"),
+                         *[C.Cell(C.MISSING, value="") for _ in range(8)]])
             continue
         rec = recorded_config(a.workdir, s.name)
         norm = normalise_resolved(rec) if rec else None
         part = _part_sha(norm, s.name, study_dir) if norm else ""
         if not part or current is None:
-            match = T.MISSING
+            match = C.MISSING
         else:
             match = "yes" if part == _part_sha(current, s.name, study_dir) else "no: re-run it"
         pv = p.get("package_versions")
@@ -252,25 +253,25 @@ def provenance_section(a: Artifacts, current: dict[str, Any] | None, study_dir: 
             versions[s.name] = pv
         sha = str(p.get("config_sha256", ""))
         rows.append([
-            T.text(s.name, "mono"), T.Cell("ran"), T.Cell(str(p.get("created_utc", T.MISSING))),
-            T.Cell(str(p.get("dlonid_version", T.MISSING))),
-            T.Cell(str(p.get("git_commit", "")) or T.MISSING, cls="mono"),
-            T.Cell(str(p.get("seed", T.MISSING))),
-            T.Cell(sha[:12] or T.MISSING, value=sha, cls="mono", title=sha),
-            T.Cell(part[:12] or T.MISSING, value=part, cls="mono", title=part),
-            T.Cell(match, cls="dnf" if match.startswith("no") else ""),
-            T.cell(p.get("wall_time_s"), lambda v: T.fixed(v, 1))])
-    sec.blocks.append(T.Table("table-provenance", "Stages and their provenance", cols, rows, [
+            C.text(s.name, "mono"), C.Cell("ran"), C.Cell(str(p.get("created_utc", C.MISSING))),
+            C.Cell(str(p.get("dlonid_version", C.MISSING))),
+            C.Cell(str(p.get("git_commit", "")) or C.MISSING, cls="mono"),
+            C.Cell(str(p.get("seed", C.MISSING))),
+            C.Cell(sha[:12] or C.MISSING, value=sha, cls="mono", title=sha),
+            C.Cell(part[:12] or C.MISSING, value=part, cls="mono", title=part),
+            C.Cell(match, cls="dnf" if match.startswith("no") else ""),
+            C.cell(p.get("wall_time_s"), lambda v: C.fixed(v, 1))])
+    sec.blocks.append(C.Table("table-provenance", "Stages and their provenance", cols, rows, [
         "Config SHA-256: of the resolved study the artifact records. Stage-config SHA-256: of "
         "the part of it that stage reads (what the Make stamps key on; for run-install without "
         "the problem files, which each run file records as its problem config); 'matches' "
         "compares it with the study file as it is now. Wall time: of the stage's last run."]))
     pkgs = sorted({k for v in versions.values() for k in v})
     if pkgs:
-        cols = [T.Column("package", "package")] + [T.Column(s, s) for s in versions]
-        rows = [[T.text(k, "mono")] + [T.Cell(str(versions[s].get(k, T.MISSING)))
+        cols = [C.Column("package", "package")] + [C.Column(s, s) for s in versions]
+        rows = [[C.text(k, "mono")] + [C.Cell(str(versions[s].get(k, C.MISSING)))
                                        for s in versions] for k in pkgs]
-        sec.blocks.append(T.Table("table-packages", "Package versions per stage", cols, rows))
+        sec.blocks.append(C.Table("table-packages", "Package versions per stage", cols, rows))
     return sec
 
 
@@ -300,7 +301,7 @@ def build_report(workdir: Path, study_name: str, description: str = "",
     if a.maps is None and a.sindy is None:
         t1.commands = [_cmd("fit-maps", study_name, wd), _cmd("fit-sindy", study_name, wd)]
     else:
-        t1.blocks.append(T.table1(a))
+        t1.blocks.append(tables.table1(a))
         for stage, art in (("fit-maps", a.maps), ("fit-sindy", a.sindy)):
             if art is None:
                 t1.notes.append(f"Rows of {stage}: not run yet: `{_cmd(stage, study_name, wd)}`")
@@ -325,7 +326,7 @@ def render_html(report: Report) -> str:
     env = jinja2.Environment(loader=jinja2.PackageLoader("dlonid.report", "templates"),
                              autoescape=True, trim_blocks=True, lstrip_blocks=True,
                              keep_trailing_newline=True, undefined=jinja2.StrictUndefined)
-    env.tests["instanceof_table"] = lambda b: isinstance(b, T.Table)
+    env.tests["instanceof_table"] = lambda b: isinstance(b, C.Table)
     env.tests["instanceof_figure"] = lambda b: isinstance(b, Figure)
     return env.get_template("index.html.j2").render(report=report)
 

@@ -180,7 +180,7 @@ class InstallPanel:
 
     title: str
     y: np.ndarray
-    held: np.ndarray | None
+    held: np.ndarray
     start_base: np.ndarray
     start_q: np.ndarray
     end_base: np.ndarray | None = None

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,6 +21,11 @@ from dlonid.report import tables as T
 from dlonid.report.artifacts import Artifacts, InstallRecord, install_entries
 from dlonid.report.page import Figure, stage_section
 from dlonid.report.page import stage_command as _cmd
+
+if TYPE_CHECKING:
+    from dlonid.report.figures import InstallPanel
+    from dlonid.sim.model import DlonModel
+    from dlonid.sim.scene import Scene
 
 log = logging.getLogger("dlonid")
 
@@ -77,18 +82,94 @@ def _shape(run: InstallRecord) -> tuple[np.ndarray, np.ndarray] | None:
     return None
 
 
-def install_section(a: Artifacts, study: str, wd: str | None, study_dir: Path | None,
-                    gifs: bool = True) -> Any:
+def _label(run: InstallRecord) -> str:
+    return T.INSTALL_MODEL_LABELS.get(run.model, run.model)
+
+
+def _panels(runs: list[InstallRecord], start_base: np.ndarray, start_q: np.ndarray,
+            no_shape: list[str]) -> list[InstallPanel]:
+    """One :class:`~dlonid.report.figures.InstallPanel` per run (its recorded shape at the
+    start and end when the run file has one, else the problem's start); the keys of runs
+    without a shape are appended to ``no_shape``."""
+    from dlonid.report.figures import InstallPanel
+
+    panels = []
+    for run in runs:
+        y = np.asarray(run.arrays["y"], float)
+        held = np.asarray(run.arrays.get("held", np.full(len(y), -1)), int)
+        shape = _shape(run)
+        if shape is None:
+            no_shape.append(run.key)
+        ok = bool(run.attrs.get("finished"))
+        panels.append(InstallPanel(
+            title=f"{_label(run)}: {'installed' if ok else 'did not finish'}",
+            y=y, held=held, start_base=shape[0][0] if shape else start_base,
+            start_q=shape[1][0] if shape else start_q,
+            end_base=shape[0][-1] if shape else None, end_q=shape[1][-1] if shape else None))
+    return panels
+
+
+def _problem_figures(prob: str, runs: list[InstallRecord], panels: list[InstallPanel],
+                     scene: Scene, model: DlonModel, r_clear: float, dlon_name: str
+                     ) -> list[Figure]:
+    """The problem from above with every run (paper Fig. 4) and c(y) over each run."""
+    from dlonid.report.figures import install_c_figure, install_figure, png_bytes
+
+    fig = install_figure(scene, model, panels, r_clear=r_clear,
+                         title=f"problem {prob} (DLON {dlon_name})")
+    top = Figure(
+        f"fig-install-{prob}", f"Problem {prob} from above: workspace (yellow), obstacles "
+        "(grey), receptacles and goals (dashed squares) in their terminal's colour, "
+        "clearance rings r_o + r_t + r_ε (dotted); the DLON at the start (faded) and at the "
+        "end, and each terminal's path (thick while held).", "image/png", png_bytes(fig),
+        alt=f"problem {prob}")
+    c_runs = {r.model: (np.asarray(r.arrays["t"], float),
+                        np.asarray(r.arrays.get("c", np.full(len(r.arrays["t"]), np.nan)),
+                                   float)) for r in runs}
+    fig = install_c_figure(c_runs, title=f"{prob}: c(y) over the run")
+    c = Figure(f"fig-install-c-{prob}", f"Problem {prob}: c(y) over free "
+               "terminals at every control sample (positive: violation).",
+               "image/png", png_bytes(fig), alt=f"c(y) of {prob}")
+    return [top, c]
+
+
+def _run_animations(prob: str, runs: list[InstallRecord], panels: list[InstallPanel],
+                    scene: Scene, model: DlonModel, r_clear: float) -> list[Figure]:
+    """One GIF per run (at most :data:`MAX_FRAMES` frames), all on the same axes limits; the
+    cable drawn when the run file records its shape."""
     from dlonid.report.animate import Frames, frame_indices, gif_bytes
     from dlonid.report.draw import cable_segments
-    from dlonid.report.figures import (
-        InstallPanel,
-        bounds,
-        install_background,
-        install_c_figure,
-        install_figure,
-        png_bytes,
-    )
+    from dlonid.report.figures import bounds, install_background
+
+    out = []
+    limits = bounds(scene, np.concatenate([p.y[..., :2].reshape(-1, 2) for p in panels]))
+    for run, panel in zip(runs, panels, strict=True):
+        t = np.asarray(run.arrays["t"], float)
+        idx = frame_indices(t.size, MAX_FRAMES)
+        shape = _shape(run)
+        cables = None
+        if shape is not None:
+            cables = np.stack([cable_segments(model, shape[0][i], shape[1][i]) for i in idx])
+        frames = Frames(t=t[idx], y=panel.y[idx], held=panel.held[idx],
+                        mated=_mated(run, t.size, model.n_terminals)[idx],
+                        side=model.terminal_size, cables=cables)
+        bfig, ax = install_background(
+            scene, model, panel.start_base, panel.start_q, limits, r_clear=r_clear,
+            title=f"{prob}, {_label(run)}")
+        data = gif_bytes(bfig, ax, frames, trail=(t, panel.y[..., :2]))
+        out.append(Figure(
+            f"anim-install-{prob}-{run.model}", f"Animation of {prob} with the "
+            f"{run.model} model ({len(idx)} frames over {t[-1]:.1f} s of simulated time; "
+            "the held terminal outlined in red, mated ones dotted white).", "image/gif",
+            data, alt=f"animation of {prob} with {run.model}"))
+    return out
+
+
+def install_section(a: Artifacts, study: str, wd: str | None, study_dir: Path | None,
+                    gifs: bool = True) -> Any:
+    """The installation section: Table III, then per problem its top view with every model's
+    run, c(y) over time and (``gifs``) one animation per run; a problem whose config cannot be
+    read is named in a note, not drawn."""
     from dlonid.sim.model import build_model
     from dlonid.sim.scene import problem_scene
 
@@ -105,7 +186,7 @@ def install_section(a: Artifacts, study: str, wd: str | None, study_dir: Path | 
     for p, m, _ in install_entries(inst.metrics):
         if f"{p}.{m}" in inst.runs:
             by_problem.setdefault(p, []).append(inst.runs[f"{p}.{m}"])
-    no_shape = []
+    no_shape: list[str] = []
     for prob, runs in by_problem.items():
         try:
             problem, dlon, _src = _problem_and_dlon(runs[0], study_dir)
@@ -115,59 +196,10 @@ def install_section(a: Artifacts, study: str, wd: str | None, study_dir: Path | 
         model = build_model(dlon, 1.0 / 240.0)
         scene = problem_scene(problem)
         r_clear = problem.r_t + problem.r_eps
-        start_base, start_q = np.asarray(problem.initial_pose, float), model.rest_q
-        panels = []
-        for run in runs:
-            y = np.asarray(run.arrays["y"], float)
-            held = np.asarray(run.arrays.get("held", np.full(len(y), -1)), int)
-            shape = _shape(run)
-            if shape is None:
-                no_shape.append(run.key)
-            ok = bool(run.attrs.get("finished"))
-            panels.append(InstallPanel(
-                title=f"{T.INSTALL_MODEL_LABELS.get(run.model, run.model)}: "
-                      f"{'installed' if ok else 'did not finish'}",
-                y=y, held=held, start_base=shape[0][0] if shape else start_base,
-                start_q=shape[1][0] if shape else start_q,
-                end_base=shape[0][-1] if shape else None, end_q=shape[1][-1] if shape else None))
-        fig = install_figure(scene, model, panels, r_clear=r_clear,
-                             title=f"problem {prob} (DLON {dlon.name})")
-        sec.blocks.append(Figure(
-            f"fig-install-{prob}", f"Problem {prob} from above: workspace (yellow), obstacles "
-            "(grey), receptacles and goals (dashed squares) in their terminal's colour, "
-            "clearance rings r_o + r_t + r_ε (dotted); the DLON at the start (faded) and at the "
-            "end, and each terminal's path (thick while held).", "image/png", png_bytes(fig),
-            alt=f"problem {prob}"))
-        c_runs = {r.model: (np.asarray(r.arrays["t"], float),
-                            np.asarray(r.arrays.get("c", np.full(len(r.arrays["t"]), np.nan)),
-                                       float)) for r in runs}
-        fig = install_c_figure(c_runs, title=f"{prob}: c(y) over the run")
-        sec.blocks.append(Figure(f"fig-install-c-{prob}", f"Problem {prob}: c(y) over free "
-                                 "terminals at every control sample (positive: violation).",
-                                 "image/png", png_bytes(fig), alt=f"c(y) of {prob}"))
-        if not gifs:
-            continue
-        limits = bounds(scene, np.concatenate([p.y[..., :2].reshape(-1, 2) for p in panels]))
-        for run, panel in zip(runs, panels, strict=True):
-            t = np.asarray(run.arrays["t"], float)
-            idx = frame_indices(t.size, MAX_FRAMES)
-            shape = _shape(run)
-            cables = None
-            if shape is not None:
-                cables = np.stack([cable_segments(model, shape[0][i], shape[1][i])
-                                   for i in idx])
-            frames = Frames(t=t[idx], y=panel.y[idx], held=panel.held[idx],
-                            mated=_mated(run, t.size, model.n_terminals)[idx],
-                            side=model.terminal_size, cables=cables)
-            bfig, ax = install_background(
-                scene, model, panel.start_base, panel.start_q, limits, r_clear=r_clear,
-                title=f"{prob}, {T.INSTALL_MODEL_LABELS.get(run.model, run.model)}")
-            data = gif_bytes(bfig, ax, frames, trail=(t, panel.y[..., :2]))
-            sec.blocks.append(Figure(
-                f"anim-install-{prob}-{run.model}", f"Animation of {prob} with the "
-                f"{run.model} model ({len(idx)} frames over {t[-1]:.1f} s of simulated time; "
-                "the held terminal outlined in red, mated ones dotted white).", "image/gif",
-                data, alt=f"animation of {prob} with {run.model}"))
+        panels = _panels(runs, np.asarray(problem.initial_pose, float), model.rest_q, no_shape)
+        sec.blocks += _problem_figures(prob, runs, panels, scene, model, r_clear, dlon.name)
+        if gifs:
+            sec.blocks += _run_animations(prob, runs, panels, scene, model, r_clear)
     if no_shape:
         sec.notes.append("The run files record terminal poses only, not the cable's joint "
                          "angles: the DLON's shape is drawn at the start (rest shape at the "

@@ -10,7 +10,7 @@ from typing import Any
 
 from dlonid import __version__
 from dlonid.errors import command_hint
-from dlonid.report import tables as T
+from dlonid.report import cells as C
 
 
 @dataclass(frozen=True)
@@ -56,8 +56,8 @@ class Report:
     version: str = __version__
 
     @property
-    def tables(self) -> list[T.Table]:
-        return [b for s in self.sections for b in s.blocks if isinstance(b, T.Table)]
+    def tables(self) -> list[C.Table]:
+        return [b for s in self.sections for b in s.blocks if isinstance(b, C.Table)]
 
 
 def stage_command(stage: str, study: str, workdir: str | None) -> str:
