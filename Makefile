@@ -108,8 +108,11 @@ test: $(INSTALLED)
 test-slow: $(INSTALLED)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m slow
 
+# ruff, then mypy on dlonid/ ([tool.mypy] in pyproject.toml: the pydantic plugin, stubs for
+# pandas, scipy and PyYAML); either failing fails the target, and so CI (.ci/run).
 lint: $(INSTALLED)
 	$(BIN)/ruff check .
+	$(BIN)/mypy dlonid
 
 bench: $(INSTALLED)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_sim.py
