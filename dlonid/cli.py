@@ -760,7 +760,7 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
         name = study.config.name
         model = sim_model(dlon, study.config.sim)
         title = f"study {study.config.name}: DLON {dlon.name}"
-    else:
+    elif dlon_name:  # (exactly one of the three is given)
         dlon, _ = load_dlon(dlon_name)
         model, pose, name = sim_model(dlon), np.zeros(3), dlon.name
         title = f"DLON {dlon.name}"
