@@ -138,3 +138,72 @@ def compare_dirs(ref: Path, got: Path, only: str = "") -> str | None:
         if d:
             return f"{p}: {d}"
     return None
+
+
+def h5_max_diffs(a: Path, b: Path) -> dict[str, float | str]:
+    """Per dataset of two HDF5 files: the largest absolute difference (NaN equal to NaN), or
+    "differs" / "missing" for non-float or absent datasets; equal ones are left out."""
+    import h5py
+
+    out: dict[str, float | str] = {}
+    with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb:
+        for k, d in fa.items():
+            if not isinstance(d, h5py.Dataset) or k == "solve_ms":  # wall time
+                continue
+            if k not in fb:
+                out[k] = "missing"
+                continue
+            x, y = d[()], fb[k][()]
+            if np.shape(x) != np.shape(y):
+                out[k] = "differs"
+            elif np.asarray(x).dtype.kind == "f":
+                x, y = np.asarray(x, float), np.asarray(y, float)
+                same = (x == y) | (np.isnan(x) & np.isnan(y))  # equal infinities included
+                finite = np.isfinite(x) & np.isfinite(y)
+                if (~same & ~finite).any():
+                    out[k] = "differs"  # a non-finite value where the other has another
+                elif not same.all():
+                    out[k] = float(np.abs(x[finite] - y[finite]).max())
+            elif not np.array_equal(x, y):
+                out[k] = "differs"
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python probes/compare.py REF GOT``: every result file of work directory REF against
+    GOT (same rules as :func:`compare_dirs`); run files' arrays with their largest difference.
+    Exit 0 when all equal, 1 otherwise."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("ref", type=Path)
+    ap.add_argument("got", type=Path)
+    ns = ap.parse_args(argv)
+    files = sorted(str(p.relative_to(ns.ref)) for p in ns.ref.rglob("*") if p.is_file())
+    files = [f for f in files if not SKIP.search(f) and ".tmp-" not in f]
+    extra = sorted(str(p.relative_to(ns.got)) for p in ns.got.rglob("*") if p.is_file()
+                   and not SKIP.search(str(p.relative_to(ns.got)))
+                   and not (ns.ref / p.relative_to(ns.got)).exists())
+    bad = 0
+    for f in files:
+        if not (ns.got / f).exists():
+            print(f"{f}: missing", flush=True)
+            bad += 1
+            continue
+        d = compare_file(ns.ref / f, ns.got / f)
+        if d and f.endswith(".h5"):
+            d = f"{d}; max |diff|: " + ", ".join(
+                f"{k} {v:.2e}" if isinstance(v, float) else f"{k} {v}"
+                for k, v in h5_max_diffs(ns.ref / f, ns.got / f).items())
+        print(f"{f}: {d or 'equal'}")
+        bad += bool(d)
+    for f in extra:
+        print(f"{f}: only in {ns.got}")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    raise SystemExit(main())

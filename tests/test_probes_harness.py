@@ -73,3 +73,26 @@ def test_compare_ignores_wall_time_but_not_results(tmp_path):
     assert "trans_err_m" in compare_dirs(a, b, "maps")
     (b / "maps" / "extra.csv").write_text("x\n")
     assert "extra" in compare_dirs(a, b, "maps")
+
+
+def test_compare_main_reports_each_arrays_largest_difference(tmp_path, capsys):
+    """``python probes/compare.py REF GOT`` (the before/after check of a refactor, recorded in
+    docs/notes): equal files say so, a run file's arrays give their largest difference, a
+    changed non-finite value is "differs", and wall times are not compared."""
+    import h5py
+    import numpy as np
+
+    from probes.compare import main
+
+    for root, dy, c_last in ((tmp_path / "a", 0.0, np.inf), (tmp_path / "b", 3e-7, np.nan)):
+        (root / "install").mkdir(parents=True)
+        (root / "install" / "metrics.json").write_text('{"x": 1, "wall_time_s": 2}')
+        with h5py.File(root / "install" / "p.rigid.h5", "w") as f:
+            f["y"] = np.array([0.0, 1.0 + dy, np.nan])
+            f["c"] = np.array([-1.0, c_last])
+            f["solve_ms"] = np.random.default_rng().random(2)
+    assert main([str(tmp_path / "a"), str(tmp_path / "b")]) == 1
+    out = capsys.readouterr().out
+    assert "install/metrics.json: equal" in out
+    line = next(ln for ln in out.splitlines() if ln.startswith("install/p.rigid.h5"))
+    assert "y 3.00e-07" in line and "c differs" in line and "solve_ms" not in line
