@@ -4,6 +4,8 @@ states the targets, the values reached, the seed and the command), ``metrics.jso
 
 from __future__ import annotations
 
+import logging
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -14,7 +16,11 @@ from optuna.trial import TrialState
 
 from dlonid.atomic import write_csv, write_json, write_text
 from dlonid.calibrate import CalibrateResult
+from dlonid.config import CalibrateConfig, DlonConfig, Study
 from dlonid.paths import check_final_paths
+from dlonid.stages import StageOptions
+
+log = logging.getLogger("dlonid.calibrate")
 
 TRIAL_COLUMNS = ("number", "state", "value", "feasible", "r2_trans", "r2_rot",
                  "joint_excursion_rad", "stdlo_worst_m", "seconds_total", "reason")
@@ -133,3 +139,73 @@ def write_outputs(result: CalibrateResult, folder: Path, command: str,
     write_csv(folder / "trials.csv", trials_frame(result))
     write_json(folder / "metrics.json", metrics(result, command))
     return path
+
+
+# ----------------------------------------------------------------------------- the stage
+@dataclass(frozen=True)
+class CalibrateOptions(StageOptions):
+    """What ``dlonid calibrate`` takes besides the study.
+
+    Attributes
+    ----------
+    settings : the calibration settings (:func:`dlonid.calibrate.load_config`: targets,
+        search ranges, protocol) [default: the defaults].
+    dlon : the base DLON (loaded) [default: the study's].
+    out : also write the calibrated DLON here.
+    command : the command line recorded in the DLON's header and metrics.json.
+    """
+
+    settings: CalibrateConfig | None = None
+    dlon: DlonConfig | None = None
+    out: Path | None = None
+    command: str = "dlonid calibrate"
+
+
+@dataclass
+class CalibrateStageResult:
+    """The calibration's outcome (:class:`CalibrateResult`) and the command to record."""
+
+    calibration: CalibrateResult
+    command: str
+    out: Path | None = None
+    path: Path | None = None  # the DLON file write() wrote in the work directory
+
+    def write(self, workdir: Path) -> Path:
+        """``WORKDIR/calibrate/``: ``<name>.yaml`` (and ``out``), trials.csv, metrics.json."""
+        self.path = write_outputs(self.calibration, Path(workdir) / "calibrate", self.command,
+                                  self.out)
+        return self.path
+
+    def summary(self) -> str:
+        r = self.calibration
+        b, t = r.best, r.problem.cfg.targets
+        return (f"wrote {self.path}{f' and {self.out}' if self.out else ''}: trial "
+                f"{b['number']}, R² {b['r2_trans']:.4f} / {b['r2_rot']:.4f} (targets "
+                f"{t.r2_trans:g} / {t.r2_rot:g}), joint excursion "
+                f"{b['joint_excursion_rad']:.4f} rad, StDLO worst "
+                f"{1e3 * b['stdlo_worst_m']:.2f} mm")
+
+
+def run_calibrate(study: Study, workdir: Path, options: CalibrateOptions
+                  ) -> CalibrateStageResult:
+    """Search the base DLON's material for the targets (resuming
+    ``WORKDIR/calibrate/optuna.db``) and write ``WORKDIR/calibrate/``."""
+    from dlonid.calibrate import CalibrateProblem, calibrate, load_config, protocol_collect
+    from dlonid.paths import check_output_dir
+    from dlonid.progress import progress
+
+    cfg = options.settings if options.settings is not None else load_config(None, {})
+    base = options.dlon if options.dlon is not None else study.dlon
+    problem = CalibrateProblem(base=base, sim=study.config.sim,
+                               collect=protocol_collect(study.config.collect, cfg), cfg=cfg)
+    folder = check_output_dir(Path(workdir)) / "calibrate"
+    # before the first trial, not after an hour of them
+    check_final_paths(calibrate_files(folder, cfg.name or f"{base.name}_cal", options.out))
+    log.info("calibrating %s for R² %g / %g on %d trajectories x %g s per trial, %d trials, "
+             "in %s", base.name, cfg.targets.r2_trans, cfg.targets.r2_rot,
+             problem.collect.n_trajectories, problem.collect.duration_s, cfg.n_trials, folder)
+    with progress("calibrate trials", quiet=options.quiet) as update:
+        calibration = calibrate(problem, folder, progress=update)
+    result = CalibrateStageResult(calibration, options.command, options.out)
+    result.write(workdir)
+    return result

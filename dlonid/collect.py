@@ -18,12 +18,15 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
+from dlonid.atomic import write_json
 from dlonid.config import CollectConfig, DlonConfig, SimConfig, Study, config_sha256
 from dlonid.dataset import (
     INPUT_NAMES,
@@ -32,11 +35,17 @@ from dlonid.dataset import (
     TrajectoryStore,
     assign_splits,
     output_names,
+    write_dataset,
 )
 from dlonid.errors import ConfigError
 from dlonid.executor import open_executor
+from dlonid.locks import exclusive
+from dlonid.paths import check_final_paths, check_output_dir
+from dlonid.progress import progress as progress_lines
+from dlonid.provenance import provenance
 from dlonid.sim.model import build_model
 from dlonid.sim.simulator import DlonSim
+from dlonid.stages import StageOptions
 
 log = logging.getLogger(__name__)
 
@@ -255,3 +264,75 @@ def collect(study: Study, store: TrajectoryStore, *, jobs: int = 1,
     run_trajectories(job, [i for i in range(n) if i not in results], jobs, on_done,
                      executor=executor, scheduler=scheduler)
     return assemble(job, results, attrs or {})
+
+
+# ----------------------------------------------------------------------------- the stage
+@dataclass(frozen=True)
+class CollectOptions(StageOptions):
+    """What ``dlonid collect`` takes besides the study (:mod:`dlonid.stages`).
+
+    Attributes
+    ----------
+    executor, scheduler : where the trajectories run (:func:`dlonid.executor.open_executor`).
+    """
+
+    executor: str = "local"
+    scheduler: str | None = None
+
+
+@dataclass
+class CollectResult:
+    """The collected dataset and the run's record (``collect.json``)."""
+
+    dataset: Dataset
+    seed: int
+    jobs: int
+    wall_s: float
+    path: Path | None = None  # where write() put the dataset
+
+    def write(self, workdir: Path) -> Path:
+        """``WORKDIR/dataset.h5`` (the artifact) and ``WORKDIR/collect.json``."""
+        ds = self.dataset
+        self.path = path = Path(workdir) / "dataset.h5"
+        write_dataset(path, ds)
+        write_json(Path(workdir) / "collect.json", {
+            "dataset": str(path), "n_trajectories": ds.n_trajectories, "n_steps": ds.n_steps,
+            "n_terminals": ds.n_terminals, "split_counts": [int((ds.split == s).sum())
+                                                             for s in range(3)],
+            "wall_time_s": round(self.wall_s, 2), "jobs": self.jobs,
+            "config_sha256": ds.attrs["config_sha256"], "seed": self.seed,
+        })
+        return path
+
+    def summary(self) -> str:
+        ds = self.dataset
+        return (f"wrote {self.path}: {ds.n_trajectories} trajectories x {ds.n_steps} samples "
+                f"at {ds.sample_rate_hz:g} Hz ({self.wall_s:.1f} s)")
+
+
+def run_collect(study: Study, workdir: Path, options: CollectOptions) -> CollectResult:
+    """The collect stage: simulate the study's trajectories (resuming from
+    ``WORKDIR/.collect-partial/``) and write ``dataset.h5`` and ``collect.json``, under the
+    work directory's collect lock (one collect per work directory)."""
+    cfg = study.config
+    out = check_output_dir(Path(workdir))
+    job = CollectJob(study.dlon, cfg.sim, cfg.collect, cfg.seed)
+    decimation(cfg.sim.rate_hz, cfg.collect.sample_rate_hz)
+    check_size(job, cfg.collect.jobs, str(study.path))
+    check_final_paths([out / "dataset.h5", out / "collect.json"])
+    with exclusive(out / ".collect.lock", "collect"):
+        store = TrajectoryStore(out / ".collect-partial", job.key()).open()
+        where = (f"{cfg.collect.jobs} process(es)" if options.executor == "local" else
+                 f"Dask at {options.scheduler}" if options.scheduler else
+                 f"a local Dask cluster of {cfg.collect.jobs} worker(s)")
+        log.info("collecting %d trajectories of %s (%s) on %s into %s",
+                 cfg.collect.n_trajectories, study.dlon.name, study.path, where, out)
+        t0 = time.monotonic()
+        with progress_lines("collect", quiet=options.quiet) as update:
+            ds = collect(study, store, jobs=cfg.collect.jobs, progress=update,
+                         attrs=provenance(study.resolved(), cfg.seed, study=cfg.name),
+                         executor=options.executor, scheduler=options.scheduler)
+        result = CollectResult(ds, cfg.seed, cfg.collect.jobs, time.monotonic() - t0)
+        result.write(out)
+        store.remove()  # after the dataset is in place: an interruption keeps the store
+    return result

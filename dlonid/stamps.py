@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,27 +31,11 @@ from dlonid.config import (
 )
 from dlonid.errors import DlonidError
 from dlonid.paths import make_dir
+from dlonid.stages import STAGES as ALL_STAGES
+from dlonid.stages import Stage
 
-
-@dataclass(frozen=True)
-class Stage:
-    """One pipeline stage: its CLI command, its output folder and its finished-marker file."""
-
-    name: str
-    command: str
-    artifact: str  # relative to the work directory; written last by the stage
-
-    def cli(self, study: str) -> str:
-        return f"dlonid {self.command} --study {study}"
-
-
-STAGES: tuple[Stage, ...] = (
-    Stage("collect", "collect", "dataset.h5"),
-    Stage("fit-maps", "fit-maps", "maps/metrics.json"),
-    Stage("fit-sindy", "fit-sindy", "sindy/metrics.json"),
-    Stage("eval-composite", "eval-composite", "composite/metrics.json"),
-    Stage("run-install", "run-install", "install/metrics.json"),
-)
+# The stages with a Make stamp, from the one list of stages (dlonid/stages.py).
+STAGES: tuple[Stage, ...] = tuple(s for s in ALL_STAGES if s.stamped)
 STAGE_NAMES = tuple(s.name for s in STAGES)
 
 # Settings that cannot change a stage's results (collect is bit-identical whatever --jobs).
