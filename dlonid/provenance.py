@@ -61,3 +61,11 @@ def provenance(config: dict[str, Any], seed: int, **extra: Any) -> dict[str, Any
         "package_versions": package_versions(),
         **extra,
     }
+
+
+def dataset_provenance(study: Any, path: Path, ds: Any, **extra: Any) -> dict[str, Any]:
+    """Provenance of a stage that read the dataset ``ds`` at ``path`` (a loaded
+    :class:`~dlonid.config.Study`): also the dataset's path and its config's SHA-256."""
+    return provenance(study.resolved(), study.config.seed, study=study.config.name,
+                      dataset=str(path), dataset_config_sha256=ds.attrs.get("config_sha256", ""),
+                      **extra)

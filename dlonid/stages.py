@@ -142,23 +142,4 @@ class StageOptions:
         return command_hint(stage, self.study_arg or study.config.name, self.workdir_arg)
 
 
-def read_input_dataset(study: Any, workdir: Path, options: StageOptions) -> tuple[Path, Any]:
-    """``WORKDIR/dataset.h5`` of the stages that start from it (fit-maps, fit-sindy,
-    eval-composite): its path and contents; a missing one names the collect command."""
-    from dlonid.dataset import read_dataset
-
-    path = Path(workdir) / "dataset.h5"
-    return path, read_dataset(path, made_by=options.hint("collect", study))
-
-
-def dataset_provenance(study: Any, path: Path, ds: Any, **extra: Any) -> dict[str, Any]:
-    """Provenance of a stage that read the dataset at ``path``."""
-    from dlonid.provenance import provenance
-
-    return provenance(study.resolved(), study.config.seed, study=study.config.name,
-                      dataset=str(path), dataset_config_sha256=ds.attrs.get("config_sha256", ""),
-                      **extra)
-
-
-__all__ = ["STAGES", "Stage", "StageOptions", "StageResult", "dataset_provenance", "get",
-           "read_input_dataset"]
+__all__ = ["STAGES", "Stage", "StageOptions", "StageResult", "get"]

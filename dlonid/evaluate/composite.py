@@ -24,7 +24,6 @@ dimensionless, equal weight); ``"fixed"`` uses ``gamma`` from the config.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -32,6 +31,7 @@ import numpy as np
 from dlonid.config import CompositeConfig
 from dlonid.dataset import Dataset
 from dlonid.errors import DataError
+from dlonid.evaluate.result import CompositeEvaluation, ModelErrors, Windows
 from dlonid.models import (
     B_rb,
     LeastSquaresModel,
@@ -43,33 +43,6 @@ from dlonid.models import (
 from dlonid.se2 import wrap_angle
 
 YdotFn = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
-
-
-@dataclass(frozen=True)
-class Windows:
-    """Prediction windows of one split (W windows, N_e fit samples, H steps, d = 3 n_t).
-
-    Attributes
-    ----------
-    traj : (W,) trajectory indices in the dataset.
-    k0 : first predicted-from sample (= N_e).
-    fit_y, fit_ydot, fit_u : (W, N_e, d), (W, N_e, d), (W, N_e, 3) samples 0 .. N_e - 1.
-    Y : (W, H + 1, d) recorded y_{k0} .. y_{k0+H}.
-    U : (W, H, 3) recorded u_{k0} .. u_{k0+H-1}.
-    """
-
-    split: str
-    traj: np.ndarray
-    k0: int
-    fit_y: np.ndarray
-    fit_ydot: np.ndarray
-    fit_u: np.ndarray
-    Y: np.ndarray
-    U: np.ndarray
-
-    @property
-    def n(self) -> int:
-        return int(self.traj.size)
 
 
 def window_sizes(cfg: CompositeConfig, sample_rate_hz: float) -> tuple[int, int]:
@@ -171,47 +144,6 @@ def pose_errors(P: np.ndarray, Y: np.ndarray, free: list[int]) -> tuple[np.ndarr
     return trans, rot
 
 
-@dataclass(frozen=True)
-class ModelErrors:
-    """One model's errors on a set of windows; trans/rot are (W, H + 1, n_free)."""
-
-    name: str
-    trans: np.ndarray
-    rot: np.ndarray
-    reduce: str = "max"
-    info: dict[str, Any] = field(default_factory=dict)
-
-    def per_step(self) -> tuple[np.ndarray, np.ndarray]:
-        """Free terminals combined per step: (W, H + 1) each."""
-        red = np.max if self.reduce == "max" else np.mean
-        return red(self.trans, axis=-1), red(self.rot, axis=-1)
-
-    def per_window(self) -> tuple[np.ndarray, np.ndarray]:
-        """Maximum over the horizon: (W,) translational m, rotational rad; inf where the
-        prediction diverged (non-finite values, e.g. a polynomial model blowing up)."""
-        tr, ro = self.per_step()
-        bad = ~(np.isfinite(tr).all(axis=1) & np.isfinite(ro).all(axis=1))
-        tr = np.where(bad, np.inf, np.where(np.isfinite(tr), tr, 0).max(axis=1))
-        ro = np.where(bad, np.inf, np.where(np.isfinite(ro), ro, 0).max(axis=1))
-        return tr, ro
-
-    def summary(self) -> dict[str, Any]:
-        """Mean and std over windows of the max errors. Diverged windows are left out of the
-        statistics and counted in ``n_diverged`` (present only when there are any)."""
-        tr, ro = self.per_window()
-        ok = np.isfinite(tr) & np.isfinite(ro)
-        out: dict[str, Any] = {}
-        if not ok.all():
-            out["n_diverged"] = int((~ok).sum())
-        tr, ro = tr[ok], ro[ok]
-        nan = float("nan")
-        out.update(trans_mean_m=float(tr.mean()) if tr.size else nan,
-                   trans_std_m=float(tr.std()) if tr.size else nan,
-                   rot_mean_rad=float(ro.mean()) if ro.size else nan,
-                   rot_std_rad=float(ro.std()) if ro.size else nan)
-        return {**out, **self.info}
-
-
 def _errors(name: str, P: np.ndarray, win: Windows, free: list[int], reduce: str,
             **info: Any) -> ModelErrors:
     trans, rot = pose_errors(P, win.Y, free)
@@ -228,85 +160,6 @@ def _score(err: ModelErrors, rigid: ModelErrors) -> float:
     s, r = err.summary(), rigid.summary()
     return (s["trans_mean_m"] / max(r["trans_mean_m"], 1e-12)
             + s["rot_mean_rad"] / max(r["rot_mean_rad"], 1e-12))
-
-
-@dataclass(frozen=True)
-class CompositeEvaluation:
-    """Result of :func:`evaluate_composite`.
-
-    Attributes
-    ----------
-    models : name -> errors on the test windows (rigid, least_squares, composite, the
-        composite with the other alpha schedule, composite_residual, sindy when given).
-    gamma, gamma_residual : the chosen gammas (convex and residual forms).
-    sweep : rows of the gamma sweep (both splits, both forms, plus rigid/LS references).
-    windows : the test windows.
-    """
-
-    models: dict[str, ModelErrors]
-    gamma: float
-    gamma_residual: float
-    N_e: int
-    H: int
-    dt: float
-    cfg: CompositeConfig
-    sweep: list[dict[str, Any]]
-    windows: Windows
-    free: list[int]
-    notes: list[str] = field(default_factory=list)
-
-    def metrics(self) -> dict[str, Any]:
-        """docs/formats.md#composite keys (``rigid``, ``least_squares``, ``composite``, ``sindy``
-        with
-        trans/rot mean/std; ``gamma``, ``n_e``, ``horizon_steps``, ``n_windows``) and more."""
-        m: dict[str, Any] = {name: e.summary() for name, e in self.models.items()}
-        c = self.cfg
-        m.update(gamma=self.gamma, gamma_residual=self.gamma_residual, gamma_rule=c.gamma_rule,
-                 alpha=self.gamma ** self.N_e, n_e=self.N_e, horizon_steps=self.H,
-                 horizon_s=self.H * self.dt, n_windows=self.windows.n, split="test",
-                 alpha_schedule=c.alpha_schedule, terminal_reduce=c.terminal_reduce,
-                 free_terminals=self.free, ls={"rcond": c.ls_rcond, "lam": c.ls_lam,
-                                               "solution": "ridge" if c.ls_lam > 0
-                                               else "minimum-norm"},
-                 composite_beats_both=self.composite_beats_both(), notes=self.notes)
-        return m
-
-    def composite_beats_both(self) -> bool:
-        s = {k: self.models[k].summary() for k in ("rigid", "least_squares", "composite")}
-        return all(s["composite"][q] < min(s["rigid"][q], s["least_squares"][q])
-                   for q in ("trans_mean_m", "rot_mean_rad"))
-
-    def window_rows(self) -> list[dict[str, Any]]:
-        """One row per (model, test window): max errors, per-terminal maxima, the input."""
-        rows = []
-        for name, e in self.models.items():
-            tr, ro = e.per_window()
-            tr_t, ro_t = e.trans.max(axis=1), e.rot.max(axis=1)
-            for i, traj in enumerate(self.windows.traj):
-                u = self.windows.U[i, 0]
-                row: dict[str, Any] = {"model": name, "trajectory": int(traj),
-                                       "k0": self.windows.k0, "trans_max_m": tr[i],
-                                       "rot_max_rad": ro[i]}
-                for j, t in enumerate(self.free):
-                    row[f"trans_max_m_t{t}"] = tr_t[i, j]
-                    row[f"rot_max_rad_t{t}"] = ro_t[i, j]
-                row.update(vx=u[0], vy=u[1], wz=u[2])
-                rows.append(row)
-        return rows
-
-    def time_rows(self) -> list[dict[str, Any]]:
-        """Error against prediction time: mean/std over test windows per model and step."""
-        rows = []
-        for name, e in self.models.items():
-            tr, ro = e.per_step()
-            ok = np.isfinite(tr).all(axis=1) & np.isfinite(ro).all(axis=1)  # as in summary()
-            tr, ro = tr[ok], ro[ok]
-            for k in range(tr.shape[1]):
-                rows.append({"model": name, "step": k, "t_s": k * self.dt,
-                             "trans_mean_m": tr[:, k].mean(), "trans_std_m": tr[:, k].std(),
-                             "rot_mean_rad": ro[:, k].mean(), "rot_std_rad": ro[:, k].std(),
-                             "n_windows": int(ok.sum())})
-        return rows
 
 
 def _predict_all(win: Windows, ds: Dataset, cfg: CompositeConfig, gammas: list[float],
@@ -338,6 +191,24 @@ def _predict_all(win: Windows, ds: Dataset, cfg: CompositeConfig, gammas: list[f
     return fixed, swept
 
 
+def _add_sweep(sweep: list[dict[str, Any]], split: str, fixed: dict[str, ModelErrors],
+               swept: dict[tuple[str, float], ModelErrors]) -> dict[str, dict[float, float]]:
+    """Append the sweep's rows of one split to ``sweep`` (the rigid and least-squares
+    references, then the composite at every gamma of both forms); the composites' scores by
+    form and gamma."""
+    scores: dict[str, dict[float, float]] = {"convex": {}, "residual": {}}
+    for name in ("rigid", "least_squares"):
+        sweep.append({"split": split, "model": name, "gamma": "", "alpha": "",
+                      **fixed[name].summary(), "score": _score(fixed[name], fixed["rigid"])})
+    for (form, g), e in swept.items():
+        s = _score(e, fixed["rigid"])
+        scores[form][g] = s
+        row = {"split": split, "model": "composite" if form == "convex"
+               else "composite_residual", **e.summary(), "score": s}
+        sweep.append(row)
+    return scores
+
+
 def evaluate_composite(ds: Dataset, cfg: CompositeConfig, sindy: Any | None = None,
                        progress: Callable[[int, int], None] | None = None
                        ) -> CompositeEvaluation:
@@ -366,24 +237,10 @@ def evaluate_composite(ds: Dataset, cfg: CompositeConfig, sindy: Any | None = No
     notes: list[str] = []
     sweep: list[dict[str, Any]] = []
 
-    def add_sweep(split: str, fixed: dict[str, ModelErrors],
-                  swept: dict[tuple[str, float], ModelErrors]) -> dict[str, dict[float, float]]:
-        scores: dict[str, dict[float, float]] = {"convex": {}, "residual": {}}
-        for name in ("rigid", "least_squares"):
-            sweep.append({"split": split, "model": name, "gamma": "", "alpha": "",
-                          **fixed[name].summary(), "score": _score(fixed[name], fixed["rigid"])})
-        for (form, g), e in swept.items():
-            s = _score(e, fixed["rigid"])
-            scores[form][g] = s
-            row = {"split": split, "model": "composite" if form == "convex"
-                   else "composite_residual", **e.summary(), "score": s}
-            sweep.append(row)
-        return scores
-
     if cfg.gamma_rule == "validation":
         vwin = make_windows(ds, "validation", N_e, H)
         vfixed, vswept = _predict_all(vwin, ds, cfg, grid, N_e, H, None)
-        vscores = add_sweep("validation", vfixed, vswept)
+        vscores = _add_sweep(sweep, "validation", vfixed, vswept)
         # ties (within 1e-12) go to the larger gamma: closer to the rigid body, the safe prior
         gamma = min(grid, key=lambda g: (round(vscores["convex"][g], 12), -g))
         gamma_res = min(grid, key=lambda g: (round(vscores["residual"][g], 12), -g))
@@ -397,7 +254,7 @@ def evaluate_composite(ds: Dataset, cfg: CompositeConfig, sindy: Any | None = No
 
     twin = make_windows(ds, "test", N_e, H)
     tfixed, tswept = _predict_all(twin, ds, cfg, grid, N_e, H, adapter)
-    add_sweep("test", tfixed, tswept)
+    _add_sweep(sweep, "test", tfixed, tswept)
     for row in sweep:
         row["chosen"] = row.get("gamma") == (gamma if row["model"] == "composite"
                                              else gamma_res if row["model"] ==

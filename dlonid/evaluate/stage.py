@@ -10,11 +10,13 @@ from pathlib import Path
 from typing import Any
 
 from dlonid.config import Study
+from dlonid.dataset import read_dataset
 from dlonid.evaluate.composite import CompositeEvaluation, evaluate_composite
 from dlonid.evaluate.io import COMPOSITE_FILES, load_sindy, write_composite
 from dlonid.paths import check_final_paths, check_output_dir
 from dlonid.progress import progress
-from dlonid.stages import StageOptions, dataset_provenance, read_input_dataset
+from dlonid.provenance import dataset_provenance
+from dlonid.stages import StageOptions
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +62,8 @@ def run_eval_composite(study: Study, workdir: Path, options: EvalCompositeOption
     """Evaluate the output-dynamics models open loop on ``WORKDIR/dataset.h5`` (with
     fit-sindy's model when ``composite.include_sindy``) and write ``WORKDIR/composite/``."""
     out = check_output_dir(Path(workdir))
-    path, ds = read_input_dataset(study, out, options)
+    path = out / "dataset.h5"
+    ds = read_dataset(path, made_by=options.hint("collect", study))
     cfg = study.config
     check_final_paths(out / "composite" / name for name in COMPOSITE_FILES)
     sindy = (load_sindy(out / "sindy", ds, made_by=options.hint("fit-sindy", study))

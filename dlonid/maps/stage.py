@@ -7,10 +7,12 @@ from pathlib import Path
 from typing import Any
 
 from dlonid.config import Study
+from dlonid.dataset import read_dataset
 from dlonid.maps.fit import MAPS_FILES, MapsResult, fit_maps, write_maps
 from dlonid.paths import check_final_paths, check_output_dir, check_sqlite
 from dlonid.progress import progress
-from dlonid.stages import StageOptions, dataset_provenance, read_input_dataset
+from dlonid.provenance import dataset_provenance
+from dlonid.stages import StageOptions
 
 
 @dataclass(frozen=True)
@@ -53,7 +55,8 @@ def run_fit_maps(study: Study, workdir: Path, options: FitMapsOptions) -> FitMap
     """Tune, train and score ĥ and Ĥ on ``WORKDIR/dataset.h5`` (resuming ``maps/optuna.db``)
     and write ``WORKDIR/maps/``."""
     out = check_output_dir(Path(workdir))
-    path, ds = read_input_dataset(study, out, options)
+    path = out / "dataset.h5"
+    ds = read_dataset(path, made_by=options.hint("collect", study))
     cfg = study.config
     check_sqlite(out / "maps" / "optuna.db", options.hint("fit-maps", study))
     check_final_paths(out / "maps" / name for name in MAPS_FILES)

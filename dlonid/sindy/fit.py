@@ -39,7 +39,6 @@ from dlonid.config import SindyConfig
 from dlonid.dataset import Dataset
 from dlonid.errors import DataError, RunError
 from dlonid.locks import exclusive
-from dlonid.se2 import wrap_angle
 from dlonid.sindy.library import polynomial_powers, theta
 from dlonid.sindy.model import SindyModel
 from dlonid.sindy.optimizer import CompressedProblem, make_optimizer
@@ -49,6 +48,13 @@ from dlonid.sindy.rigid import (
     extract_rigid_body,
     free_terminals,
     r2_per_output,
+)
+from dlonid.sindy.score import (
+    json_list,
+    library_inputs,
+    one_step_errors,
+    rollout,
+    split_errors,
 )
 from dlonid.tuning import fail_orphans, trial_index, trial_seeds
 from dlonid.tuning import storage as tuning_storage
@@ -79,33 +85,6 @@ def check_dataset(ds: Dataset, where: str = "dataset") -> None:
         raise DataError(f"{where}: the free terminals of the validation split never move "
                         f"(persistence one-step error {e0[0]:g} m, {e0[1]:g} rad), so "
                         "fit-sindy's skill score is undefined: check /y, or collect again")
-
-
-def library_inputs(ds: Dataset) -> np.ndarray:
-    """z = [y, u], shape (n_traj, n_steps, 3 n_t + 3)."""
-    return np.concatenate([ds.y, ds.u], axis=-1)
-
-
-def one_step_errors(y: np.ndarray, ydot_pred: np.ndarray, dt: float, n_terminals: int,
-                    held: int) -> tuple[float, float]:
-    """One-step errors of ŷ_{k+1} = y_k + Δt ẏ̂_k over free terminals.
-
-    Parameters
-    ----------
-    y : (n_traj, n_steps, 3 n_t) recorded outputs.
-    ydot_pred : (n_traj, n_steps, 3 n_t) model rates at the recorded (y_k, u_k).
-    dt : Δt, s.
-
-    Returns
-    -------
-    (mean Euclidean position error in m, mean absolute wrapped angle error in rad).
-    """
-    free = np.array(free_terminals(n_terminals, held))
-    pred = y[:, :-1] + dt * ydot_pred[:, :-1]
-    d = (pred - y[:, 1:]).reshape(*pred.shape[:2], n_terminals, 3)[:, :, free]
-    trans = float(np.mean(np.hypot(d[..., 0], d[..., 1])))
-    rot = float(np.mean(np.abs(wrap_angle(d[..., 2]))))
-    return trans, rot
 
 
 def _finite_or_inf(x: float) -> float:
@@ -325,69 +304,69 @@ def fit_sindy(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None = No
         compress_s = time.perf_counter() - t0
         best, trials, tuning = tune(ds, cfg, seed, storage, progress, problem)
     lam, T = best["lam"], best["T"]
-
-    # The reported model is pysindy's own fit at the chosen (λ, T); the compressed problem's
-    # coefficients are compared with it as a check of the tuning shortcut.
-    tr = ds.subset("train")
     t1 = time.perf_counter()
-    Xi, powers = fit_pysindy(tr, cfg.degree, _optimizer(cfg, lam, T))
+    model = final_fit(ds, cfg, lam, T)
     fit_s = time.perf_counter() - t1
-    m = 3 * ds.n_terminals
-    if not np.array_equal(powers, polynomial_powers(m + 3, cfg.degree)):
+    # the compressed problem's coefficients, compared with pysindy's as a check of the
+    # tuning shortcut
+    Xi_cached = problem.fit(_optimizer(cfg, lam, T))
+    rigid = extract_rigid_body(model.Xi, model.powers, ds.n_terminals, ds.held_terminal, ds.y,
+                               ds.u, ds.ydot)
+    roll, arrays = rollout(model, ds, cfg)
+    metrics = _metrics(ds, cfg, seed, model, rigid, problem, roll, tuning, Xi_cached,
+                       {"compress": round(compress_s, 3), "final_fit": round(fit_s, 3),
+                        "total": round(time.perf_counter() - t0, 3)})
+    return SindyResult(model=model, rigid=rigid, metrics=metrics, rollout_t=arrays["t"],
+                       rollout_u=arrays["u"], rollout_y=arrays["y"],
+                       rollout_pred=arrays["pred"], trials=trials)
+
+
+def final_fit(ds: Dataset, cfg: SindyConfig, lam: float, T: float) -> SindyModel:
+    """The reported model: pysindy's own fit at the chosen (λ, T) on the training split.
+
+    Raises
+    ------
+    RunError : the installed pysindy orders the library's features otherwise than dlonid.
+    """
+    Xi, powers = fit_pysindy(ds.subset("train"), cfg.degree, _optimizer(cfg, lam, T))
+    if not np.array_equal(powers, polynomial_powers(3 * ds.n_terminals + 3, cfg.degree)):
         raise RunError("fit-sindy: pysindy's library order differs from dlonid's; the "
                        "installed pysindy is not the supported 2.1")
-    Xi_cached = problem.fit(_optimizer(cfg, lam, T))
-
     info = {"optimizer": cfg.optimizer, "degree": cfg.degree, "lambda": lam, "threshold": T,
             "unbias": cfg.unbias}
-    model = SindyModel(Xi=Xi, powers=powers, output_names=tuple(ds.output_names),
-                       input_names=tuple(ds.input_names), held_terminal=ds.held_terminal,
-                       dt=ds.dt, info=info)
+    return SindyModel(Xi=Xi, powers=powers, output_names=tuple(ds.output_names),
+                      input_names=tuple(ds.input_names), held_terminal=ds.held_terminal,
+                      dt=ds.dt, info=info)
 
-    errors = {}
-    for split in ("train", "validation", "test"):
-        sub = ds.subset(split)
-        with np.errstate(over="ignore", invalid="ignore"):
-            e = one_step_errors(sub.y, model.predict_ydot(sub.y, sub.u), ds.dt,
-                                ds.n_terminals, ds.held_terminal)
-        e0 = one_step_errors(sub.y, np.zeros_like(sub.y), ds.dt, ds.n_terminals,
-                             ds.held_terminal)
-        errors[split] = {"trans_err_m": e[0], "rot_err_rad": e[1],
-                         "persistence_trans_err_m": e0[0], "persistence_rot_err_rad": e0[1]}
 
-    # The paper's (λ, T) with our data and optimizer, for the record beside our choice.
+def _at_paper_params(ds: Dataset, cfg: SindyConfig, problem: CompressedProblem,
+                     powers: np.ndarray) -> dict[str, Any]:
+    """The paper's (λ, T) with our data and optimizer, for the record beside our choice."""
     te = ds.subset("test")
     Xi_paper = problem.fit(_optimizer(cfg, PAPER["lambda"], PAPER["threshold"]))
     with np.errstate(over="ignore", invalid="ignore"):
         e_paper = one_step_errors(te.y, theta(library_inputs(te), powers) @ Xi_paper, ds.dt,
                                   ds.n_terminals, ds.held_terminal)
-    at_paper = {"lambda": PAPER["lambda"], "threshold": PAPER["threshold"],
-                "n_terms": int(np.count_nonzero(Xi_paper)),
-                "one_step": {"trans_err_m": e_paper[0], "rot_err_rad": e_paper[1],
-                             "split": "test"}}
+    return {"lambda": PAPER["lambda"], "threshold": PAPER["threshold"],
+            "n_terms": int(np.count_nonzero(Xi_paper)),
+            "one_step": {"trans_err_m": e_paper[0], "rot_err_rad": e_paper[1],
+                         "split": "test"}}
 
-    rigid = extract_rigid_body(Xi, powers, ds.n_terminals, ds.held_terminal, ds.y, ds.u,
-                               ds.ydot)
+
+def _metrics(ds: Dataset, cfg: SindyConfig, seed: int, model: SindyModel,
+             rigid: RigidBodyTerm, problem: CompressedProblem, roll: dict[str, Any],
+             tuning: dict[str, Any], Xi_cached: np.ndarray, time_s: dict[str, float]
+             ) -> dict[str, Any]:
+    """fit-sindy's metrics.json (docs/formats.md#sindy keys), without the provenance."""
+    Xi, powers = model.Xi, model.powers
+    errors = split_errors(model, ds)
     r2_model = r2_per_output(ds.ydot, model.predict_ydot(ds.y, ds.u))
     r2_model_trans, r2_model_rot = average_r2(r2_model, ds.n_terminals, ds.held_terminal)
-
-    # Open-loop rollout of one test trajectory for the trajectory figure (paper Fig. 2: 11 s).
-    test_idx = ds.indices("test")
-    pick = int(test_idx[min(cfg.rollout_trajectory, test_idx.size - 1)])
-    k = min(ds.n_steps, int(math.floor(cfg.rollout_s / ds.dt + 1e-9)) + 1)
-    r_u, r_y = ds.u[pick, :k], ds.y[pick, :k]
-    r_pred = model.rollout(r_y[0], r_u)
-    bad = np.flatnonzero(~np.isfinite(r_pred).all(axis=1))
-    free = free_terminals(ds.n_terminals, ds.held_terminal)
-    d = (r_pred - r_y).reshape(k, ds.n_terminals, 3)[:, free]
-    with np.errstate(invalid="ignore"):
-        r_trans = np.hypot(d[..., 0], d[..., 1]).mean(axis=1)
-        r_rot = np.abs(wrap_angle(d[..., 2])).mean(axis=1)
-
-    c_est = {name: _json_list(v) for name, v in rigid.C_estimates.items()}
-    metrics: dict[str, Any] = {
-        "degree": cfg.degree, "optimizer": cfg.optimizer, "lambda": lam, "threshold": T,
-        "n_terms": model.n_terms, "n_features": int(powers.shape[0]), "n_outputs": m,
+    c_est = {name: json_list(v) for name, v in rigid.C_estimates.items()}
+    return {
+        "degree": cfg.degree, "optimizer": cfg.optimizer, "lambda": model.info["lambda"],
+        "threshold": model.info["threshold"], "n_terms": model.n_terms,
+        "n_features": int(powers.shape[0]), "n_outputs": 3 * ds.n_terminals,
         "unbias": cfg.unbias,
         "lambda_units": ("L1 weight against the sum of squared residuals over the training "
                          "samples (paper eq.)" if cfg.optimizer == "stlasso" else
@@ -395,26 +374,19 @@ def fit_sindy(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None = No
                          "against the sum of squared residuals over the training samples"),
         "one_step": {**errors["test"], "split": "test"},
         "one_step_by_split": errors,
-        "at_paper_params": at_paper,
+        "at_paper_params": _at_paper_params(ds, cfg, problem, powers),
         "rigid_body": {
-            "C": _json_list(rigid.C), "C_estimates": c_est,
+            "C": json_list(rigid.C), "C_estimates": c_est,
             "r2_trans": rigid.r2_trans, "r2_rot": rigid.r2_rot,
-            "r2_per_output": _json_list(rigid.r2),
+            "r2_per_output": json_list(rigid.r2),
             "r2_scaled_trans": rigid.r2_scaled_trans, "r2_scaled_rot": rigid.r2_scaled_rot,
             "n_res_terms": rigid.n_res_terms, "held_terminal": ds.held_terminal,
-            "free_terminals": free,
+            "free_terminals": free_terminals(ds.n_terminals, ds.held_terminal),
             "bilinear_features_in_library": cfg.degree >= 2,
         },
         "model_r2": {"trans": r2_model_trans, "rot": r2_model_rot,
-                     "per_output": _json_list(r2_model)},
-        "rollout": {"trajectory": pick, "requested_s": cfg.rollout_s,
-                    "duration_s": (k - 1) * ds.dt, "n_samples": k,
-                    "clipped_to_trajectory": bool((k - 1) * ds.dt + 1e-9 < cfg.rollout_s),
-                    "diverged_at_s": float(bad[0] * ds.dt) if bad.size else None,
-                    "final_trans_err_m": _json_float(r_trans[-1]),
-                    "final_rot_err_rad": _json_float(r_rot[-1]),
-                    "max_trans_err_m": _json_float(np.nanmax(r_trans)),
-                    "max_rot_err_rad": _json_float(np.nanmax(r_rot))},
+                     "per_output": json_list(r2_model)},
+        "rollout": roll,
         "tuning": {**tuning, "objective": "0.5*(trans/trans_persistence + rot/rot_persistence)"
                    " on the validation split", "lam_range": list(cfg.lam_range),
                    "threshold_range": list(cfg.threshold_range), "seed": seed},
@@ -422,19 +394,6 @@ def fit_sindy(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None = No
                         "same_support": bool(np.array_equal(Xi != 0, Xi_cached != 0))},
         "n_trajectories": {s: int(ds.indices(s).size) for s in ("train", "validation", "test")},
         "n_steps": ds.n_steps, "dt": ds.dt,
-        "time_s": {"compress": round(compress_s, 3), "final_fit": round(fit_s, 3),
-                   "total": round(time.perf_counter() - t0, 3)},
+        "time_s": time_s,
         "paper": PAPER,
     }
-    return SindyResult(model=model, rigid=rigid, metrics=metrics,
-                       rollout_t=np.asarray(ds.t[:k], dtype=float), rollout_u=r_u,
-                       rollout_y=r_y, rollout_pred=r_pred, trials=trials)
-
-
-def _json_float(v: float) -> float | None:
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
-def _json_list(a: np.ndarray) -> list[float | None]:
-    return [_json_float(v) for v in np.asarray(a, dtype=float)]

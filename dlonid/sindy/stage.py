@@ -7,11 +7,13 @@ from pathlib import Path
 from typing import Any
 
 from dlonid.config import Study
+from dlonid.dataset import read_dataset
 from dlonid.paths import check_final_paths, check_output_dir, check_sqlite, make_dir, sqlite_url
 from dlonid.progress import progress
+from dlonid.provenance import dataset_provenance
 from dlonid.sindy.fit import SindyResult, check_dataset, fit_sindy
 from dlonid.sindy.io import SINDY_FILES, write_artifacts
-from dlonid.stages import StageOptions, dataset_provenance, read_input_dataset
+from dlonid.stages import StageOptions
 
 
 @dataclass(frozen=True)
@@ -49,7 +51,8 @@ def run_fit_sindy(study: Study, workdir: Path, options: FitSindyOptions) -> FitS
     """Tune and fit the SINDy model on ``WORKDIR/dataset.h5`` (resuming ``sindy/optuna.db``,
     one fit per folder: ``sindy/.lock``) and write ``WORKDIR/sindy/``."""
     out = check_output_dir(Path(workdir))
-    path, ds = read_input_dataset(study, out, options)
+    path = out / "dataset.h5"
+    ds = read_dataset(path, made_by=options.hint("collect", study))
     cfg = study.config
     sdir = out / "sindy"
     check_sqlite(sdir / "optuna.db", options.hint("fit-sindy", study))
