@@ -1,10 +1,11 @@
 """dlonid: offline system identification of deformable linear object networks (DLONs).
 
 The stable API, importable from ``dlonid`` itself: the study loader and the config classes a
-user composes, the dataset reader and writer, the stage functions and the output-dynamics
-models. The names are resolved lazily (PEP 562), on first use: ``import dlonid`` stays cheap
-(the CLI starts without torch or CasADi) while ``from dlonid import fit_maps`` works. Anything
-not listed in ``__all__`` is internal and may change.
+user composes, the dataset reader and writer, the stage functions (the pure computations and
+each stage's ``run_<stage>`` entry point with its options) and the output-dynamics models.
+The names are resolved lazily (PEP 562), on first use: ``import dlonid`` stays cheap (the CLI
+starts without torch or CasADi) while ``from dlonid import fit_maps`` works. Anything not
+listed in ``__all__`` is internal and may change.
 """
 
 from __future__ import annotations
@@ -34,6 +35,16 @@ _API: dict[str, str] = {
     "evaluate_composite": "dlonid.evaluate.composite",
     "install_dlon": "dlonid.control.install",
     "load_problem": "dlonid.control.run",
+    # the stages' entry points, run_<stage>(study, workdir, options) (dlonid.stages)
+    "STAGES": "dlonid.stages",
+    **{name: "dlonid.collect" for name in ("run_collect", "CollectOptions")},
+    **{name: "dlonid.maps.stage" for name in ("run_fit_maps", "FitMapsOptions")},
+    **{name: "dlonid.sindy.stage" for name in ("run_fit_sindy", "FitSindyOptions")},
+    **{name: "dlonid.evaluate.stage" for name in ("run_eval_composite",
+                                                   "EvalCompositeOptions")},
+    **{name: "dlonid.control.stage" for name in ("run_install", "RunInstallOptions")},
+    **{name: "dlonid.calibrate_io" for name in ("run_calibrate", "CalibrateOptions")},
+    **{name: "dlonid.report.stage" for name in ("run_report", "ReportOptions")},
     # models
     **{name: "dlonid.models" for name in (
         "OutputModel", "RigidBodyModel", "LeastSquaresModel", "CompositeModel")},

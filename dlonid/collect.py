@@ -38,7 +38,7 @@ from dlonid.dataset import (
     write_dataset,
 )
 from dlonid.errors import ConfigError
-from dlonid.executor import open_executor
+from dlonid.executor import describe, open_executor
 from dlonid.locks import exclusive
 from dlonid.paths import check_final_paths, check_output_dir
 from dlonid.progress import progress as progress_lines
@@ -322,11 +322,9 @@ def run_collect(study: Study, workdir: Path, options: CollectOptions) -> Collect
     check_final_paths([out / "dataset.h5", out / "collect.json"])
     with exclusive(out / ".collect.lock", "collect"):
         store = TrajectoryStore(out / ".collect-partial", job.key()).open()
-        where = (f"{cfg.collect.jobs} process(es)" if options.executor == "local" else
-                 f"Dask at {options.scheduler}" if options.scheduler else
-                 f"a local Dask cluster of {cfg.collect.jobs} worker(s)")
         log.info("collecting %d trajectories of %s (%s) on %s into %s",
-                 cfg.collect.n_trajectories, study.dlon.name, study.path, where, out)
+                 cfg.collect.n_trajectories, study.dlon.name, study.path,
+                 describe(options.executor, cfg.collect.jobs, options.scheduler), out)
         t0 = time.monotonic()
         with progress_lines("collect", quiet=options.quiet) as update:
             ds = collect(study, store, jobs=cfg.collect.jobs, progress=update,

@@ -146,4 +146,12 @@ def _dask_executor(jobs: int, scheduler: str | None) -> Iterator[Executor]:
         client.close()
 
 
-__all__ = ["DASK_CONNECT_TIMEOUT_S", "EXECUTORS", "Executor", "open_executor"]
+def describe(kind: str, jobs: int, scheduler: str | None = None) -> str:
+    """Where :func:`open_executor` runs the tasks, for a stage's log line: ``"4 process(es)"``,
+    ``"Dask at tcp://..."`` or ``"a local Dask cluster of 4 worker(s)"``."""
+    if kind == "local":
+        return f"{jobs} process(es)"
+    return f"Dask at {scheduler}" if scheduler else f"a local Dask cluster of {jobs} worker(s)"
+
+
+__all__ = ["DASK_CONNECT_TIMEOUT_S", "EXECUTORS", "Executor", "describe", "open_executor"]

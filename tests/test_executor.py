@@ -60,14 +60,17 @@ def test_scheduler_without_dask_is_a_usage_error(tmp_path, stage):
 
 def test_run_install_on_dask_gives_the_local_runs(tmp_path):
     """The same run, one task on a local Dask cluster and inline: equal metrics (timings
-    aside), and the run file written in this process."""
+    aside), and the run file written in this process; the log line says where it ran."""
     pytest.importorskip("distributed")
     metrics = {}
-    for name, extra in (("local", []), ("dask", ["--executor", "dask", "-j", "1"])):
+    for name, extra, where in (("local", [], "on 1 process(es) into"),
+                               ("dask", ["--executor", "dask", "-j", "1"],
+                                "on a local Dask cluster of 1 worker(s) into")):
         w = tmp_path / name
-        r = CliRunner().invoke(cli, ["-q", "run-install", "--study", SMOKE, "--workdir", str(w),
+        r = CliRunner().invoke(cli, ["run-install", "--study", SMOKE, "--workdir", str(w),
                                      "--model", "rigid", *extra])
         assert r.exit_code == 0, r.output
+        assert f"run-install: 1 run(s) (tiny.rigid) {where}" in r.output
         assert (w / "install" / "tiny.rigid.h5").is_file()
         m = json.loads((w / "install" / "metrics.json").read_text())["tiny"]["rigid"]
         metrics[name] = {k: v for k, v in m.items() if "ms" not in k and k != "wall_s"}

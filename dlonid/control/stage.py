@@ -31,6 +31,7 @@ from dlonid.control.run import (
     update_metrics,
     write_run,
 )
+from dlonid.executor import describe
 from dlonid.paths import check_final_paths, check_output_dir
 from dlonid.progress import progress
 from dlonid.provenance import provenance
@@ -57,13 +58,6 @@ class RunInstallOptions(StageOptions):
     force: bool = False
     executor: str = "local"
     scheduler: str | None = None
-
-    def where(self, jobs: int) -> str:
-        """Where the runs go, for the log line."""
-        if self.executor == "local":
-            return f"{jobs} process(es)"
-        return (f"Dask at {self.scheduler}" if self.scheduler else
-                f"a local Dask cluster of {jobs} worker(s)")
 
 
 @dataclass
@@ -128,7 +122,8 @@ def _run_claimed(study: Study, out: Path, jobs: list[InstallJob], listed: set[st
         jobs = [j for j in jobs if j.key not in kept]
     prov = provenance(study.resolved(), cfg.seed, study=cfg.name, install_config_sha256=key)
     log.info("run-install: %d run(s) (%s) on %s into %s", len(jobs),
-             ", ".join(j.key for j in jobs), options.where(cfg.install.jobs), out)
+             ", ".join(j.key for j in jobs),
+             describe(options.executor, cfg.install.jobs, options.scheduler), out)
 
     def done(job: InstallJob, run: InstallRun) -> None:
         write_run(run_file(out, job.key), run, {"provenance": prov,
