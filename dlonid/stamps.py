@@ -1,5 +1,6 @@
-"""The pipeline's stages, the config parts each one reads, and the Make stamps keyed by them
-(``dlonid config-hash``; the report only reads them, for its provenance table).
+"""The config parts the stamped stages read (the stages themselves are listed once, in
+:mod:`dlonid.stages`), and the Make stamps keyed by them (``dlonid config-hash``; the report
+only reads them, for its provenance table).
 
 ``make all`` re-runs a stage when a config part it reads changes, and only then. Each stage's
 part is a slice of the resolved study (:func:`config_part`); its SHA-256 is written to

@@ -124,6 +124,7 @@ def test_fit_sindy_and_eval_composite_as_library_functions(tmp_path, smoke_datas
     study = load_study(SMOKE)
     sindy = run_fit_sindy(study, tmp_path / "lib", FitSindyOptions(quiet=True))
     ev = run_eval_composite(study, tmp_path / "lib", EvalCompositeOptions(quiet=True))
+    assert isinstance(sindy, stages.StageResult) and isinstance(ev, stages.StageResult)
     assert sindy.path == tmp_path / "lib" / "sindy" / "metrics.json"
     assert "sindy" in ev.evaluation.models
     assert ev.summary().startswith(f"wrote {ev.path}: ")

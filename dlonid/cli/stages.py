@@ -242,11 +242,13 @@ def calibrate(ctx: click.Context, study_name: str, workdir: Path | None, dlon_na
         "targets.joint_excursion_rad": excursion, "n_trials": trials, "seed": seed,
         "protocol.jobs": jobs, "protocol.n_trajectories": n_trajectories})
     study = _load_study(study_name)
+    base = load_dlon(dlon_name)[0] if dlon_name else None
     command = (shlex.join(["dlonid", *sys.argv[1:]]) if Path(sys.argv[0]).name == "dlonid"
                else f"dlonid calibrate (called from {Path(sys.argv[0]).name})")
-    _print(run_calibrate(study, _workdir(study.config.name, workdir), CalibrateOptions(
-        **_common(ctx, study_name, workdir), settings=settings,
-        dlon=load_dlon(dlon_name)[0] if dlon_name else None, out=out, command=command)))
+    # the work directory is checked by run_calibrate, after the protocol (as before)
+    _print(run_calibrate(study, _workdir(study.config.name, workdir, check=False),
+                         CalibrateOptions(**_common(ctx, study_name, workdir), settings=settings,
+                                          dlon=base, out=out, command=command)))
 
 
 # ----------------------------------------------------------------------------- report
