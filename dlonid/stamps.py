@@ -1,5 +1,6 @@
-"""The pipeline's stages, the config parts each one reads, and the Make stamps keyed by them
-(``dlonid config-hash``; the report only reads them, for its provenance table).
+"""The config parts the stamped stages read (the stages themselves are listed once, in
+:mod:`dlonid.stages`), and the Make stamps keyed by them (``dlonid config-hash``; the report
+only reads them, for its provenance table).
 
 ``make all`` re-runs a stage when a config part it reads changes, and only then. Each stage's
 part is a slice of the resolved study (:func:`config_part`); its SHA-256 is written to
@@ -22,7 +23,6 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,27 +38,11 @@ from dlonid.config import (
 )
 from dlonid.errors import DlonidError
 from dlonid.paths import make_dir
+from dlonid.stages import STAGES as ALL_STAGES
+from dlonid.stages import Stage
 
-
-@dataclass(frozen=True)
-class Stage:
-    """One pipeline stage: its CLI command, its output folder and its finished-marker file."""
-
-    name: str
-    command: str
-    artifact: str  # relative to the work directory; written last by the stage
-
-    def cli(self, study: str) -> str:
-        return f"dlonid {self.command} --study {study}"
-
-
-STAGES: tuple[Stage, ...] = (
-    Stage("collect", "collect", "dataset.h5"),
-    Stage("fit-maps", "fit-maps", "maps/metrics.json"),
-    Stage("fit-sindy", "fit-sindy", "sindy/metrics.json"),
-    Stage("eval-composite", "eval-composite", "composite/metrics.json"),
-    Stage("run-install", "run-install", "install/metrics.json"),
-)
+# The stages with a Make stamp, from the one list of stages (dlonid/stages.py).
+STAGES: tuple[Stage, ...] = tuple(s for s in ALL_STAGES if s.stamped)
 STAGE_NAMES = tuple(s.name for s in STAGES)
 
 # Settings that cannot change a stage's results (collect is bit-identical whatever --jobs).
