@@ -462,6 +462,25 @@ def test_install_metrics_are_merged_under_a_lock(tmp_path):
     assert {"a", "b", "c"} <= set(out) and set(json.loads(path.read_text())) >= {"a", "b", "c"}
 
 
+def test_a_full_run_keeps_what_a_concurrent_run_added(tmp_path):
+    """A full run-install drops the entries its study no longer lists, as they were when it
+    started; an entry that a concurrent ``run-install --model X`` adds meanwhile is kept (the
+    probe conc-run-install-other-model saw it lost when the second run finished first)."""
+    from dlonid.control.run import stale_entries, update_metrics
+
+    path = tmp_path / "install" / "metrics.json"
+    path.parent.mkdir()
+    m = {"finished": True}
+    update_metrics(path, "k", {"tiny.rigid": m, "gone.rigid": m}, None, {})
+    drop = stale_entries(path, "k", {"tiny.rigid"})  # the full run starts
+    assert drop == {"gone.rigid"}
+    update_metrics(path, "k", {"tiny.composite": m}, None, {})  # --model composite ends first
+    out = update_metrics(path, "k", {"tiny.rigid": m}, drop, {})  # then the full run
+    assert out["tiny"] == {"composite": m, "rigid": m} and "gone" not in out
+    assert json.loads(path.read_text())["tiny"] == out["tiny"]
+    assert stale_entries(path, "other-config", {"tiny.rigid"}) == set()
+
+
 # ----------------------------------------------------------------------------- report
 @pytest.fixture(scope="module")
 def report_ref(tmp_path_factory, install_ref):

@@ -16,6 +16,7 @@ from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -261,40 +262,52 @@ def read_metrics(path: Path) -> dict:
 META_KEYS = ("install_config_sha256", "paper_table3", "provenance")
 
 
+def _entries(metrics: dict, key: str) -> dict[str, dict]:
+    """The ``<problem>.<model>`` entries of a metrics.json made with configuration ``key``."""
+    if metrics.get("install_config_sha256") != key:
+        return {}
+    return {p: dict(v) for p, v in metrics.items() if p not in META_KEYS and isinstance(v, dict)}
+
+
+def stale_entries(path: Path, key: str, listed: set[str]) -> set[str]:
+    """The entries of ``metrics.json`` at ``path`` (same configuration ``key``) that a full run
+    of the study, whose runs are ``listed``, no longer lists: what its merge drops. Taken
+    when the run starts, so an entry another run-install adds meanwhile (``--model X`` beside
+    a full run) is kept, not lost."""
+    return {f"{p}.{m}" for p, d in _entries(read_metrics(path), key).items() for m in d} - listed
+
+
 def merge_metrics(path: Path, key: str, runs: dict[str, InstallRun | dict],
-                  only: set[str] | None = None) -> dict:
+                  drop: set[str] | None = None) -> dict:
     """metrics.json content: ``{problem: {model: metrics}}`` (docs/formats.md#install's
     ``<problem>.<model>``
     as nested objects) from the previous file when it was made with the same configuration
     ``key``, updated with ``runs`` (runs or their metrics); plus the paper's Table III.
-    ``only``: keep just these ``<problem>.<model>`` entries (a full run of the study drops
-    problems and models it no longer lists)."""
-    old = read_metrics(path)
-    out: dict = {}
-    if old.get("install_config_sha256") == key:
-        out = {k: dict(v) for k, v in old.items() if k not in META_KEYS and isinstance(v, dict)}
+    ``drop``: remove these ``<problem>.<model>`` entries (a full run of the study drops the
+    problems and models it no longer lists: :func:`stale_entries`)."""
+    out = _entries(read_metrics(path), key)
     for k, run in runs.items():
         prob, model = k.split(".", 1)
         out.setdefault(prob, {})[model] = run if isinstance(run, dict) else run.metrics()
-    if only is not None:
-        out = {p: {m: v for m, v in d.items() if f"{p}.{m}" in only} for p, d in out.items()}
+    if drop:
+        out = {p: {m: v for m, v in d.items() if f"{p}.{m}" not in drop} for p, d in out.items()}
         out = {p: d for p, d in out.items() if d}
-    out = {p: dict(sorted(d.items())) for p, d in sorted(out.items())}
-    out["install_config_sha256"] = key
-    out["paper_table3"] = {
+    merged: dict[str, Any] = {p: dict(sorted(d.items())) for p, d in sorted(out.items())}
+    merged["install_config_sha256"] = key
+    merged["paper_table3"] = {
         p: {m: ({"finished": False} if v is None else
                 {"finished": True, "max_c_between": v[0], "final_c": v[1]})
             for m, v in d.items()} for p, d in PAPER_TABLE3.items()}
-    return out
+    return merged
 
 
 def update_metrics(path: Path, key: str, runs: dict[str, InstallRun | dict],
-                   only: set[str] | None, provenance: dict) -> dict:
+                   drop: set[str] | None, provenance: dict) -> dict:
     """Read, merge (:func:`merge_metrics`) and atomically rewrite ``metrics.json`` at ``path``
     under the lock ``.metrics.lock`` beside it, so two run-installs on one folder (say, of
     different problems) never lose each other's entries. Returns what was written."""
     with exclusive(path.with_name(".metrics.lock"), "run-install", wait=True):
-        metrics = merge_metrics(path, key, runs, only=only)
+        metrics = merge_metrics(path, key, runs, drop=drop)
         metrics["provenance"] = provenance
         write_json(path, metrics)
     return metrics

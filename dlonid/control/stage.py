@@ -28,6 +28,7 @@ from dlonid.control.run import (
     read_metrics,
     run_file,
     run_jobs,
+    stale_entries,
     update_metrics,
     write_run,
 )
@@ -67,7 +68,7 @@ class RunInstallResult:
     key: str  # the install configuration's hash (install_key)
     runs: dict[str, InstallRun]
     kept: dict[str, dict]
-    listed: set[str] | None  # a full run of the study: the entries metrics.json keeps
+    drop: set[str]  # a full run of the study: the entries it no longer lists (stale_entries)
     provenance: dict[str, Any]
     wall_s: float
     metrics: dict[str, Any] = field(default_factory=dict)
@@ -78,7 +79,7 @@ class RunInstallResult:
         as each run ends)."""
         self.path = Path(workdir) / "install" / "metrics.json"
         self.metrics = update_metrics(self.path, self.key, {**self.kept, **self.runs},
-                                      self.listed, {**self.provenance,
+                                      self.drop, {**self.provenance,
                                                     "wall_time_s": round(self.wall_s, 2)})
         return self.path
 
@@ -115,6 +116,8 @@ def _run_claimed(study: Study, out: Path, jobs: list[InstallJob], listed: set[st
                  options: RunInstallOptions) -> RunInstallResult:
     cfg = study.config
     key = install_key(study)
+    # taken now, under the claims: what a full run drops is what was there before it started
+    drop = set() if listed is None else stale_entries(out / "metrics.json", key, listed)
     kept = {} if options.force else finished_runs(out, key, jobs)
     if kept:
         log.info("run-install: keeping %d finished run(s) of the same configuration (%s); "
@@ -135,7 +138,7 @@ def _run_claimed(study: Study, out: Path, jobs: list[InstallJob], listed: set[st
     with progress("run-install", quiet=options.quiet) as update:
         runs = run_jobs(jobs, cfg.install.jobs, progress=update, on_result=done,
                         executor=options.executor, scheduler=options.scheduler)
-    result = RunInstallResult(key, runs, kept, listed, prov, time.monotonic() - t0)
+    result = RunInstallResult(key, runs, kept, drop, prov, time.monotonic() - t0)
     result.write(out.parent)
     return result
 
