@@ -161,7 +161,7 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
 @click.option("--problem", "problems", multiple=True, help="Run only this problem (NAME or a "
               "path; repeatable) [default: the study's install.problems].")
 @click.option("--model", "models", multiple=True,
-              type=click.Choice(registry.names()),
+              type=click.Choice(registry.installable()),
               help="Run only this model (repeatable) [default: the study's install.models].")
 @click.option("--force", is_flag=True, help="Redo runs whose file was already made with the "
               "same configuration [default: keep them; an interrupted run-install resumes].")

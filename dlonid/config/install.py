@@ -77,15 +77,20 @@ NonNegVec3 = tuple[NonNegFloat, NonNegFloat, NonNegFloat]
 
 
 def _registered_model(name: str) -> str:
-    from dlonid.models.registry import UnknownModelError, check_name  # the registry lists them
+    from dlonid.models.registry import (  # the registry lists them
+        NotInstallableError,
+        UnknownModelError,
+        check_installable,
+    )
 
     try:
-        return check_name(name)
-    except UnknownModelError as exc:  # as a ValueError pydantic names the file and the field
-        raise ValueError(str(exc)) from None
+        return check_installable(name)
+    except (UnknownModelError, NotInstallableError) as exc:  # as a ValueError pydantic names
+        raise ValueError(str(exc)) from None                 # the file and the field
 
 
-#: An output model of the registry (dlonid/models/registry.py); unknown names are refused.
+#: An output model of the registry (dlonid/models/registry.py) that can run in closed loop;
+#: unknown names and open-loop baselines (persistence) are refused.
 InstallModel = Annotated[str, AfterValidator(_registered_model)]
 
 
@@ -154,7 +159,8 @@ class InstallConfig(Strict):
         "(dlonid/models/registry.py), e.g. rigid: alpha = 1; composite: the paper's alpha B_rb "
         "+ (1 - alpha) B_ls; composite_residual: ours, B_rb + (1 - alpha) B_res; "
         "composite_guarded: ours, the paper's form with alpha kept up while the least squares "
-        "predicts worse than the rigid body")
+        "predicts worse than the rigid body; not the open-loop baselines of Table II "
+        "(persistence)")
     control_rate_hz: Annotated[int, Field(ge=1)] = Field(30, description="F_c; must divide "
                                                          "sim.rate_hz")
     eps_g: PosFloat = Field(2.5e-5, description="goal tolerance on d_beta, m^2")

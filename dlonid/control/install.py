@@ -200,8 +200,9 @@ def make_model(name: str, n_terminals: int, held: int, cfg: InstallConfig, N_e: 
     Raises
     ------
     UnknownModelError : ``name`` is not registered (a ConfigError listing the registered).
+    NotInstallableError : it is an open-loop baseline (persistence), not a closed-loop model.
     """
-    spec = registry.get(name)
+    spec = registry.get(registry.check_installable(name))
     if "artifact" in spec.needs and artifact is None:
         raise ConfigError(f"model {name!r} needs its artifact (read by its spec's load from "
                           "the work directory)")
@@ -220,7 +221,7 @@ def install_dlon(problem: ProblemConfig, dlon: DlonConfig, sim_cfg: SimConfig,
     dlon : the DLON description.
     sim_cfg : physics settings.
     cfg : Install-DLON, model and TM-MPC settings.
-    model_name : a registered model (:func:`dlonid.models.registry.names`): ``rigid``,
+    model_name : a closed-loop model (:func:`dlonid.models.registry.installable`): ``rigid``,
         ``composite`` (paper), ``composite_residual``, ``composite_guarded`` (ours), ...
     seed : seeds the measurement noise (used only when ``cfg.noise`` is non-zero).
     progress : called with the simulated time, s, about every simulated second.
@@ -235,7 +236,7 @@ def install_dlon(problem: ProblemConfig, dlon: DlonConfig, sim_cfg: SimConfig,
     if sim_cfg.rate_hz % cfg.control_rate_hz:
         raise ConfigError(f"install.control_rate_hz ({cfg.control_rate_hz}) must divide "
                           f"sim.rate_hz ({sim_cfg.rate_hz})")
-    registry.get(model_name)  # an unknown name is refused before anything is simulated
+    registry.check_installable(model_name)  # refused before anything is simulated
     if cfg.hold_max_force is not None:
         sim_cfg = sim_cfg.model_copy(update={"hold_max_force": cfg.hold_max_force})
     loop = _Loop(problem, dlon, sim_cfg, cfg, model_name, seed, progress, mpc_overrides or {},

@@ -110,7 +110,8 @@ def plan_jobs(study: Study, problems: list[str] | None = None,
     cfg = study.config
     problems = problems or cfg.install.problems
     models = models or cfg.install.models
-    specs = {m: registry.get(m) for m in models}  # UnknownModelError lists the registered
+    # UnknownModelError / NotInstallableError list the models run-install runs
+    specs = {m: registry.get(registry.check_installable(m)) for m in models}
     artifacts = {m: s.load_artifact(workdir) for m, s in specs.items()}
     jobs: dict[str, InstallJob] = {}
     for name in problems:

@@ -5,7 +5,8 @@ sample k0 = N_e: the
 least-squares part is fitted on samples 0 .. N_e - 1 (the last N_e samples before k0, fed one by
 one to the same online model the MPC uses, so alpha = gamma^N_e at k0), and every model predicts
 y_{k0+1} .. y_{k0+H} open loop from the recorded y_{k0} with the recorded u (zero-order-hold
-Euler, H = horizon_s * F_c). Errors per free terminal and step: translational = Euclidean
+Euler, H = horizon_s * F_c); the persistence baseline predicts the free terminals at rest at
+y_{k0} (docs/methods.md#persistence). Errors per free terminal and step: translational = Euclidean
 position error, m; rotational = |wrap(theta_hat - theta)|, rad. Per step the free terminals are
 combined by ``terminal_reduce`` (max: the worst terminal, default; or mean); a window's error is
 the maximum over the horizon; the table gives mean and std (numpy's, ddof = 0) over windows.
@@ -35,6 +36,7 @@ from dlonid.evaluate.result import CompositeEvaluation, ModelErrors, Windows
 from dlonid.models import (
     B_rb,
     LeastSquaresModel,
+    PersistenceModel,
     PredictYdotModel,
     RigidBodyModel,
     composite_B,
@@ -181,6 +183,9 @@ def _predict_all(win: Windows, ds: Dataset, cfg: CompositeConfig, gammas: list[f
     if sindy is not None:
         P = rollout(lambda k, y, u: sindy.predict_ydot(y, u), y0, win.U, dt)
         fixed["sindy"] = _errors("sindy", P, win, free, red)
+    still = PersistenceModel(nt, held)  # the free terminals stay at y_{k0}: doing nothing
+    fixed["persistence"] = _errors("persistence", rollout(
+        lambda k, y, u: still.predict_ydot(y, u), y0, win.U, dt), win, free, red)
     swept = {}
     for g in gammas:
         for form, B in (("convex", B_ls), ("residual", B_res)):
@@ -261,6 +266,7 @@ def evaluate_composite(ds: Dataset, cfg: CompositeConfig, sindy: Any | None = No
                                              "composite_residual" else None)
     models = dict(tfixed)
     sindy_err = models.pop("sindy", None)
+    persistence = models.pop("persistence")  # listed last: the rows above it were there first
     models["composite"] = _renamed(tswept["convex", gamma], "composite")
     other = "decay" if cfg.alpha_schedule == "fixed" else "fixed"
     P = rollout(composite_fn(fit_ls(twin, nt, held, cfg), held, _alpha(gamma, N_e, H, other)),
@@ -271,6 +277,7 @@ def evaluate_composite(ds: Dataset, cfg: CompositeConfig, sindy: Any | None = No
     models["composite_residual"] = _renamed(tswept["residual", gamma_res], "composite_residual")
     if sindy_err is not None:
         models["sindy"] = sindy_err
+    models["persistence"] = persistence
     if progress:
         progress(total, total)
     return CompositeEvaluation(models=models, gamma=gamma, gamma_residual=gamma_res, N_e=N_e,

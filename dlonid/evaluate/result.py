@@ -87,7 +87,8 @@ class CompositeEvaluation:
     Attributes
     ----------
     models : name -> errors on the test windows (rigid, least_squares, composite, the
-        composite with the other alpha schedule, composite_residual, sindy when given).
+        composite with the other alpha schedule, composite_residual, sindy when given, and
+        persistence, the free terminals at rest).
     gamma, gamma_residual : the chosen gammas (convex and residual forms).
     sweep : rows of the gamma sweep (both splits, both forms, plus rigid/LS references).
     windows : the test windows.
@@ -106,9 +107,9 @@ class CompositeEvaluation:
     notes: list[str] = field(default_factory=list)
 
     def metrics(self) -> dict[str, Any]:
-        """docs/formats.md#composite keys (``rigid``, ``least_squares``, ``composite``, ``sindy``
-        with
-        trans/rot mean/std; ``gamma``, ``n_e``, ``horizon_steps``, ``n_windows``) and more."""
+        """docs/formats.md#composite keys (``rigid``, ``least_squares``, ``composite``,
+        ``sindy``, ``persistence`` with trans/rot mean/std; ``gamma``, ``n_e``,
+        ``horizon_steps``, ``n_windows``) and more."""
         m: dict[str, Any] = {name: e.summary() for name, e in self.models.items()}
         c = self.cfg
         m.update(gamma=self.gamma, gamma_residual=self.gamma_residual, gamma_rule=c.gamma_rule,

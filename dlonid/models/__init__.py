@@ -13,10 +13,11 @@ from dlonid.models.adapters import PredictYdotModel
 from dlonid.models.base import OutputModel, check_roles, free_terminals
 from dlonid.models.composite import FORMS, CompositeModel, composite_B
 from dlonid.models.least_squares import LeastSquaresModel, fit_B_ls
+from dlonid.models.persistence import PersistenceModel
 from dlonid.models.rigid import B_rb, B_rb_casadi, RigidBodyModel, rigid_body_terms
 
 __all__ = [
     "FORMS", "B_rb", "B_rb_casadi", "CompositeModel", "LeastSquaresModel", "OutputModel",
-    "PredictYdotModel", "RigidBodyModel", "check_roles", "composite_B", "fit_B_ls",
-    "free_terminals", "rigid_body_terms",
+    "PersistenceModel", "PredictYdotModel", "RigidBodyModel", "check_roles", "composite_B",
+    "fit_B_ls", "free_terminals", "rigid_body_terms",
 ]

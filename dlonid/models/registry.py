@@ -8,7 +8,10 @@ label, what it needs, and how to build it); the module's path is one line of
 models through :func:`get` and the report takes labels and order from here.
 
 An unknown name is an :class:`UnknownModelError` (a ``ConfigError``: exit 2 at the CLI) that
-lists the registered ones.
+lists the registered ones. A model whose spec says ``closed_loop=False`` (the persistence
+baseline) is an open-loop baseline of Table II only: :func:`installable` leaves it out and
+:func:`check_installable` refuses it (a :class:`NotInstallableError`), so run-install, its
+``--model`` and ``install.models`` never run it.
 """
 
 from __future__ import annotations
@@ -33,11 +36,16 @@ MODEL_MODULES: tuple[str, ...] = (
     "dlonid.models.least_squares",
     "dlonid.models.composite",
     "dlonid.models.sindy_offline",
+    "dlonid.models.persistence",
 )
 
 
 class UnknownModelError(ConfigError):
     """A model name that is not registered."""
+
+
+class NotInstallableError(ConfigError):
+    """A registered model that cannot run in closed loop (``ModelSpec.closed_loop`` False)."""
 
 
 @dataclass(frozen=True)
@@ -96,6 +104,9 @@ class ModelSpec:
     stage : the pipeline stage that makes those files (e.g. ``"fit-sindy"``; required with
         ``load``): a study that runs this model makes run-install wait for that stage
         (:func:`dlonid.stamps.stage_needs`, the Makefile's ``needs.mk``).
+    closed_loop : whether the TM-MPC may steer with it (run-install). False: an open-loop
+        baseline of Table II only (e.g. persistence, which cannot steer the free terminals);
+        :func:`check_installable` refuses it.
     """
 
     name: str
@@ -110,6 +121,7 @@ class ModelSpec:
     example: Callable[[int, int, Any], Any] | None = None
     files: tuple[str, ...] = ()
     stage: str = ""
+    closed_loop: bool = True
 
     def __post_init__(self) -> None:
         bad = set(self.needs) - {"N_e", "install", "artifact"}
@@ -201,6 +213,29 @@ def get(name: str) -> ModelSpec:
 def check_name(name: str) -> str:
     """``name`` if it is registered (a pydantic validator), else :class:`UnknownModelError`."""
     get(name)
+    return name
+
+
+def installable() -> tuple[str, ...]:
+    """The models run-install may run (``closed_loop``), in registry order."""
+    return tuple(s.name for s in specs() if s.closed_loop)
+
+
+def check_installable(name: str) -> str:
+    """``name`` if run-install may run it (the validator of ``install.models``).
+
+    Raises
+    ------
+    UnknownModelError : ``name`` is not registered.
+    NotInstallableError : it is an open-loop baseline (``closed_loop`` False); the message
+        says why and lists the models run-install runs.
+    """
+    spec = get(name)
+    if not spec.closed_loop:
+        raise NotInstallableError(
+            f"model {name!r} is an open-loop baseline of Table II (eval-composite), not a "
+            f"model the TM-MPC can steer with ({spec.description}); run-install runs: "
+            f"{', '.join(installable())}")
     return name
 
 

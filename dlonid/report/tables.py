@@ -110,6 +110,11 @@ def table2(a: Artifacts) -> Table | None:
              f"{general(m.get('alpha'))}; per window the maximum over the horizon of the worst "
              f"free terminal's error ({m.get('terminal_reduce', MISSING)}).",
              "Rows without a paper value are our additions (docs/methods.md#eval-composite)."]
+    if "persistence" in m:
+        notes.append(f"{MODEL_LABELS['persistence']}: no model, every free terminal predicted "
+                     "where it was at the window's start (docs/methods.md#persistence): a "
+                     "model predicts better than doing nothing only where its errors are "
+                     "below this row's.")
     notes += [str(n) for n in m.get("notes", []) if isinstance(n, str)]
     return Table("table-2", "Table II. Maximum trajectory prediction error (mean ± std)", cols,
                  rows, notes)
