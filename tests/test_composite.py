@@ -218,9 +218,9 @@ def test_cli_on_smoke_dataset(tmp_path, smoke_dataset):
     assert m["n_e"] == 30 and m["horizon_steps"] == 75 and m["n_windows"] == 2
     assert "sindy" not in m and m["provenance"]["config_sha256"]
     rows = list(csv.DictReader((out / "windows.csv").open()))
-    assert len(rows) == m["n_windows"] * 5
+    assert len(rows) == m["n_windows"] * 6  # 5 models and the persistence baseline
     times = list(csv.DictReader((out / "error_vs_time.csv").open()))
-    assert len(times) == 5 * 76 and float(times[0]["trans_mean_m"]) == 0.0
+    assert len(times) == 6 * 76 and float(times[0]["trans_mean_m"]) == 0.0
     sweep = list(csv.DictReader((out / "gamma_sweep.csv").open()))
     assert {r["split"] for r in sweep} == {"validation", "test"}
     assert sum(r["chosen"] == "True" for r in sweep if r["model"] == "composite") == 2

@@ -127,8 +127,8 @@ def test_an_unknown_model_is_refused_with_the_registered_ones_listed():
     with pytest.raises(ValueError, match="unknown model 'elastic'; registered models"):
         InstallConfig(models=["rigid", "elastic"])
     assert issubclass(UnknownModelError, ConfigError)
-    ok = StudyConfig(name="s", dlon="paper3", install={"models": list(registry.names())})
-    assert ok.install.models == list(registry.names())
+    ok = StudyConfig(name="s", dlon="paper3", install={"models": list(registry.installable())})
+    assert ok.install.models == list(registry.installable())
 
 
 def test_run_install_refuses_an_unknown_model_with_exit_2(tmp_path):

@@ -41,6 +41,8 @@ PAPER_T1 = [("‖ĥ(x) − y‖", "5631", "1.50e-3", "1.53e-3"),
 PAPER_T2 = {"rigid": ("0.065 ± 0.102", "0.278 ± 0.532"),
             "least_squares": ("0.043 ± 0.037", "0.174 ± 0.202"),
             "composite": ("0.036 ± 0.049", "0.156 ± 0.293")}
+#: Table II labels of our additions the reader must recognise (the registry's table_label).
+LABELS_T2 = {"persistence": "Persistence (free terminals at rest)"}
 PAPER_T3 = {"easy": {"rigid": ("-0.210", "-0.302"), "composite": ("-0.210", "-0.305")},
             "rotated": {"rigid": ("-0.136", "-0.264"), "composite": ("-0.143", "-0.290")},
             "obstacles": {"rigid": ("did not finish", "did not finish"),
@@ -189,7 +191,8 @@ def _check_table1(html, rows, art) -> None:
 
 def _check_table2(html, rows, m) -> None:
     names = [k for k in ("rigid", "least_squares", "composite", "composite_decay",
-                         "composite_residual", "sindy") if k in m]
+                         "composite_residual", "sindy", "persistence") if k in m]
+    assert "persistence" in names, "eval-composite writes the persistence baseline's row"
     names += sorted(k for k, v in m.items() if isinstance(v, dict) and "trans_mean_m" in v
                     and k not in names)
     assert [r["model"] for r in rows] == names and len(html) == len(names)
@@ -200,6 +203,8 @@ def _check_table2(html, rows, m) -> None:
         paper = PAPER_T2.get(name, ("—", "—"))
         got = [c[0] for c in html[i]]
         assert got[1:5] == [trans, paper[0], rot, paper[1]], f"Table II {name}: {got}"
+        if name in LABELS_T2:
+            assert got[0] == LABELS_T2[name], f"Table II label of {name}: {got[0]}"
         assert rows[i]["trans_ours"] == trans and rows[i]["rot_ours"] == rot, name
         for k in ("trans_mean_m", "trans_std_m", "rot_mean_rad", "rot_std_rad"):
             assert _num_eq(rows[i][k], r[k]), f"table-2.csv {name} {k}"
@@ -376,7 +381,10 @@ def test_every_cell_of_the_smoke_report_matches_its_artifact(smoke_report):
     # the swap of two installed runs' rows, or of a mean and its std, is caught too
     html = (out / "index.html").read_text(encoding="utf-8")
     bad = out.parent / "bad"
-    for table, a, b in (("table-2", (0, 1), (1, 1)), ("table-sindy-c", (2, 1), (2, 4)),
+    last = len(page_tables(html)["table-2"]) - 1  # the persistence baseline's row
+    assert page_tables(html)["table-2"][last][0][0] == LABELS_T2["persistence"]
+    for table, a, b in (("table-2", (0, 1), (1, 1)), ("table-2", (last, 1), (0, 1)),
+                        ("table-2", (last, 0), (0, 0)), ("table-sindy-c", (2, 1), (2, 4)),
                         ("table-3", (0, 7), (0, 4))):
         if bad.exists():
             shutil.rmtree(bad)

@@ -67,7 +67,7 @@ def test_another_held_terminal_is_the_rigid_body_and_says_so():
 def test_it_is_registered_with_its_artifact():
     spec = registry.get("sindy")
     assert spec.needs == {"artifact"} and spec.files == ("sindy/model.json",)
-    assert registry.names()[-1] == "sindy"
+    assert registry.installable()[-1] == "sindy"
 
 
 @pytest.fixture(scope="module")
