@@ -117,6 +117,16 @@ def compare_file(a: Path, b: Path) -> str | None:
     return None if a.read_bytes() == b.read_bytes() else "bytes differ"
 
 
+def result_files(root: Path, only: str = "") -> set[str]:
+    """The result files under ``root/only``, relative to ``root`` (state and temporary files
+    left out: :data:`SKIP`)."""
+    base = root / only
+    if not base.is_dir():
+        return set()
+    rel = (str(p.relative_to(root)) for p in base.rglob("*") if p.is_file())
+    return {p for p in rel if not SKIP.search(p) and ".tmp-" not in p}
+
+
 def compare_dirs(ref: Path, got: Path, only: str = "") -> str | None:
     """None if every result file under ``ref/only`` is in ``got/only`` with the same result
     (and ``got`` has no extra result files there); else the first difference."""
@@ -126,10 +136,7 @@ def compare_dirs(ref: Path, got: Path, only: str = "") -> str | None:
             return f"{only}: missing"
         d = compare_file(base_r, base_g)
         return f"{only}: {d}" if d else None
-    rel = lambda root: {str(p.relative_to(ref if root is base_r else got)) for p in  # noqa: E731
-                        root.rglob("*") if p.is_file()} if root.is_dir() else set()
-    files_r = {p for p in rel(base_r) if not SKIP.search(p) and ".tmp-" not in p}
-    files_g = {p for p in rel(base_g) if not SKIP.search(p) and ".tmp-" not in p}
+    files_r, files_g = result_files(ref, only), result_files(got, only)
     if files_r != files_g:
         return f"files differ: missing {sorted(files_r - files_g)[:3]}, extra " \
                f"{sorted(files_g - files_r)[:3]}"
@@ -179,11 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("ref", type=Path)
     ap.add_argument("got", type=Path)
     ns = ap.parse_args(argv)
-    files = sorted(str(p.relative_to(ns.ref)) for p in ns.ref.rglob("*") if p.is_file())
-    files = [f for f in files if not SKIP.search(f) and ".tmp-" not in f]
-    extra = sorted(str(p.relative_to(ns.got)) for p in ns.got.rglob("*") if p.is_file()
-                   and not SKIP.search(str(p.relative_to(ns.got)))
-                   and not (ns.ref / p.relative_to(ns.got)).exists())
+    mine, theirs = result_files(ns.ref), result_files(ns.got)
+    files, extra = sorted(mine), sorted(theirs - mine)
     bad = 0
     for f in files:
         if not (ns.got / f).exists():
