@@ -53,8 +53,6 @@ log = logging.getLogger("dlonid")
 
 #: Value of an infeasible trial (not a stiff DLON, or diverged); feasible values are far below.
 PENALTY = 1.0e4
-#: Code of this search in the per-trial seed derivation (fit-maps uses 1 and 2).
-SEED_CODE = 11
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """The one executor of every parallel stage (collect, fit-maps, run-install): local processes
 or a Dask cluster, behind one small interface (docs/architecture.md#executors).
 
-:func:`open_executor` yields an :class:`Executor`: ``submit`` / ``as_completed`` with
+:func:`open_executor` yields an :class:`Executor`: ``submit`` / ``imap_unordered`` with
 ``concurrent.futures`` semantics, and :meth:`Executor.imap_unordered`, which runs a function
 over argument tuples with a bounded number of tasks in flight and yields the results in
 completion order (the caller stores each as it arrives, so an interrupt loses little).
@@ -23,7 +23,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from concurrent.futures import Executor as _PoolExecutor
-from concurrent.futures import as_completed as _as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
@@ -60,11 +59,6 @@ class Executor:
         fut: Future = Future()
         fut.set_result(fn(*args))
         return fut
-
-    @staticmethod
-    def as_completed(futures: Iterable[Future]) -> Iterator[Future]:
-        """``concurrent.futures.as_completed`` (Dask's executor returns the same futures)."""
-        return _as_completed(futures)
 
     def imap_unordered(self, fn: Callable[..., Any], arg_tuples: Iterable[tuple],
                        in_flight: int | None = None) -> Iterator[Any]:

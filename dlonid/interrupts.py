@@ -7,9 +7,8 @@ clean-up path that handles one handles both); the CLI maps them to exit codes 13
 Native code that polls for signals itself (CasADi calls ``PyErr_CheckSignals`` inside a solve
 and turns the interrupt into a ``RuntimeError`` or a ``SystemError``) runs inside
 :func:`deferred`: a signal arriving there is only recorded, the native call ends as usual, and
-the interrupt is raised when the block is left. :func:`interrupted` tells whether a signal came
-(so a caught exception can be recognised as an interrupt), :func:`raise_if_interrupted` raises
-it at a safe point.
+the interrupt is raised when the block is left. :func:`is_interrupt` tells whether a caught
+exception is an interrupt, :func:`raise_if_interrupted` raises one at a safe point.
 
 Worker processes (:func:`process_pool`) ignore SIGINT, so a Ctrl-C on a terminal (sent to the
 whole process group) reaches the parent alone: the parent decides, and terminates its workers.
@@ -36,11 +35,6 @@ class Terminated(KeyboardInterrupt):
 
 
 _state: dict = {"signum": None, "defer": 0}
-
-
-def interrupted() -> int | None:
-    """The first signal received since :func:`handling_signals` began (None: none)."""
-    return _state["signum"]
 
 
 def _interrupt(signum: int) -> KeyboardInterrupt:

@@ -72,9 +72,6 @@ class Stage:
     options: str
     stamped: bool = True
 
-    def cli(self, study: str) -> str:
-        return f"dlonid {self.command} --study {study}"
-
     def run_function(self) -> Any:
         """The entry point ``run_<stage>``."""
         return _load(self.entry)

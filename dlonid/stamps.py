@@ -40,6 +40,7 @@ from dlonid.errors import DlonidError
 from dlonid.paths import make_dir
 from dlonid.stages import STAGES as ALL_STAGES
 from dlonid.stages import Stage
+from dlonid.stages import get as get_stage
 
 # The stages with a Make stamp, from the one list of stages (dlonid/stages.py).
 STAGES: tuple[Stage, ...] = tuple(s for s in ALL_STAGES if s.stamped)
@@ -50,10 +51,10 @@ _IGNORED = {"collect": {"jobs"}}
 
 
 def stage(name: str) -> Stage:
-    for s in STAGES:
-        if s.name == name:
-            return s
-    raise KeyError(f"unknown stage {name!r}; stages: {', '.join(STAGE_NAMES)}")
+    """The stamped stage called ``name`` (KeyError listing them)."""
+    if name not in STAGE_NAMES:
+        raise KeyError(f"unknown stage {name!r}; stages: {', '.join(STAGE_NAMES)}")
+    return get_stage(name)
 
 
 def _problems_part(names: list[str], base: Path | None) -> list[Any]:

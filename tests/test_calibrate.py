@@ -2,7 +2,6 @@
 
 import csv
 import json
-from pathlib import Path
 
 import optuna
 import pytest
@@ -22,7 +21,8 @@ from dlonid.cli import cli
 from dlonid.config import CalibrateConfig, CollectConfig, DlonConfig, SimConfig, load_dlon
 from dlonid.errors import ConfigError, InputError
 
-ROOT = Path(__file__).resolve().parent.parent
+from .conftest import ROOT
+
 STUDY = str(ROOT / "dlonid" / "configs" / "study" / "paper.yaml")
 
 #: A tiny calibration (~10 s a trial), the shipped dlonid/configs/calibrate/tiny.yaml (its comment

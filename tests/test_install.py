@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import h5py
 import numpy as np
@@ -18,7 +17,8 @@ from dlonid.control.run import load_problem
 from dlonid.errors import ConfigError
 from dlonid.sim.model import build_model, terminal_poses
 
-ROOT = Path(__file__).resolve().parent.parent
+from .conftest import ROOT
+
 TINY = ROOT / "dlonid" / "configs" / "problems" / "tiny.yaml"
 
 

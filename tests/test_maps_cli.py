@@ -14,7 +14,6 @@ from dlonid.dataset import read_dataset, write_dataset
 from dlonid.maps.fit import prepare
 from dlonid.maps.mlp import load_map
 
-ROOT = Path(__file__).resolve().parent.parent
 SPEC_KEYS = ("h.params", "h.trans_err_m", "h.rot_err_rad", "H.params", "H.rot_err_rad",
              "hH.trans_err_m", "hH.rot_err_rad", "n_trials")
 

@@ -14,7 +14,6 @@ from dlonid.maps.mlp import load_map
 from dlonid.maps.tune import storage
 from dlonid.se2 import compose
 
-ROOT = Path(__file__).resolve().parent.parent
 TIMING = ("wall_time_s", "trial_seconds_median", "tuning_seconds")
 
 

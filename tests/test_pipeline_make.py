@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 import yaml
 
+from .conftest import ROOT
 from .test_report import write_study
 
-ROOT = Path(__file__).resolve().parent.parent
 MAKE = shutil.which("make")
 pytestmark = pytest.mark.skipif(MAKE is None, reason="GNU make not installed")
 

@@ -24,8 +24,6 @@ from dlonid.cli import cli
 from dlonid.report import tables as T
 from dlonid.report.artifacts import load_artifacts
 
-ROOT = Path(__file__).resolve().parent.parent
-
 STUDY = {
     "name": "rtiny", "seed": 2, "dlon": "paper3",
     "collect": {"n_trajectories": 8, "duration_s": 6.0, "trim_s": [0.5, 1.5],

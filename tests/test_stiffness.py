@@ -8,7 +8,6 @@ and within 0.15 mm after 30 s, so it meets the property only with 30 s; a floppy
 (EI × 1e-4) has barely moved back (84–234 mm) after 10 s.
 """
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +17,8 @@ from dlonid.config import DlonConfig, load_dlon
 from dlonid.errors import InputError
 from dlonid.stiffness import check_stiff_dlo
 
-CONFIGS = Path(__file__).resolve().parent.parent / "dlonid" / "configs"
+from .conftest import CONFIGS
+
 #: Shipped DLONs that meet the paper's definition (10 s, 2 mm).
 STIFF = ["tree4", "paper3_cal"]
 #: Shipped DLONs that settle within 2 mm only in 30 s (relaxation times of about 4 s).

@@ -9,6 +9,7 @@ Exit codes: 0 success, 1 a failure while running, 2 bad usage or bad input, 130 
 from __future__ import annotations
 
 import logging
+import signal
 import sys
 import traceback
 from collections.abc import Callable
@@ -19,6 +20,7 @@ import click
 
 from dlonid import __version__
 from dlonid.errors import DlonidError, InputError
+from dlonid.stages import STAGES
 
 log = logging.getLogger("dlonid")
 
@@ -72,7 +74,7 @@ class DlonidGroup(click.Group):
         super().add_command(cmd, name)
 
     def invoke(self, ctx: click.Context) -> Any:
-        from dlonid.interrupts import Terminated, handling_signals
+        from dlonid.interrupts import EXIT_CODES, Terminated, handling_signals
 
         try:
             with handling_signals():
@@ -88,7 +90,7 @@ class DlonidGroup(click.Group):
             term = isinstance(exc, Terminated)
             click.echo(f"dlonid: interrupted{' (SIGTERM)' if term else ''}; re-run the same "
                        "command to resume", err=True)
-            ctx.exit(143 if term else 130)
+            ctx.exit(EXIT_CODES[signal.SIGTERM if term else signal.SIGINT])
 
 
 @click.group(cls=DlonidGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -227,7 +229,7 @@ def _workdir(study_name: str, workdir: Path | None, check: bool = True) -> Path:
 @cli.command("config-hash")
 @study_options
 @click.option("--stage", "stages", multiple=True, type=click.Choice(
-    ["collect", "fit-maps", "fit-sindy", "eval-composite", "run-install"]),
+    [s.name for s in STAGES if s.stamped]),
     help="Only this stage (repeatable) [default: all].")
 @click.option("--write-stamps", is_flag=True, help="Write WORKDIR/.stamps/<stage>.sha256, "
               "each only when its hash changed (the Makefile's stage stamps).")

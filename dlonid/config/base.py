@@ -24,7 +24,7 @@ PosRange = tuple[PosFloat, PosFloat]
 
 
 class Strict(BaseModel):
-    """Base of every config model: unknown keys are errors, values are validated on assignment."""
+    """Base of every config model: unknown keys are errors; instances are immutable (frozen)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 

@@ -13,6 +13,7 @@ import json
 import logging
 import time
 from collections.abc import Callable
+from contextlib import nullcontext
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
@@ -226,7 +227,7 @@ def representative_trajectory(h: MapNet, H: MapNet, data: MapsData) -> dict[str,
 def fit_maps(ds: Dataset, cfg: MapsConfig, seed: int, maps_dir: Path, *, jobs: int | None = None,
              progress: Callable[[int, int], None] | None = None,
              where: str = "dataset", executor: str = "local",
-             scheduler: str | None = None) -> MapsResult:
+             scheduler: str | None = None, lock: bool = True) -> MapsResult:
     """Tune, train and score ĥ and Ĥ on a dataset.
 
     Parameters
@@ -239,6 +240,8 @@ def fit_maps(ds: Dataset, cfg: MapsConfig, seed: int, maps_dir: Path, *, jobs: i
         trials' networks.
     jobs : workers (default ``cfg.jobs``).
     executor, scheduler : where the trials run (:func:`tune_both`).
+    lock : take ``maps_dir/.lock`` for the fit (False: the caller holds it, as the stage
+        does around the fit and the writing of its result).
     """
     t0 = time.monotonic()
     data = prepare(ds, where)
@@ -246,7 +249,7 @@ def fit_maps(ds: Dataset, cfg: MapsConfig, seed: int, maps_dir: Path, *, jobs: i
     maps_dir = Path(maps_dir)
     make_dir(maps_dir)
     # A second fit-maps on the same folder would mark this one's running trials as failed.
-    with exclusive(maps_dir / ".lock", "fit-maps"):
+    with exclusive(maps_dir / ".lock", "fit-maps") if lock else nullcontext():
         return _fit_maps(data, cfg, seed, maps_dir, jobs, progress, t0, (executor, scheduler))
 
 

@@ -8,8 +8,9 @@ from typing import Any
 
 from dlonid.config import Study
 from dlonid.dataset import read_dataset
+from dlonid.locks import exclusive
 from dlonid.maps.fit import MAPS_FILES, MapsResult, fit_maps, write_maps
-from dlonid.paths import check_final_paths, check_output_dir, check_sqlite
+from dlonid.paths import check_final_paths, check_output_dir, check_sqlite, make_dir
 from dlonid.progress import progress
 from dlonid.provenance import dataset_provenance
 from dlonid.stages import StageOptions
@@ -60,11 +61,15 @@ def run_fit_maps(study: Study, workdir: Path, options: FitMapsOptions) -> FitMap
     cfg = study.config
     check_sqlite(out / "maps" / "optuna.db", options.hint("fit-maps", study))
     check_final_paths(out / "maps" / name for name in MAPS_FILES)
-    with progress("fit-maps trials", quiet=options.quiet) as update:
-        maps = fit_maps(ds, cfg.maps, cfg.seed, out / "maps", progress=update, where=str(path),
-                        executor=options.executor, scheduler=options.scheduler)
-    result = FitMapsResult(maps, dataset_provenance(study, path, ds))
-    result.write(out)
+    make_dir(out / "maps")
+    # the lock covers the fit and the writing of its result (a second run waits for neither)
+    with exclusive(out / "maps" / ".lock", "fit-maps"):
+        with progress("fit-maps trials", quiet=options.quiet) as update:
+            maps = fit_maps(ds, cfg.maps, cfg.seed, out / "maps", progress=update,
+                            where=str(path), executor=options.executor,
+                            scheduler=options.scheduler, lock=False)
+        result = FitMapsResult(maps, dataset_provenance(study, path, ds))
+        result.write(out)
     return result
 
 

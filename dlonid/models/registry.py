@@ -5,7 +5,10 @@ A model is one module that calls :func:`register` with a :class:`ModelSpec` (its
 label, what it needs, and how to build it); the module's path is one line of
 :data:`MODEL_MODULES`. Nothing else lists model names: the config validates
 ``install.models`` against :func:`names`, the CLI offers them as choices, the install loop builds
-models through :func:`get` and the report takes labels and order from here.
+models through :func:`get` and the report takes labels and order from here. The exception:
+eval-composite computes its Table II rows with its own vectorised code (a row per model it
+knows); it takes their labels and order from here, and a test fails on a row that is not
+registered, but a new model gets a Table II row only when eval-composite is taught it.
 
 An unknown name is an :class:`UnknownModelError` (a ``ConfigError``: exit 2 at the CLI) that
 lists the registered ones. A model whose spec says ``closed_loop=False`` (the persistence
@@ -210,12 +213,6 @@ def get(name: str) -> ModelSpec:
     return reg[name]
 
 
-def check_name(name: str) -> str:
-    """``name`` if it is registered (a pydantic validator), else :class:`UnknownModelError`."""
-    get(name)
-    return name
-
-
 def installable() -> tuple[str, ...]:
     """The models run-install may run (``closed_loop``), in registry order."""
     return tuple(s.name for s in specs() if s.closed_loop)
@@ -260,9 +257,3 @@ def colours() -> dict[str, str]:
         out[s.name] = s.colour
         out.update({v: "0.5" for v, _ in s.variants})
     return out
-
-
-def order(name: str) -> int:
-    """Position of ``name`` in the registry (unregistered names sort last)."""
-    n = names()
-    return n.index(name) if name in n else len(n)

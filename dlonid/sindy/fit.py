@@ -293,9 +293,10 @@ def fit_sindy(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None = No
     storage : Optuna storage URL (None: in memory, not resumable).
     progress : ``update(done, total)`` over the trials.
     where : the dataset's name in error messages (its path).
-    lock : a lock file held while tuning (the stage's ``sindy/.lock``): a second run on the
-        same storage is refused (InputError, exit 2) instead of adding trials beyond the
-        budget or marking this run's trials failed.
+    lock : a lock file held while tuning: a second run on the same storage is refused
+        (InputError, exit 2) instead of adding trials beyond the budget or marking this run's
+        trials failed. The stage passes None: it holds ``sindy/.lock`` itself, around the fit
+        and the writing of its result.
     """
     check_dataset(ds, where)
     t0 = time.perf_counter()

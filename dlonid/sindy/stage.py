@@ -8,6 +8,7 @@ from typing import Any
 
 from dlonid.config import Study
 from dlonid.dataset import read_dataset
+from dlonid.locks import exclusive
 from dlonid.paths import check_final_paths, check_output_dir, check_sqlite, make_dir, sqlite_url
 from dlonid.progress import progress
 from dlonid.provenance import dataset_provenance
@@ -59,11 +60,13 @@ def run_fit_sindy(study: Study, workdir: Path, options: FitSindyOptions) -> FitS
     check_final_paths(sdir / name for name in SINDY_FILES)
     check_dataset(ds, str(path))  # before sindy/ is made
     make_dir(sdir)
-    with progress("fit-sindy trials", quiet=options.quiet) as update:
-        sindy = fit_sindy(ds, cfg.sindy, cfg.seed, sqlite_url(sdir / "optuna.db"),
-                          progress=update, where=str(path), lock=sdir / ".lock")
-    result = FitSindyResult(sindy, dataset_provenance(study, path, ds))
-    result.write(out)
+    # the lock covers the fit and the writing of its result (a second run waits for neither)
+    with exclusive(sdir / ".lock", "fit-sindy"):
+        with progress("fit-sindy trials", quiet=options.quiet) as update:
+            sindy = fit_sindy(ds, cfg.sindy, cfg.seed, sqlite_url(sdir / "optuna.db"),
+                              progress=update, where=str(path))
+        result = FitSindyResult(sindy, dataset_provenance(study, path, ds))
+        result.write(out)
     return result
 
 
