@@ -1,5 +1,12 @@
-"""dlonid.paper holds the numbers the paper's LaTeX source prints (../shared/reference/paper.tex,
-beside the repository as the project lays it out)."""
+"""dlonid.paper holds the numbers the paper's LaTeX source prints.
+
+The tests read ``tests/data/paper_excerpt.tex``: the paper's three tables and its two SINDy
+sentences, cut verbatim from ../shared/reference/paper.tex (beside the repository as the project
+lays it out) by :func:`excerpt`, so that they run where the paper is not (CI's clean checkout).
+Where the paper is present, ``test_the_excerpt_is_the_papers_text`` requires the stored excerpt
+to equal a fresh cut, so the excerpt cannot drift from the source. To re-cut it:
+``python -c "from tests.test_paper import write_excerpt; write_excerpt()"``.
+"""
 
 from __future__ import annotations
 
@@ -10,18 +17,55 @@ import pytest
 
 from dlonid import paper
 
-TEX = Path(__file__).resolve().parent.parent.parent / "shared" / "reference" / "paper.tex"
+HERE = Path(__file__).resolve().parent
+TEX = HERE.parent.parent / "shared" / "reference" / "paper.tex"
+EXCERPT = HERE / "data" / "paper_excerpt.tex"
 
-pytestmark = pytest.mark.skipif(not TEX.is_file(), reason=f"no paper source at {TEX}")
+TABLE_LABELS = ("table: network errors", "table: ensemble model prediction error",
+                "table: simulated model constraints")
+# the sentences of the paper's SINDy result (section IV), found by their opening words
+SENTENCE_PATTERNS = (r"only \d+ terms was found using",
+                     r"translational and rotational \$R\^2\$ values were found to be")
 
 _NUM = re.compile(r"(-?\d+(?:\.\d+)?)(?:\s*\\times\s*10\^\{(-?\d+)\})?")
+
+
+def excerpt(tex: str) -> str:
+    """The paper's tables (each ``table`` environment verbatim) and SINDy sentences (whitespace
+    collapsed), one per paragraph, from the paper's LaTeX ``tex``."""
+    tables = re.findall(r"\\begin\{table\}.*?\\end\{table\}", tex, flags=re.S)
+    parts = []
+    for label in TABLE_LABELS:
+        (table,) = [t for t in tables if f"\\label{{{label}}}" in t]
+        parts.append(table)
+    flat = " ".join(tex.split())
+    for pattern in SENTENCE_PATTERNS:
+        m = re.search(pattern, flat)
+        if m is None:
+            raise LookupError(f"no sentence matching {pattern!r} in the paper")
+        start = flat.rfind(". ", 0, m.start()) + 2
+        parts.append(flat[start:flat.find(". ", m.start()) + 1])
+    return "\n\n".join(parts) + "\n"
+
+
+def write_excerpt() -> None:
+    """Re-cut tests/data/paper_excerpt.tex from the paper (a maintainer's command)."""
+    EXCERPT.write_text(excerpt(TEX.read_text(encoding="utf-8")), encoding="utf-8")
+
+
+def source() -> str:
+    return EXCERPT.read_text(encoding="utf-8")
+
+
+@pytest.mark.skipif(not TEX.is_file(), reason=f"no paper source at {TEX}")
+def test_the_excerpt_is_the_papers_text():
+    assert source() == excerpt(TEX.read_text(encoding="utf-8"))
 
 
 def table_rows(label: str) -> list[list[str]]:
     """The body rows of the tabular in the table environment with ``\\label{label}``, each as
     its cells' LaTeX."""
-    text = TEX.read_text(encoding="utf-8")
-    tables = re.findall(r"\\begin\{table\}.*?\\end\{table\}", text, flags=re.S)
+    tables = re.findall(r"\\begin\{table\}.*?\\end\{table\}", source(), flags=re.S)
     (body,) = [t for t in tables if f"\\label{{{label}}}" in t]
     # the header row stands between the first two \hline, the body after them
     body = body.split("\\end{tabular}")[0].split("\\hline", 2)[2]
@@ -75,7 +119,7 @@ def test_table3_matches_the_paper():
 
 
 def test_sindy_text_matches_the_paper():
-    text = " ".join(TEX.read_text(encoding="utf-8").split())
+    text = " ".join(source().split())
     assert (f"only {paper.SINDY['n_terms']} terms was found using $\\lambda = "
             f"{paper.SINDY['lambda']}$, $T = {paper.SINDY['threshold']}$") in text
     assert (f"translational and rotational $R^2$ values were found to be "
