@@ -192,6 +192,12 @@ class FiniteFloatRange(click.FloatRange):
             self.fail(f"{value!r} is not a finite number", param, ctx)
         return rv
 
+    def _describe_range(self) -> str:
+        # click would print "x<=None" for a range without bounds
+        if self.min is None and self.max is None:
+            return "finite"
+        return super()._describe_range()
+
 
 seed_option = click.option("--seed", type=click.IntRange(0, 2**32 - 1),
                            help="Root seed [default: the study's].")

@@ -204,8 +204,9 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
 @click.option("--targets", "targets_file", metavar="FILE", help="Calibration settings: NAME "
               "(dlonid/configs/calibrate/) or a path: targets, search ranges, protocol.")
 @click.option("--r2-trans", type=FiniteFloatRange(), help="Target translational rigid-body "
-              "R² (overrides the file).")
-@click.option("--r2-rot", type=FiniteFloatRange(), help="Target rotational rigid-body R².")
+              "R² in [0, 1] (overrides the file).")
+@click.option("--r2-rot", type=FiniteFloatRange(),
+              help="Target rotational rigid-body R² in [0, 1].")
 @click.option("--excursion", type=FiniteFloatRange(), help="Target median joint peak-to-peak, rad.")
 @click.option("--trials", type=click.IntRange(1), help="Trials in total (a re-run with more "
               "continues the same study).")
