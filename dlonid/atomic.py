@@ -88,15 +88,6 @@ def write_json(path: Path | str, obj: Any, *, indent: int = 2, sort_keys: bool =
                                 allow_nan=False) + "\n")
 
 
-def _cell(v: Any) -> Any:
-    """A CSV cell's value: numpy scalars as Python numbers, non-finite floats as missing."""
-    if hasattr(v, "item") and not isinstance(v, (str, bytes)):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
-
-
 def frame_csv(frame: pd.DataFrame, float_format: str | None = None) -> str:
     """``frame`` as CSV text: a header row of its columns, no index, ``\\n`` line ends, minimal
     quoting; missing and non-finite values as empty cells. Float columns are written by
@@ -111,7 +102,7 @@ def frame_csv(frame: pd.DataFrame, float_format: str | None = None) -> str:
         if s.dtype.kind == "f":
             frame[col] = s.where(np.isfinite(s))
         elif s.dtype == object:  # element-wise: Series.map would infer a float dtype
-            frame[col] = pd.Series([_cell(v) for v in s], index=s.index,
+            frame[col] = pd.Series([json_safe(v) for v in s], index=s.index,
                                    dtype=object)
     return frame.to_csv(index=False, lineterminator="\n", na_rep="", float_format=float_format)
 

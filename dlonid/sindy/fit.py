@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from dlonid import paper
+from dlonid.atomic import json_safe
 from dlonid.config import SindyConfig
 from dlonid.dataset import Dataset
 from dlonid.errors import DataError, RunError
@@ -50,7 +51,6 @@ from dlonid.sindy.rigid import (
     r2_per_output,
 )
 from dlonid.sindy.score import (
-    json_list,
     library_inputs,
     one_step_errors,
     rollout,
@@ -363,8 +363,9 @@ def _metrics(ds: Dataset, cfg: SindyConfig, seed: int, model: SindyModel,
     errors = split_errors(model, ds)
     r2_model = r2_per_output(ds.ydot, model.predict_ydot(ds.y, ds.u))
     r2_model_trans, r2_model_rot = average_r2(r2_model, ds.n_terminals, ds.held_terminal)
-    c_est = {name: json_list(v) for name, v in rigid.C_estimates.items()}
-    return {
+    c_est = {name: np.asarray(v, dtype=float).tolist() for name, v in rigid.C_estimates.items()}
+    # strict JSON in memory too (NaN/inf as None): callers read the dict as the file has it
+    return json_safe({
         "degree": cfg.degree, "optimizer": cfg.optimizer, "lambda": model.info["lambda"],
         "threshold": model.info["threshold"], "n_terms": model.n_terms,
         "n_features": int(powers.shape[0]), "n_outputs": 3 * ds.n_terminals,
@@ -377,16 +378,16 @@ def _metrics(ds: Dataset, cfg: SindyConfig, seed: int, model: SindyModel,
         "one_step_by_split": errors,
         "at_paper_params": _at_paper_params(ds, cfg, problem, powers),
         "rigid_body": {
-            "C": json_list(rigid.C), "C_estimates": c_est,
+            "C": np.asarray(rigid.C, dtype=float).tolist(), "C_estimates": c_est,
             "r2_trans": rigid.r2_trans, "r2_rot": rigid.r2_rot,
-            "r2_per_output": json_list(rigid.r2),
+            "r2_per_output": np.asarray(rigid.r2, dtype=float).tolist(),
             "r2_scaled_trans": rigid.r2_scaled_trans, "r2_scaled_rot": rigid.r2_scaled_rot,
             "n_res_terms": rigid.n_res_terms, "held_terminal": ds.held_terminal,
             "free_terminals": free_terminals(ds.n_terminals, ds.held_terminal),
             "bilinear_features_in_library": cfg.degree >= 2,
         },
         "model_r2": {"trans": r2_model_trans, "rot": r2_model_rot,
-                     "per_output": json_list(r2_model)},
+                     "per_output": np.asarray(r2_model, dtype=float).tolist()},
         "rollout": roll,
         "tuning": {**tuning, "objective": "0.5*(trans/trans_persistence + rot/rot_persistence)"
                    " on the validation split", "lam_range": list(cfg.lam_range),
@@ -397,4 +398,4 @@ def _metrics(ds: Dataset, cfg: SindyConfig, seed: int, model: SindyModel,
         "n_steps": ds.n_steps, "dt": ds.dt,
         "time_s": time_s,
         "paper": PAPER,
-    }
+    })

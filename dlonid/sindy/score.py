@@ -86,24 +86,13 @@ def rollout(model: SindyModel, ds: Dataset, cfg: SindyConfig
                "duration_s": (k - 1) * ds.dt, "n_samples": k,
                "clipped_to_trajectory": bool((k - 1) * ds.dt + 1e-9 < cfg.rollout_s),
                "diverged_at_s": float(bad[0] * ds.dt) if bad.size else None,
-               "final_trans_err_m": json_float(r_trans[-1]),
-               "final_rot_err_rad": json_float(r_rot[-1]),
-               "max_trans_err_m": json_float(np.nanmax(r_trans)),
-               "max_rot_err_rad": json_float(np.nanmax(r_rot))}
+               "final_trans_err_m": float(r_trans[-1]),
+               "final_rot_err_rad": float(r_rot[-1]),
+               "max_trans_err_m": float(np.nanmax(r_trans)),
+               "max_rot_err_rad": float(np.nanmax(r_rot))}
     arrays = {"t": np.asarray(ds.t[:k], dtype=float), "u": r_u, "y": r_y, "pred": r_pred}
     return metrics, arrays
 
 
-def json_float(v: float) -> float | None:
-    """A finite float, or None (JSON null) for NaN and ±inf."""
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
-def json_list(a: np.ndarray) -> list[float | None]:
-    """:func:`json_float` of every element."""
-    return [json_float(v) for v in np.asarray(a, dtype=float)]
-
-
-__all__ = ["json_float", "json_list", "library_inputs", "one_step_errors", "rollout",
+__all__ = ["library_inputs", "one_step_errors", "rollout",
            "split_errors"]
