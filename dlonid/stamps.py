@@ -46,8 +46,6 @@ from dlonid.stages import get as get_stage
 STAGES: tuple[Stage, ...] = tuple(s for s in ALL_STAGES if s.stamped)
 STAGE_NAMES = tuple(s.name for s in STAGES)
 
-# Settings that cannot change a stage's results (collect is bit-identical whatever --jobs).
-_IGNORED = {"collect": {"jobs"}}
 
 
 def stage(name: str) -> Stage:
@@ -74,6 +72,18 @@ def _problems_part(names: list[str], base: Path | None) -> list[Any]:
     return out
 
 
+def _neutral(section: str) -> frozenset[str]:
+    """The fields of study section ``section`` that cannot change results (RESULT_NEUTRAL)."""
+    from dlonid.config.base import Strict
+    from dlonid.config.study import StudyConfig
+
+    field = StudyConfig.model_fields.get(section)
+    kind = field.annotation if field is not None else None
+    if isinstance(kind, type) and issubclass(kind, Strict):
+        return kind.result_neutral_fields()
+    return frozenset()
+
+
 def config_part(resolved: dict[str, Any], name: str, study_dir: Path | None = None
                 ) -> dict[str, Any]:
     """The part of a resolved study (:meth:`Study.resolved`: the DLON inlined) that stage
@@ -81,7 +91,7 @@ def config_part(resolved: dict[str, Any], name: str, study_dir: Path | None = No
     def section(key: str) -> Any:
         v = resolved.get(key)
         if isinstance(v, dict):
-            v = {k: x for k, x in v.items() if k not in _IGNORED.get(name, set())}
+            v = {k: x for k, x in v.items() if k not in _neutral(key)}
         return v
 
     if name == "collect":

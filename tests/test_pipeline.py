@@ -35,6 +35,7 @@ def test_each_setting_changes_exactly_its_stages(tmp_path):
         ("install.N_bar", 50): ["run-install"],
         ("collect.n_trajectories", 9): ["collect"],
         ("collect.jobs", 2): [],                     # collect does not depend on --jobs
+        ("install.jobs", 2): [],                     # nor run-install's runs (install_key)
         ("description", "another"): [],
         ("seed", 5): ["collect", "fit-maps", "fit-sindy", "run-install"],
         ("sim.hold_lead", 4.0): ["collect", "run-install"],

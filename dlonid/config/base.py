@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+from pydantic.json_schema import JsonDict
 
 from dlonid.paths import check_name
 
@@ -17,6 +18,10 @@ Coord = Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)]
 Pose = tuple[Coord, Coord, Coord]
 #: Worker processes: the same bound as the commands' --jobs.
 Jobs = Annotated[int, Field(ge=1, le=256)]
+#: Marks a field that cannot change a stage's results (``Field(..., json_schema_extra=
+#: RESULT_NEUTRAL)``): the stage stamps and run-install's run key leave it out, so changing it
+#: re-runs nothing. Only for fields whose neutrality a test pins (e.g. collect's jobs).
+RESULT_NEUTRAL: JsonDict = {"result_neutral": True}
 #: A name that becomes a file name or a metrics key (:data:`dlonid.paths.NAME_PATTERN`).
 SafeName = Annotated[str, AfterValidator(check_name)]
 #: A [low, high] range of positive numbers (search ranges).
@@ -27,4 +32,11 @@ class Strict(BaseModel):
     """Base of every config model: unknown keys are errors; instances are immutable (frozen)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+    @classmethod
+    def result_neutral_fields(cls) -> frozenset[str]:
+        """The names of this model's fields marked :data:`RESULT_NEUTRAL`."""
+        return frozenset(name for name, f in cls.model_fields.items()
+                         if isinstance(f.json_schema_extra, dict)
+                         and f.json_schema_extra.get("result_neutral"))
 

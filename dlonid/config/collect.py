@@ -8,6 +8,7 @@ from typing import Annotated
 from pydantic import Field, model_validator
 
 from dlonid.config.base import (
+    RESULT_NEUTRAL,
     FiniteFloat,
     Jobs,
     NonNegFloat,
@@ -59,7 +60,8 @@ class CollectConfig(Strict):
     splits: tuple[PosFloat, PosFloat, PosFloat] = Field(
         (0.70, 0.15, 0.15), description="train / validation / test fractions of the "
         "trajectories; they sum to 1")
-    jobs: Jobs = Field(1, description="worker processes (the dataset does not depend on it)")
+    jobs: Jobs = Field(1, description="worker processes (the dataset does not depend on it)",
+                       json_schema_extra=RESULT_NEUTRAL)
 
     @model_validator(mode="after")
     def _check(self) -> CollectConfig:

@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, Field, model_validator
 
 from dlonid.config.base import (
+    RESULT_NEUTRAL,
     Coord,
     FiniteFloat,
     Jobs,
@@ -186,6 +187,7 @@ class InstallConfig(Strict):
     noise: NoiseConfig = Field(NoiseConfig(), description="noise on the measured terminal "
                                "poses the controller reads")
     mpc: MpcConfig = Field(MpcConfig(), description="the TM-MPC")
-    jobs: Jobs = Field(1, description="runs in parallel processes "
-                                              "(solve times are measured under that load)")
+    jobs: Jobs = Field(1, description="runs in parallel processes (the runs do not depend on "
+                       "it; their solve times are measured under that load)",
+                       json_schema_extra=RESULT_NEUTRAL)
 

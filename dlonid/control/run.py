@@ -90,9 +90,11 @@ def load_problem(name_or_path: str, base: Path | None = None
 
 def install_key(study: Study) -> str:
     """Hash of what determines a run's result (the DLON, physics, install settings, seed; not
-    jobs, nor which problems and models are run: each run file records its problem)."""
-    inst = study.config.install.model_dump(mode="json")
-    for k in ("jobs", "problems", "models"):
+    the result-neutral settings such as jobs, nor which problems and models are run: each run
+    file records its problem)."""
+    install = study.config.install
+    inst = install.model_dump(mode="json")
+    for k in install.result_neutral_fields() | {"problems", "models"}:
         inst.pop(k)
     return config_sha256({"dlon": study.dlon.model_dump(mode="json"),
                           "sim": study.config.sim.model_dump(mode="json"),
