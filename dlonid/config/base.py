@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 from pydantic.json_schema import JsonDict
@@ -24,8 +24,17 @@ Jobs = Annotated[int, Field(ge=1, le=256)]
 RESULT_NEUTRAL: JsonDict = {"result_neutral": True}
 #: A name that becomes a file name or a metrics key (:data:`dlonid.paths.NAME_PATTERN`).
 SafeName = Annotated[str, AfterValidator(check_name)]
-#: A [low, high] range of positive numbers (search ranges).
-PosRange = tuple[PosFloat, PosFloat]
+
+
+def ordered(v: tuple[Any, Any]) -> tuple[Any, Any]:
+    """A [low, high] range with low <= high (the validator of every range type)."""
+    if v[0] > v[1]:
+        raise ValueError("[low, high] needs low <= high")
+    return v
+
+
+#: A [low, high] range of positive numbers (search ranges), low <= high.
+PosRange = Annotated[tuple[PosFloat, PosFloat], AfterValidator(ordered)]
 
 
 class Strict(BaseModel):

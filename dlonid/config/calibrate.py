@@ -62,9 +62,6 @@ class CalibrateSearch(Strict):
         ranges = {k: v for k, v in self if v is not None}
         if not ranges:
             raise ValueError("every search range is null: there is nothing to calibrate")
-        for name, (lo, hi) in ranges.items():
-            if lo > hi:
-                raise ValueError(f"{name}: [low, high] needs low <= high")
         if self.joint_limit_deg is not None and self.joint_limit_deg[1] > 180:
             raise ValueError("joint_limit_deg: a joint limit is at most 180 degrees")
         return self

@@ -4,19 +4,22 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+from pydantic import AfterValidator, Field
 
 from dlonid.config.base import (
     Jobs,
     PosFloat,
     PosRange,
     Strict,
+    ordered,
 )
 
 # Bounds on the network sizes (far above any useful value): a width of 10^9 would allocate
 # exabytes of weights before the first epoch.
-LayersRange = tuple[Annotated[int, Field(ge=1, le=32)], Annotated[int, Field(ge=1, le=32)]]
-WidthRange = tuple[Annotated[int, Field(ge=1, le=8192)], Annotated[int, Field(ge=1, le=8192)]]
+LayersRange = Annotated[tuple[Annotated[int, Field(ge=1, le=32)],
+                              Annotated[int, Field(ge=1, le=32)]], AfterValidator(ordered)]
+WidthRange = Annotated[tuple[Annotated[int, Field(ge=1, le=8192)],
+                             Annotated[int, Field(ge=1, le=8192)]], AfterValidator(ordered)]
 
 
 class MapsSearchSpace(Strict):
@@ -32,14 +35,6 @@ class MapsSearchSpace(Strict):
                                                                      description="mini-batch "
                                                                      "sizes to choose from",
                                                                      min_length=1)
-
-    @model_validator(mode="after")
-    def _check(self) -> MapsSearchSpace:
-        for name in ("n_layers", "width", "lr", "weight_decay"):
-            lo, hi = getattr(self, name)
-            if lo > hi:
-                raise ValueError(f"{name}: [low, high] needs low <= high")
-        return self
 
 
 class MapsConfig(Strict):

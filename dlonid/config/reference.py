@@ -13,13 +13,15 @@ import sys
 import types
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
-from pydantic import BaseModel
+from pydantic import AfterValidator, BaseModel
 from pydantic.fields import FieldInfo
 
+from dlonid.config.base import ordered
 from dlonid.config.calibrate import CalibrateConfig
 from dlonid.config.dlon import DlonConfig
 from dlonid.config.install import ProblemConfig
 from dlonid.config.study import StudyConfig
+from dlonid.paths import check_name
 
 #: The top-level files: (title, model, the shipped folder, what it is).
 FILES: tuple[tuple[str, type[BaseModel], str], ...] = (
@@ -65,8 +67,10 @@ def _constraints(meta: list[Any]) -> list[str]:
             out.append("finite")
         if isinstance(m, FieldInfo):
             out.extend(_constraints(m.metadata))
-        if type(m).__name__ == "AfterValidator":
-            out.append("name")
+        if isinstance(m, AfterValidator):
+            # a validator reads as what it checks: _registered_model -> "registered model"
+            out.append({check_name: "name", ordered: "low ≤ high"}.get(
+                m.func, getattr(m.func, "__name__", "checked").strip("_").replace("_", " ")))
     return out
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field
 
 from dlonid.config.base import (
     PosFloat,
@@ -37,12 +37,4 @@ class SindyConfig(Strict):
                                 "(clipped to the trajectory length)")
     rollout_trajectory: Annotated[int, Field(ge=0)] = Field(
         0, description="which test trajectory to roll out (index within the test split)")
-
-    @model_validator(mode="after")
-    def _check(self) -> SindyConfig:
-        for name in ("lam_range", "threshold_range"):
-            lo, hi = getattr(self, name)
-            if lo > hi:
-                raise ValueError(f"{name}: [low, high] needs low <= high")
-        return self
 
