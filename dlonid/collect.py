@@ -27,7 +27,14 @@ import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
 from dlonid.atomic import write_json
-from dlonid.config import CollectConfig, DlonConfig, SimConfig, Study, config_sha256
+from dlonid.config import (
+    CollectConfig,
+    DlonConfig,
+    FilterConfig,
+    SimConfig,
+    Study,
+    config_sha256,
+)
 from dlonid.dataset import (
     INPUT_NAMES,
     MAX_DATASET_BYTES,
@@ -121,6 +128,30 @@ def check_size(job: CollectJob, jobs: int = 1, where: str = "collect") -> None:
             "trajectories")
 
 
+def _sos(filt: FilterConfig, rate_hz: float) -> np.ndarray:
+    return butter(filt.order, filt.cutoff_hz, fs=rate_hz, output="sos")
+
+
+def smooth_and_differentiate(y: np.ndarray, filt: FilterConfig, rate_hz: float
+                             ) -> tuple[np.ndarray, np.ndarray]:
+    """The low-pass filter and the derivative of collect (and of ``dlonid import``).
+
+    Parameters
+    ----------
+    y : (n, ...) samples at ``rate_hz`` along axis 0 (angles unwrapped).
+    filt : the Butterworth filter (order, cut-off in Hz), applied forwards and backwards
+        (zero phase, ``scipy.signal.sosfiltfilt``).
+    rate_hz : the samples' rate, Hz (the cut-off must lie below half of it).
+
+    Returns
+    -------
+    y_f, ydot : the filtered samples and their central differences (``numpy.gradient``,
+        one-sided at the ends), same shape as y, units of y and y per second.
+    """
+    y_f = sosfiltfilt(_sos(filt, rate_hz), y, axis=0)
+    return y_f, np.gradient(y_f, 1.0 / rate_hz, axis=0)
+
+
 def process_recording(y: np.ndarray, x: np.ndarray, trim_s: float, collect: CollectConfig,
                       sim_rate_hz: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Filter, differentiate, downsample and trim one recording.
@@ -135,10 +166,8 @@ def process_recording(y: np.ndarray, x: np.ndarray, trim_s: float, collect: Coll
     -------
     y, ydot, x at the sample rate, each (n_stored_steps, ...).
     """
-    sos = butter(collect.filter.order, collect.filter.cutoff_hz, fs=sim_rate_hz, output="sos")
-    y_f = sosfiltfilt(sos, y, axis=0)
-    x_f = sosfiltfilt(sos, x, axis=0)
-    ydot = np.gradient(y_f, 1.0 / sim_rate_hz, axis=0)
+    y_f, ydot = smooth_and_differentiate(y, collect.filter, sim_rate_hz)
+    x_f = sosfiltfilt(_sos(collect.filter, sim_rate_hz), x, axis=0)
     step = decimation(sim_rate_hz, collect.sample_rate_hz)
     start = int(round(trim_s * sim_rate_hz))
     idx = start + step * np.arange(n_stored_steps(collect))

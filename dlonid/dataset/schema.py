@@ -6,7 +6,8 @@ read if it has the required parts. Required: ``/y``, ``/ydot``, ``/u``, ``/t`` a
 attributes ``schema``, ``schema_version``, ``n_terminals``, ``held_terminal``, ``sample_rate_hz``,
 ``output_names``, ``input_names``. Optional: ``/x`` with ``state_names`` (a real harness has no
 joint angles), ``/split`` (absent: a seeded 70/15/15 split by trajectory is made on reading),
-``/traj_seed``, ``/trim_s`` and the provenance attributes.
+``/traj_seed``, ``/trim_s``, ``/static`` (per trajectory, the terminals fixed to the world:
+mated or clamped; absent = none, as in every simulated dataset) and the provenance attributes.
 """
 
 from __future__ import annotations
@@ -70,6 +71,8 @@ class Dataset:
     t : (n_steps,) time from the first stored sample, s.
     split : (n_traj,) 0 train, 1 validation, 2 test.
     x : (n_traj, n_steps, 3 + n_joints) held-terminal pose and joint angles, or None.
+    static : (n_traj, n_t) bool, True where a terminal is static (mated or fixed to the world)
+        in that trajectory; None: no static terminals (simulated datasets).
     attrs : the remaining root attributes (provenance), JSON-compatible.
     """
 
@@ -87,6 +90,7 @@ class Dataset:
     state_names: tuple[str, ...] | None = None
     traj_seed: np.ndarray | None = None
     trim_s: np.ndarray | None = None
+    static: np.ndarray | None = None
     attrs: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -100,6 +104,11 @@ class Dataset:
     @property
     def dt(self) -> float:
         return 1.0 / self.sample_rate_hz
+
+    def static_terminals(self, i: int) -> frozenset[int]:
+        """The static terminals of trajectory ``i`` (the models' mated rows)."""
+        return frozenset() if self.static is None else frozenset(
+            int(t) for t in np.flatnonzero(self.static[i]))
 
     def indices(self, split: str | int) -> np.ndarray:
         """Trajectory indices of a split (``'train'``, ``'validation'``, ``'test'`` or 0/1/2)."""
@@ -115,7 +124,7 @@ class Dataset:
 
         return replace(self, y=self.y[idx], ydot=self.ydot[idx], u=self.u[idx],
                        split=self.split[idx], x=take(self.x), traj_seed=take(self.traj_seed),
-                       trim_s=take(self.trim_s))
+                       trim_s=take(self.trim_s), static=take(self.static))
 
     def validate(self, where: str = "dataset") -> None:
         """Check shapes, names and values; raise DataError saying what is wrong."""
@@ -135,6 +144,11 @@ class Dataset:
             arr = getattr(self, name)
             if arr is not None and arr.shape != (n,):
                 problems.append(f"/{name} has shape {arr.shape}, expected ({n},)")
+        if self.static is not None and (self.static.shape != (n, nt)
+                                        or 0 <= self.held_terminal < nt
+                                        and self.static[:, self.held_terminal].any()):
+            problems.append(f"/static must be ({n}, {nt}) and never mark the held terminal "
+                            f"{self.held_terminal} static, got shape {self.static.shape}")
         if len(self.output_names) != 3 * nt:
             problems.append(f"output_names has {len(self.output_names)} names, "
                             f"expected {3 * nt}")
@@ -187,6 +201,8 @@ def write_dataset(path: Path, ds: Dataset) -> None:
             f.create_dataset("traj_seed", data=ds.traj_seed.astype(np.uint64), **opts)
         if ds.trim_s is not None:
             f.create_dataset("trim_s", data=ds.trim_s.astype(np.float64), **opts)
+        if ds.static is not None:
+            f.create_dataset("static", data=ds.static.astype(np.int8), **opts)
         a = f.attrs
         a["schema"] = SCHEMA
         a["schema_version"] = SCHEMA_VERSION
@@ -211,8 +227,8 @@ def _names(a: Any) -> tuple[str, ...]:
 MAX_DATASET_BYTES = 8 * 2**30
 #: The arrays of the file and the dtype kinds each may have (f float, i/u integer).
 _ARRAYS = {"y": "f", "ydot": "f", "u": "f", "x": "f", "t": "fiu", "split": "iu",
-           "traj_seed": "iu", "trim_s": "fiu"}
-_NDIM = {"y": 3, "ydot": 3, "u": 3, "x": 3}  # the others are 1-D
+           "traj_seed": "iu", "trim_s": "fiu", "static": "biu"}
+_NDIM = {"y": 3, "ydot": 3, "u": 3, "x": 3, "static": 2}  # the others are 1-D
 
 
 def _text(v: Any) -> str | None:
@@ -369,6 +385,10 @@ def read_dataset(path: Path, *, made_by: str = "dlonid collect") -> Dataset:
     if split is not None and not np.isin(split, (0, 1, 2)).all():
         raise DataError(f"{path}: /split holds values other than 0, 1, 2 (train, validation, "
                         f"test); re-create it with `{made_by}`")
+    static = arrays.get("static")
+    if static is not None and not np.isin(static, (0, 1)).all():
+        raise DataError(f"{path}: /static holds values other than 0 and 1; re-create it with "
+                        f"`{made_by}`")
     if split is None:
         split = assign_splits(arrays["y"].shape[0], (0.7, 0.15, 0.15), seed=0)
         extra["split_note"] = "no /split in the file: seeded 70/15/15 split made on reading"
@@ -379,7 +399,8 @@ def read_dataset(path: Path, *, made_by: str = "dlonid collect") -> Dataset:
         output_names=_names(attrs["output_names"]), input_names=_names(attrs["input_names"]),
         x=arrays.get("x"),
         state_names=_names(attrs["state_names"]) if "state_names" in attrs else None,
-        traj_seed=arrays.get("traj_seed"), trim_s=arrays.get("trim_s"), attrs=extra,
+        traj_seed=arrays.get("traj_seed"), trim_s=arrays.get("trim_s"),
+        static=None if static is None else static.astype(bool), attrs=extra,
     )
     try:
         ds.validate(str(path))

@@ -74,26 +74,38 @@ def make_windows(ds: Dataset, split: str, N_e: int, H: int) -> Windows:
                         "there (for the validation rule, set composite.gamma_rule: fixed)")
     return Windows(split=split, traj=idx, k0=N_e, fit_y=ds.y[idx, :N_e],
                    fit_ydot=ds.ydot[idx, :N_e], fit_u=ds.u[idx, :N_e],
-                   Y=ds.y[idx, N_e:N_e + H + 1], U=ds.u[idx, N_e:N_e + H])
+                   Y=ds.y[idx, N_e:N_e + H + 1], U=ds.u[idx, N_e:N_e + H],
+                   static=None if ds.static is None else ds.static[idx])
+
+
+def scored_terminals(ds: Dataset) -> list[int]:
+    """The terminals whose errors Table II reports: neither held nor static in every
+    trajectory. A terminal static in only some trajectories is scored in all windows; where
+    it is static every model predicts it at rest (its rows are zero), so its error there is
+    its measured drift, the same for every model."""
+    always = () if ds.static is None else np.flatnonzero(ds.static.all(axis=0))
+    return free_terminals(ds.n_terminals, ds.held_terminal, always)
 
 
 def fit_ls(win: Windows, n_terminals: int, held: int, cfg: CompositeConfig, *,
            residual: bool = False) -> np.ndarray:
     """B_ls of every window, (W, d, 3), through the online model (sample by sample).
 
-    ``residual`` fits ydot - B_rb(y) u instead of ydot (the residual composite)."""
+    ``residual`` fits ydot - B_rb(y) u instead of ydot (the residual composite). A window's
+    static terminals are the model's ``mated`` ones (zero rows)."""
     out = []
+    mask = win.row_mask()
     for i in range(win.n):
         ydot = win.fit_ydot[i]
+        mated = () if win.static is None else np.flatnonzero(win.static[i])
         if residual:
-            ydot = ydot - np.einsum("kij,kj->ki", B_rb(win.fit_y[i], held), win.fit_u[i])
-        ls = LeastSquaresModel(n_terminals, held, N_e=win.fit_u.shape[1], rcond=cfg.ls_rcond,
-                               lam=cfg.ls_lam, known_rows=not residual)
+            ydot = ydot - np.einsum("kij,kj->ki", B_rb(win.fit_y[i], held, mated), win.fit_u[i])
+        ls = LeastSquaresModel(n_terminals, held, mated, N_e=win.fit_u.shape[1],
+                               rcond=cfg.ls_rcond, lam=cfg.ls_lam, known_rows=not residual)
         for yd, u, y in zip(ydot, win.fit_u[i], win.fit_y[i], strict=True):
             ls.update(yd, u, y)
-        B = ls.B_ls_
+        B = ls.B_ls_ * mask[i]
         if residual:  # the held rows of the residual are zero by physics (rho_dot_h = u)
-            B = B.copy()
             B[3 * held:3 * held + 3] = 0.0
         out.append(B)
     return np.stack(out)
@@ -123,13 +135,14 @@ def rollout(ydot_fn: YdotFn, y0: np.ndarray, U: np.ndarray, dt: float) -> np.nda
 
 
 def composite_fn(B_ls: np.ndarray, held: int, alpha: np.ndarray | float,
-                 form: str = "convex") -> YdotFn:
-    """f_k(y, u) = B_hat_k(y) u with alpha given per step (array (H,)) or fixed (scalar)."""
+                 form: str = "convex", mask: np.ndarray | float = 1.0) -> YdotFn:
+    """f_k(y, u) = B_hat_k(y) u with alpha given per step (array (H,)) or fixed (scalar);
+    ``mask`` (W, d, 1) zeroes the static terminals' rows of B_rb (:meth:`Windows.row_mask`)."""
     alphas = np.asarray(alpha, float)
 
     def f(k: int, y: np.ndarray, u: np.ndarray) -> np.ndarray:
         a = alphas if alphas.ndim == 0 else alphas[k]
-        B = composite_B(B_rb(y, held), B_ls, a, form)  # type: ignore[arg-type]
+        B = composite_B(B_rb(y, held) * mask, B_ls, a, form)  # type: ignore[arg-type]
         return np.einsum("wij,wj->wi", B, u)
 
     return f
@@ -169,19 +182,20 @@ def _predict_all(win: Windows, ds: Dataset, cfg: CompositeConfig, gammas: list[f
                  ) -> tuple[dict[str, ModelErrors], dict[tuple[str, float], ModelErrors]]:
     """Errors of the fixed models and of the composite at every gamma in ``gammas``."""
     nt, held, dt, red = ds.n_terminals, ds.held_terminal, ds.dt, cfg.terminal_reduce
-    free = free_terminals(nt, held)
+    free = scored_terminals(ds)
     y0 = win.Y[:, 0]
     B_ls = fit_ls(win, nt, held, cfg)
     B_res = fit_ls(win, nt, held, cfg, residual=True)
     rigid = RigidBodyModel(nt, held)
+    m = win.row_mask()[..., 0]  # (W, d): the static terminals' rows are zero in every model
     fixed = {
-        "rigid": _errors("rigid", rollout(lambda k, y, u: rigid.predict_ydot(y, u), y0, win.U,
-                                          dt), win, free, red),
+        "rigid": _errors("rigid", rollout(lambda k, y, u: rigid.predict_ydot(y, u) * m, y0,
+                                          win.U, dt), win, free, red),
         "least_squares": _errors("least_squares", rollout(
             lambda k, y, u: np.einsum("wij,wj->wi", B_ls, u), y0, win.U, dt), win, free, red),
     }
     if sindy is not None:
-        P = rollout(lambda k, y, u: sindy.predict_ydot(y, u), y0, win.U, dt)
+        P = rollout(lambda k, y, u: sindy.predict_ydot(y, u) * m, y0, win.U, dt)
         fixed["sindy"] = _errors("sindy", P, win, free, red)
     still = PersistenceModel(nt, held)  # the free terminals stay at y_{k0}: doing nothing
     fixed["persistence"] = _errors("persistence", rollout(
@@ -190,7 +204,7 @@ def _predict_all(win: Windows, ds: Dataset, cfg: CompositeConfig, gammas: list[f
     for g in gammas:
         for form, B in (("convex", B_ls), ("residual", B_res)):
             a = _alpha(g, N_e, H, cfg.alpha_schedule)
-            P = rollout(composite_fn(B, held, a, form), y0, win.U, dt)
+            P = rollout(composite_fn(B, held, a, form, win.row_mask()), y0, win.U, dt)
             swept[form, g] = _errors(f"{form}@{g}", P, win, free, red, gamma=g,
                                      alpha=g ** N_e)
     return fixed, swept
@@ -232,9 +246,10 @@ def evaluate_composite(ds: Dataset, cfg: CompositeConfig, sindy: Any | None = No
         terminals.
     """
     nt, held = ds.n_terminals, ds.held_terminal
-    free = free_terminals(nt, held)
+    free = scored_terminals(ds)
     if not free:
-        raise DataError("the dataset has no free terminal (n_terminals < 2): nothing to predict")
+        raise DataError("the dataset has no free terminal (every terminal is held or static): "
+                        "nothing to predict")
     N_e, H = window_sizes(cfg, ds.sample_rate_hz)
     grid = sorted(set(cfg.gamma_grid) | ({cfg.gamma} if cfg.gamma_rule == "fixed" else set()))
     adapter = None if sindy is None else PredictYdotModel(sindy, nt, held)
@@ -269,8 +284,8 @@ def evaluate_composite(ds: Dataset, cfg: CompositeConfig, sindy: Any | None = No
     persistence = models.pop("persistence")  # listed last: the rows above it were there first
     models["composite"] = _renamed(tswept["convex", gamma], "composite")
     other = "decay" if cfg.alpha_schedule == "fixed" else "fixed"
-    P = rollout(composite_fn(fit_ls(twin, nt, held, cfg), held, _alpha(gamma, N_e, H, other)),
-                twin.Y[:, 0], twin.U, ds.dt)
+    P = rollout(composite_fn(fit_ls(twin, nt, held, cfg), held, _alpha(gamma, N_e, H, other),
+                             mask=twin.row_mask()), twin.Y[:, 0], twin.U, ds.dt)
     models[f"composite_{other}"] = _errors(f"composite_{other}", P, twin, free,
                                            cfg.terminal_reduce, gamma=gamma,
                                            alpha_schedule=other)

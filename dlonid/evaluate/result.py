@@ -23,6 +23,8 @@ class Windows:
     fit_y, fit_ydot, fit_u : (W, N_e, d), (W, N_e, d), (W, N_e, 3) samples 0 .. N_e - 1.
     Y : (W, H + 1, d) recorded y_{k0} .. y_{k0+H}.
     U : (W, H, 3) recorded u_{k0} .. u_{k0+H-1}.
+    static : (W, n_t) bool, the static (mated, fixed) terminals of each window's trajectory,
+        or None (none).
     """
 
     split: str
@@ -33,10 +35,19 @@ class Windows:
     fit_u: np.ndarray
     Y: np.ndarray
     U: np.ndarray
+    static: np.ndarray | None = None
 
     @property
     def n(self) -> int:
         return int(self.traj.size)
+
+    def row_mask(self) -> np.ndarray:
+        """(W, d, 1): 0 on the rows of each window's static terminals, 1 elsewhere; multiplying
+        an input matrix by it zeroes the static (mated) rows, as the models do for ``mated``."""
+        d = self.Y.shape[-1]
+        if self.static is None:
+            return np.ones((self.n, d, 1))
+        return np.repeat(~self.static, 3, axis=1).astype(float)[..., None]
 
 
 @dataclass(frozen=True)
