@@ -145,7 +145,8 @@ class ImportResult:
 
 def run_import(source: Path, study: Study, workdir: Path, fmt: LogFormat) -> ImportResult:
     """Read, check and import the log ``source`` into ``WORKDIR/dataset.h5`` (and
-    ``WORKDIR/import.json``, the counts), under the work directory's collect lock."""
+    ``WORKDIR/import.json``, the counts), under the work directory's collect lock; a
+    ``collect.json`` there (the record of a simulated dataset it replaces) is removed."""
     t0 = time.monotonic()
     source = Path(source)
     out = check_output_dir(Path(workdir))
@@ -168,5 +169,8 @@ def run_import(source: Path, study: Study, workdir: Path, fmt: LogFormat) -> Imp
             "held_terminal": ds.held_terminal, "counts": counts.as_dict(),
             "split_counts": [int((ds.split == s).sum()) for s in range(3)],
             "split_note": ds.attrs["split_note"], "method": METHOD})
+        stale = out / "collect.json"  # described the simulated dataset just replaced
+        if stale.is_file():
+            stale.unlink()
     result.wall_s = time.monotonic() - t0
     return result

@@ -8,6 +8,7 @@ from typing import Any
 
 from dlonid.config import Study
 from dlonid.dataset import read_dataset
+from dlonid.errors import DataError
 from dlonid.locks import exclusive
 from dlonid.maps.fit import MAPS_FILES, MapsResult, fit_maps, write_maps
 from dlonid.paths import check_final_paths, check_output_dir, check_sqlite, make_dir
@@ -58,6 +59,12 @@ def run_fit_maps(study: Study, workdir: Path, options: FitMapsOptions) -> FitMap
     out = check_output_dir(Path(workdir))
     path = out / "dataset.h5"
     ds = read_dataset(path, made_by=options.hint("collect", study))
+    if ds.x is None and ds.attrs.get("imported"):
+        raise DataError(f"{path}: imported from {ds.attrs.get('source', '?')} by `dlonid "
+                        "import`: measured data have no state /x (joint angles), and fit-maps "
+                        "learns the map between the state and the outputs, so it runs on "
+                        "simulated datasets only (`dlonid collect`); fit-sindy and "
+                        "eval-composite run on this one")
     cfg = study.config
     check_sqlite(out / "maps" / "optuna.db", options.hint("fit-maps", study))
     check_final_paths(out / "maps" / name for name in MAPS_FILES)

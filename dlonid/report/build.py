@@ -186,7 +186,31 @@ def collect_section(a: Artifacts, study: str, wd: str | None) -> Section:
         f"({ds.n_steps / ds.sample_rate_hz:.1f} s each); {ds.n_terminals} terminals, terminal "
         f"{ds.held_terminal} held; split train / validation / test = "
         f"{' / '.join(str(c) for c in counts)} trajectories.")
+    if (line := imported_line(ds.attrs)) is not None:
+        sec.intro.append(line)
     return sec
+
+
+def imported_line(attrs: dict[str, Any]) -> str | None:
+    """The sentence saying a dataset was imported from a measured log (``dlonid import``) and
+    from which file, or None for a simulated one."""
+    if not attrs.get("imported"):
+        return None
+    counts = attrs.get("import_counts")
+    if isinstance(counts, str):
+        import json
+
+        try:
+            counts = json.loads(counts)
+        except json.JSONDecodeError:
+            counts = None
+    c = counts if isinstance(counts, dict) else {}
+    return (f"Measured data, not simulated: imported by `dlonid import` from "
+            f"{attrs.get('source', '?')} (SHA-256 {attrs.get('source_sha256', '?')}); "
+            f"{c.get('rows', '?')} rows, {c.get('nan_rows', '?')} with missing poses, "
+            f"{c.get('gaps_bridged', '?')} gaps bridged, {c.get('gaps_split', '?')} split; "
+            f"u {attrs.get('u_source', '?')}. There is no state: fit-maps and run-install do "
+            "not apply.")
 
 
 # ----------------------------------------------------------------------------- provenance
@@ -224,6 +248,8 @@ def provenance_section(a: Artifacts, current: dict[str, Any] | None, study_dir: 
     import json
 
     sec = Section("provenance", "Provenance")
+    if a.collect is not None and (line := imported_line(a.collect.attrs)) is not None:
+        sec.intro.append(line)
     cols = [C.Column(x, k) for x, k in (
         ("stage", "stage"), ("status", "status"), ("created (UTC)", "created_utc"),
         ("dlonid", "dlonid_version"), ("git commit", "git_commit"), ("seed", "seed"),
