@@ -132,3 +132,28 @@ def test_splits_by_trajectory(n, seed):
 def test_too_few_to_split():
     with pytest.raises(DataError, match="too few"):
         assign_splits(2, (0.7, 0.15, 0.15), 0)
+
+
+def test_static_terminals_round_trip_and_old_files(tmp_path):
+    """/static (per trajectory, which terminals are fixed) is optional: written and read back
+    when given; a file without it (every simulated dataset) reads as no static terminals."""
+    from dataclasses import replace
+
+    ds = _dataset()
+    write_dataset(tmp_path / "old.h5", ds)
+    assert read_dataset(tmp_path / "old.h5").static is None
+    assert read_dataset(tmp_path / "old.h5").static_terminals(0) == frozenset()
+    static = np.zeros((6, 3), bool)
+    static[:3, 2] = True
+    write_dataset(tmp_path / "s.h5", replace(ds, static=static))
+    back = read_dataset(tmp_path / "s.h5")
+    assert np.array_equal(back.static, static) and back.static_terminals(0) == {2}
+    assert back.subset("train").static.shape[1] == 3
+    bad = static.copy()
+    bad[0, 1] = True  # the held terminal
+    with pytest.raises(DataError, match="static"):
+        write_dataset(tmp_path / "b.h5", replace(ds, static=bad))
+    with h5py.File(tmp_path / "s.h5", "a") as f:
+        f["static"][0, 0] = 5
+    with pytest.raises(DataError, match="/static holds values other than 0 and 1"):
+        read_dataset(tmp_path / "s.h5")

@@ -48,9 +48,14 @@ def write_log(path: Path, frame: pd.DataFrame) -> Path:
                          "format)")
     check_output_dir(path.parent, "folder of the log")
     check_final_paths([path])
-    if suffix == ".csv":
-        write_csv(path, frame)
-    else:
-        with atomic_path(path) as tmp:
-            frame.to_parquet(tmp, index=False)
+    try:
+        if suffix == ".csv":
+            write_csv(path, frame)
+        else:
+            with atomic_path(path) as tmp:
+                frame.to_parquet(tmp, index=False)
+    except (FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError) as exc:
+        # a folder that takes no new files (/proc, /sys, a read-only mount) passes os.access
+        raise InputError(f"{path}: cannot write the log there: {exc.strerror or exc}; give a "
+                         "path in a writable folder") from exc
     return path

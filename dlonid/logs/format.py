@@ -93,7 +93,8 @@ def read_table(path: Path) -> pd.DataFrame:
     if path.suffix.lower() not in SUFFIXES:
         raise DataError(f"{path}: a log must end in .csv or .parquet (it picks the format)")
     if not path.is_file():
-        raise DataError(f"{path}: no such log file")
+        raise DataError(f"{path}: no such log file" if not path.exists() else
+                        f"{path}: not a regular file (a folder, FIFO or device); give a log file")
     try:
         if path.suffix.lower() == ".csv":
             return pd.read_csv(path, dtype=str, keep_default_na=False)
