@@ -97,7 +97,9 @@ def read_table(path: Path) -> pd.DataFrame:
                         f"{path}: not a regular file (a folder, FIFO or device); give a log file")
     try:
         if path.suffix.lower() == ".csv":
-            return pd.read_csv(path, dtype=str, keep_default_na=False)
+            # numbers parsed by pandas' C reader; a column with text stays text (checked by
+            # _numeric); empty cells and NaN are missing values
+            return pd.read_csv(path, low_memory=False)
         return pd.read_parquet(path)
     except pd.errors.EmptyDataError as exc:
         raise DataError(f"{path}: the log is empty (no header, no rows)") from exc
@@ -106,17 +108,22 @@ def read_table(path: Path) -> pd.DataFrame:
 
 
 def _numeric(df: pd.DataFrame, col: str, where: str, allow_nan: bool) -> np.ndarray:
-    """Column ``col`` as float64; text that is no number (or NaN where not allowed) refused,
-    naming the first such row."""
+    """Column ``col`` as float64; text that is no number (or a missing value where none is
+    allowed) refused, naming the first such row."""
     raw = df[col]
-    vals = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
-    blank = raw.isna().to_numpy() | (raw.astype(str).str.strip().str.lower()
-                                     .isin(["", "nan", "na", "null"])).to_numpy()
-    bad = np.isnan(vals) & ~blank if allow_nan else ~np.isfinite(vals)
-    if not allow_nan:
-        bad |= blank
-    bad |= np.isinf(vals)
-    if bad.any():
+    if raw.dtype.kind in "fiub":  # parsed as numbers already: missing cells are NaN
+        vals = raw.to_numpy(dtype=np.float64, na_value=np.nan)
+        bad = np.isinf(vals) | (~np.isfinite(vals) if not allow_nan else False)
+    else:
+        vals = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=np.float64,
+                                                            na_value=np.nan)
+        nan = np.isnan(vals)
+        blank = np.zeros(vals.size, bool)
+        if nan.any():  # which of them are empty or NaN cells (gaps), not text
+            cells = raw[nan].astype(str).str.strip().str.lower()
+            blank[nan] = cells.isin(["", "nan", "na", "null", "none", "<na>"]).to_numpy()
+        bad = np.isinf(vals) | (nan & ~blank) | (nan if not allow_nan else False)
+    if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
         raise DataError(f"{where}: row {i + 1}, column {col!r}: {raw.iloc[i]!r} is not a "
                         f"finite number{'' if allow_nan else ' (it may not be missing)'}")
