@@ -252,3 +252,46 @@ def _fmt(folder: Path) -> Path:
     p = folder / "f.yaml"
     p.write_text("length_s: 1.5\n")
     return p
+
+
+def test_report_says_imported_and_from_where():
+    from dlonid.report.build import imported_line
+
+    assert imported_line({"seed": 1}) is None  # a simulated dataset
+    line = imported_line({"imported": True, "source": "/data/mocap.csv", "source_sha256": "ab" * 32,
+                          "import_counts": json.dumps({"rows": 10, "nan_rows": 2,
+                                                       "gaps_bridged": 1, "gaps_split": 0}),
+                          "u_source": "commanded"})
+    assert line is not None and "/data/mocap.csv" in line and "ab" * 32 in line
+    assert "2 with missing poses" in line
+
+
+def test_faster_log_resampled_and_u_derived(tmp_path):
+    """A 100 Hz log without commanded u: resampled to F_c = 30 Hz (m = 3), poses on the grid
+    as the log's functions, u the held terminal's measured velocity."""
+    df = small_log(n_traj=3, n=600, rate=100.0)
+    w = tmp_path / "w"
+    code, out = run("import", str(write(df, tmp_path / "f.parquet")), "--study", SMOKE,
+                    "--workdir", str(w), "--format", str(_fmt(tmp_path)))
+    assert code == 0, out
+    ds = read_dataset(w / "dataset.h5")
+    assert ds.sample_rate_hz == 30 and ds.n_steps == 45 and ds.attrs["import_oversampling"] == 3
+    assert ds.n_trajectories == 3 * 4  # 6 s each: four 1.5 s pieces
+    t0 = np.array(json.loads(ds.attrs["source_t0_s"]))[:, None] + ds.t[None, :]
+    # x1 = 0.3 + 0.01 t, theta0 = 0.1 t; a grid one log step (0.01 s) off would miss by 1e-4
+    # and 1e-3; the filter's end transients on a ramp stay below 5e-5
+    assert np.abs(ds.y[..., 3] - (0.3 + 0.01 * t0)).max() < 5e-5
+    assert np.abs(ds.y[..., 2] - 0.1 * t0).max() < 5e-4
+    assert ds.attrs["u_source"].startswith("derived")
+    assert np.array_equal(ds.u, ds.ydot[..., 0:3])
+    # the held terminal turns at 0.1 rad/s; away from a segment's ends (the filter's end
+    # transients: the first and last piece of each log trajectory) the derivative is exact
+    inner = [i for i, s in enumerate(json.loads(ds.attrs["source_t0_s"])) if 1 < s < 4]
+    assert len(inner) == 6 and np.abs(ds.u[inner, :, 2] - 0.1).max() < 1e-4
+    (tmp_path / "e.yaml").write_text("length_s: 1.5\nedge_s: 0.5\n")  # 6 s - 2 x 0.5 s
+    code, out = run("import", str(tmp_path / "f.parquet"), "--study", SMOKE, "--workdir",
+                    str(tmp_path / "w2"), "--format", str(tmp_path / "e.yaml"))
+    assert code == 0, out
+    ds2 = read_dataset(tmp_path / "w2" / "dataset.h5")
+    assert ds2.n_trajectories == 3 * 3
+    assert json.loads(ds2.attrs["source_t0_s"])[0] == pytest.approx(0.5, abs=1e-9)

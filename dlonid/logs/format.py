@@ -57,6 +57,9 @@ class LogFormat(Strict):
     max_abs_angle_rad: float = Field(4 * math.pi, gt=0, description="headings (and turn "
                                      "rates, in rad/s) beyond this are taken for degrees and "
                                      "refused, rad")
+    edge_s: float = Field(0.0, ge=0, description="left out at both ends of every segment "
+                          "(the zero-phase filter's end transients last about a few periods of "
+                          "its cut-off), s; 0 keeps every sample (the round trip of export)")
     length_s: float | None = Field(None, gt=0, description="length of the dataset's "
                                    "trajectories: each segment is cut into pieces this long "
                                    "(null: the study's stored collect duration), s")

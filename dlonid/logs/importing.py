@@ -35,7 +35,8 @@ log = logging.getLogger(__name__)
 METHOD = ("NaN poses dropped; gaps longer than max_gap_s split a trajectory, shorter ones "
           "bridged; headings unwrapped; linear interpolation of poses (zero-order hold of u) "
           "onto a uniform grid at m F_c; collect's zero-phase Butterworth and central "
-          "differences at m F_c; every m-th sample kept; segments cut into pieces of n_steps")
+          "differences at m F_c; every m-th sample kept; edge_s left out at both ends of a "
+          "segment; segments cut into pieces of n_steps")
 
 
 def file_sha256(path: Path) -> str:
@@ -95,9 +96,11 @@ def import_log(trajs: list[LogTrajectory], study: Study, fmt: LogFormat,
     m = oversampling(step, rate, c.filter)
     counts = Counts()
     pieces: list[Piece] = []
+    edge = int(math.ceil(fmt.edge_s * rate - 1e-9))
     for tr in trajs:
         pieces += process_trajectory(tr, rate_hz=rate, m=m, step_s=step, n_steps=n_steps,
-                                     filt=c.filter, max_gap_s=fmt.max_gap_s, counts=counts)
+                                     filt=c.filter, max_gap_s=fmt.max_gap_s, counts=counts,
+                                     edge=edge)
     if not pieces:
         raise DataError(f"no segment of the log is {n_steps / rate:g} s long (the dataset's "
                         f"trajectory length; {counts.segments} segments after splitting at "

@@ -14,9 +14,10 @@ Per trajectory of the log:
 3. **Filter and differentiate** at ``m F_c`` with collect's own function
    (:func:`dlonid.collect.smooth_and_differentiate`: the study's zero-phase Butterworth,
    central differences); without commanded u, u is the held terminal's filtered velocity.
-4. **Downsample** by ``m`` to F_c and cut each segment into consecutive pieces of the dataset's
-   length; the remainder of a segment (and a segment shorter than one piece) is dropped and
-   counted.
+4. **Downsample** by ``m`` to F_c, leave ``edge_s`` out at both ends of each segment (the
+   filter's end transients; 0 by default) and cut the rest into consecutive pieces of the
+   dataset's length; the remainder of a segment (and a segment shorter than one piece) is
+   dropped and counted.
 """
 
 from __future__ import annotations
@@ -113,8 +114,9 @@ def _resample(t: np.ndarray, y: np.ndarray, u: np.ndarray | None, fs: float
 
 def process_trajectory(tr: LogTrajectory, *, rate_hz: float, m: int, step_s: float,
                        n_steps: int, filt: FilterConfig, max_gap_s: float,
-                       counts: Counts) -> list[Piece]:
-    """The dataset pieces of one log trajectory (module docstring, steps 1-4)."""
+                       counts: Counts, edge: int = 0) -> list[Piece]:
+    """The dataset pieces of one log trajectory (module docstring, steps 1-4); ``edge``
+    samples (at F_c) at both ends of every segment are left out of the pieces."""
     valid = np.isfinite(tr.y).all(axis=1)
     counts.rows += int(tr.t.size)
     counts.nan_rows += int((~valid).sum())
@@ -124,7 +126,7 @@ def process_trajectory(tr: LogTrajectory, *, rate_hz: float, m: int, step_s: flo
         return []
     y[:, 2::3] = np.unwrap(y[:, 2::3], axis=0)
     fs = m * rate_hz
-    need = (n_steps - 1) * m + 1  # samples at fs for one piece
+    need = (n_steps + 2 * edge - 1) * m + 1  # samples at fs for one piece and the edges
     pad = 3 * (2 * -(-filt.order // 2) + 1)  # sosfiltfilt's default padding (order/2 sections)
     pieces = []
     for seg in _segments(t, max_gap_s, step_s, counts):
@@ -138,10 +140,10 @@ def process_trajectory(tr: LogTrajectory, *, rate_hz: float, m: int, step_s: flo
         h = 3 * tr.held
         ug = ydot[:, h:h + 3] if ug is None else ug
         n_out = (grid.size - 1) // m + 1
-        k = n_out // n_steps
+        k = max(0, n_out - 2 * edge) // n_steps
         counts.samples_dropped += n_out - k * n_steps
         for p in range(k):
-            idx = (p * n_steps + np.arange(n_steps)) * m
+            idx = (edge + p * n_steps + np.arange(n_steps)) * m
             pieces.append(Piece(tr.name, float(grid[idx[0]]), y_f[idx], ydot[idx], ug[idx],
                                 tr.held, tr.static, tr.split))
     counts.pieces += len(pieces)

@@ -205,7 +205,7 @@ def imported_line(attrs: dict[str, Any]) -> str | None:
         except json.JSONDecodeError:
             counts = None
     c = counts if isinstance(counts, dict) else {}
-    return (f"Measured data, not simulated: imported by `dlonid import` from "
+    return (f"Measured data, not simulated: imported by dlonid import from "
             f"{attrs.get('source', '?')} (SHA-256 {attrs.get('source_sha256', '?')}); "
             f"{c.get('rows', '?')} rows, {c.get('nan_rows', '?')} with missing poses, "
             f"{c.get('gaps_bridged', '?')} gaps bridged, {c.get('gaps_split', '?')} split; "
