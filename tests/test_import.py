@@ -142,6 +142,9 @@ def test_static_terminals_recorded_and_used(tmp_path):
     assert ds.static is not None and ds.static[:, 2].all() and not ds.static[:, :2].any()
     assert ds.static_terminals(0) == frozenset({2}) and ds.x is None
     assert ds.attrs["imported"] and len(ds.attrs["source_sha256"]) == 64
+    code, out = run("inspect", str(w / "dataset.h5"))
+    assert code == 0 and "static terminals: in 16 trajectories (terminals [2])" in out, out
+    assert "imported from: " in out and ds.attrs["source_sha256"] in out
     from dlonid.config import load_study
     from dlonid.evaluate.composite import evaluate_composite
 

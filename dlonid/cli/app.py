@@ -331,6 +331,8 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
 @click.argument("path", type=click.Path(dir_okay=False, path_type=Path))
 def inspect(path: Path) -> None:
     """Summarise a dataset file (any schema-v1 file, whoever wrote it)."""
+    import numpy as np
+
     from dlonid.dataset import SPLIT_NAMES, read_dataset
 
     ds = read_dataset(path)
@@ -341,6 +343,12 @@ def inspect(path: Path) -> None:
     click.echo(f"  outputs: {', '.join(ds.output_names)}")
     click.echo(f"  inputs: {', '.join(ds.input_names)}")
     click.echo("  state: " + (f"{len(ds.state_names)} columns" if ds.state_names else "none"))
+    if ds.static is not None:
+        click.echo(f"  static terminals: in {int(ds.static.any(axis=1).sum())} trajectories "
+                   f"(terminals {np.flatnonzero(ds.static.any(axis=0)).tolist()})")
+    if ds.attrs.get("imported"):
+        click.echo(f"  imported from: {ds.attrs.get('source', '?')} (SHA-256 "
+                   f"{ds.attrs.get('source_sha256', '?')})")
     for key in ("dlonid_version", "git_commit", "created_utc", "seed", "config_sha256"):
         if key in ds.attrs:
             click.echo(f"  {key}: {ds.attrs[key]}")

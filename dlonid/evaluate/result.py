@@ -47,7 +47,7 @@ class Windows:
         d = self.Y.shape[-1]
         if self.static is None:
             return np.ones((self.n, d, 1))
-        return np.repeat(~self.static, 3, axis=1).astype(float)[..., None]
+        return np.repeat(~np.asarray(self.static, bool), 3, axis=1).astype(float)[..., None]
 
 
 @dataclass(frozen=True)
