@@ -298,3 +298,17 @@ def test_faster_log_resampled_and_u_derived(tmp_path):
     ds2 = read_dataset(tmp_path / "w2" / "dataset.h5")
     assert ds2.n_trajectories == 3 * 3
     assert json.loads(ds2.attrs["source_t0_s"])[0] == pytest.approx(0.5, abs=1e-9)
+
+
+def test_simulated_dataset_not_replaced_without_force(tmp_path, smoke_dataset):
+    w = tmp_path / "w"
+    w.mkdir()
+    (w / "dataset.h5").write_bytes(smoke_dataset.read_bytes())
+    log = write(small_log(), tmp_path / "g.csv")
+    args = ["import", str(log), "--study", SMOKE, "--workdir", str(w), "--format",
+            str(_fmt(tmp_path))]
+    code, out = run(*args)
+    assert code == 2 and "--force" in out and not (w / "import.json").exists(), out
+    assert (w / "dataset.h5").read_bytes() == smoke_dataset.read_bytes()
+    assert run(*args, "--force")[0] == 0 and read_dataset(w / "dataset.h5").attrs["imported"]
+    assert run(*args)[0] == 0  # an import replaces an import

@@ -112,6 +112,8 @@ def cli(ctx: click.Context) -> None:
       calibrate       search a DLON's material for target R² -> calibrate/
       report          one self-contained HTML page of the results -> reports/<study>/
       show            draw a DLON (and a problem) from above, to check a config
+      import          a measured log (CSV/Parquet) -> dataset.h5 (no state)
+      export          any dataset -> a log in the import format
 
     A study is one YAML file: --study NAME means the shipped dlonid/configs/study/NAME.yaml
     ($DLONID_CONFIGS/study/NAME.yaml when that is set), anything else is a path; options given

@@ -26,8 +26,10 @@ def _format(path: Path | None) -> object:
 @click.option("--format", "format_path", type=click.Path(dir_okay=False, path_type=Path),
               help="YAML file of the log's column names and limits (docs/log-format.md) "
               "[default: the documented names].")
+@click.option("--force", is_flag=True, help="Replace a dataset.h5 in the work directory "
+              "that dlonid import did not make (a simulated collection).")
 def import_log(log_path: Path, study_name: str, workdir: Path | None,
-               format_path: Path | None) -> None:
+               format_path: Path | None, force: bool) -> None:
     """Import a measured LOG (.csv or .parquet) as WORKDIR/dataset.h5 (schema v1, no state).
 
     The log has one row per sample: trajectory, t (s), the terminals' poses x<i>, y<i>,
@@ -45,7 +47,7 @@ def import_log(log_path: Path, study_name: str, workdir: Path | None,
 
     study = _load_study(study_name)
     result = run_import(log_path, study, _workdir(study.config.name, workdir),
-                        _format(format_path))  # type: ignore[arg-type]
+                        _format(format_path), force=force)  # type: ignore[arg-type]
     log.info("%s", result.summary())
 
 

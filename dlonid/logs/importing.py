@@ -146,14 +146,38 @@ class ImportResult:
                 f"dropped; {self.wall_s:.1f} s)")
 
 
-def run_import(source: Path, study: Study, workdir: Path, fmt: LogFormat) -> ImportResult:
+def _was_imported(path: Path) -> bool:
+    """Whether the dataset file at ``path`` was written by ``dlonid import`` (False when it
+    is simulated or not a readable HDF5 file)."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return bool(f.attrs.get("imported", False))
+    except (OSError, ValueError, TypeError):
+        return False
+
+
+def run_import(source: Path, study: Study, workdir: Path, fmt: LogFormat,
+               force: bool = False) -> ImportResult:
     """Read, check and import the log ``source`` into ``WORKDIR/dataset.h5`` (and
     ``WORKDIR/import.json``, the counts), under the work directory's collect lock; a
-    ``collect.json`` there (the record of a simulated dataset it replaces) is removed."""
+    ``collect.json`` there (the record of a simulated dataset it replaces) is removed.
+
+    Raises
+    ------
+    DataError : a bad log (nothing is written), or a simulated (or unreadable) dataset already
+        at ``WORKDIR/dataset.h5`` and ``force`` not given: an import never silently replaces a
+        collection.
+    """
     t0 = time.monotonic()
     source = Path(source)
     out = check_output_dir(Path(workdir))
     check_final_paths([out / "dataset.h5", out / "import.json"])
+    if (out / "dataset.h5").is_file() and not force and not _was_imported(out / "dataset.h5"):
+        raise DataError(f"{out / 'dataset.h5'}: holds a dataset not made by dlonid import (a "
+                        "simulated collection?); import into another --workdir, or give "
+                        "--force to replace it")
     trajs = read_log(source, fmt)
     sha = file_sha256(source)
     attrs = provenance(study.resolved(), study.config.seed, study=study.config.name,
