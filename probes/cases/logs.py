@@ -79,6 +79,10 @@ def probes() -> list[Probe]:
         cli("logs-import-workdir-under-file", "logs", "import into a work dir under a file: "
             "exit 2", ["import", "g.csv", "--study", "probe", "--workdir", "g.csv/w"], 2,
             setup=_log("g.csv", HEADER + _rows())),
+        cli("logs-import-over-collect", "logs", "import into a work dir holding a simulated "
+            "dataset: exit 2 naming --force, the dataset unchanged", _import("g.csv"), 2,
+            mention=["--force"], setup=lambda sb: (seed(sb, "collect"), sb.write(
+                "g.csv", HEADER + _rows(400)), None)[2]),
         cli("logs-export-under-file", "logs", "export to a path under a file: exit 2",
             ["export", "ref.h5", "ref.h5/x.csv"], 2, setup=_exported),
         cli("logs-export-proc", "logs", "export into /proc: exit 2",
