@@ -312,3 +312,23 @@ def test_simulated_dataset_not_replaced_without_force(tmp_path, smoke_dataset):
     assert (w / "dataset.h5").read_bytes() == smoke_dataset.read_bytes()
     assert run(*args, "--force")[0] == 0 and read_dataset(w / "dataset.h5").attrs["imported"]
     assert run(*args)[0] == 0  # an import replaces an import
+
+
+def test_terminal_static_in_some_trajectories_only(tmp_path):
+    """Terminal 2 static in the first log trajectory only: it is scored in every window, and
+    in that trajectory's windows the rigid body predicts it at rest (its rows are zero)."""
+    from dlonid.config import load_study
+    from dlonid.evaluate.composite import evaluate_composite, make_windows
+
+    w = tmp_path / "w"
+    df = small_log(n_traj=6)  # static "2" in trajectory 0 only
+    assert run("import", str(write(df, tmp_path / "m.csv")), "--study", SMOKE, "--workdir",
+               str(w), "--format", str(_fmt(tmp_path)))[0] == 0
+    ds = read_dataset(w / "dataset.h5")
+    assert ds.static is not None and 0 < ds.static[:, 2].sum() < ds.n_trajectories
+    cfg = load_study(SMOKE).config.composite.model_copy(update={
+        "n_e_s": 0.3, "horizon_s": 0.5, "gamma_rule": "fixed"})
+    assert evaluate_composite(ds, cfg).free == [1, 2]
+    win = make_windows(ds, "train", 9, 15)
+    mask = win.row_mask()[:, 6:9, 0]
+    assert np.array_equal(mask.min(axis=1) == 0, ds.static[win.traj, 2])
