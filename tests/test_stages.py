@@ -61,7 +61,8 @@ def _same_files(a: Path, b: Path) -> int:
     def norm(x, root):
         if isinstance(x, dict):
             return {k: norm(v, root) for k, v in x.items()
-                    if k not in ("created_utc", "wall_time_s", "time_s", "s_per_trial")}
+                    if k not in ("created_utc", "wall_time_s", "time_s", "s_per_trial",
+                                 "validation_cache_s")}
         if isinstance(x, list):
             return [norm(v, root) for v in x]
         return x.replace(str(root), "<WD>") if isinstance(x, str) else x
