@@ -1,23 +1,32 @@
-"""TM-MPC solve time: real-time iteration vs converged fatrop vs IPOPT on the same closed loop.
+"""TM-MPC solve time: every backend on the same closed loop, per problem of the study.
 
-One terminal manipulation of a problem of the paper study (default: the first TM of
-`obstacles`, where free terminals meet the narrowing) runs in closed loop with the simulator and
-the RTI backend (sqpmethod + piqp, one Gauss-Newton iteration per step). At every step the
-converged backend (fatrop) and the IPOPT formulation of the same NLP (a do-mpc-style baseline)
-solve the same problem in shadow: same measurement, same model parameters, same previous input,
-each warm-started from its own previous solution. Reported: median and p95 wall time per solve,
-ratios against IPOPT, and how far the RTI's inputs are from the converged ones.
+For each problem (default: the study's install.problems, i.e. easy, rotated, obstacles, wall
+of the paper study), the first terminal manipulation runs in closed loop with the simulator,
+driven by the inputs of one backend (--drive, default rti: sqpmethod + piqp, one Gauss-Newton
+iteration per step). At every step each other backend solves the same problem in shadow: same
+measurement, same model parameters, same previous input, each warm-started from its own
+previous solution. Backends (default): rti, rti_hpipm (the same Gauss-Newton step with HPIPM's
+Riccati interior point), fatrop (converged; the reference) and IPOPT (the same NLP, a
+do-mpc-style baseline).
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_mpc.py [--problem obstacles]
-        [--steps 300] [--horizon N] [--qpsol piqp]
+Reported per (problem, backend): median / p95 / max wall time per solve and the median / p95
+thread CPU time (not inflated when other processes share the core), ratios to IPOPT and to rti
+in the same run, failures, and how far the inputs are from the converged backend's (max
+|u - u_ref| over the steps, absolute and as a fraction of the box U). Results go to
+--out/mpc.json and mpc.csv (docs/bench.md), for the bench page (`make bench`).
 
-Target (issue 6): RTI median <= 5 ms and p95 <= 15 ms per step at the paper study's horizon.
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_mpc.py [--problems obstacles]
+        [--steps 300] [--horizon N] [--backends rti rti_hpipm fatrop ipopt] [--out DIR]
+
+Targets (issue 15): median <= 2 ms and p95 <= 5 ms per step on every paper problem, inputs
+within 1e-4 of the converged backend's.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -29,69 +38,132 @@ from dlonid.config import load_study  # noqa: E402
 from dlonid.control.install import make_model  # noqa: E402
 from dlonid.control.mpc import TmMpc  # noqa: E402
 from dlonid.control.select import select  # noqa: E402
+from dlonid.report.bench import ratio, write_result  # noqa: E402
 from dlonid.sim.simulator import DlonSim  # noqa: E402
+
+MEDIAN_MS, P95_MS, DU_MAX = 2.0, 5.0, 1e-4  # the issue's targets
+BASELINES = ("rti", "fatrop", "ipopt")  # the backends the new ones are compared with
+
+
+def first_tm(study, name: str, mcfg, backends: list[str], drive: str, ref_tol: float,
+             steps: int) -> dict[str, dict]:
+    """Closed loop over the first TM of problem ``name``: per backend its wall and CPU times
+    (ms), failures and the input distance to the converged reference (fatrop at tolerance
+    ``ref_tol``, solved in shadow too but not timed) and to the driving backend."""
+    cfg = study.config.install
+    s = tm_setup(study, name)
+    sim = DlonSim(s.model, s.sim_cfg, s.scene)
+    y = sim.reset(base_pose=np.array(s.problem.initial_pose))
+    t_h = select(s.geom, y, [], sorted(s.goals))
+    dyn = make_model("composite", s.model.n_terminals, t_h, cfg,
+                     round(cfg.n_e_s * cfg.control_rate_hz))
+    ctrl = {b: TmMpc(s.geom, dyn, s.dt, mcfg, backend=b, **s.mpc_kwargs())
+            for b in backends}  # one model, read by every backend
+    ref = TmMpc(s.geom, dyn, s.dt, mcfg.model_copy(update={"tol": ref_tol}), backend="fatrop",
+                **s.mpc_kwargs())
+    ctrl_ref = {**ctrl, "ref": ref}
+    sim.grasp(t_h)
+    t0 = time.perf_counter()
+    for c in ctrl_ref.values():
+        c.start(s.goals[t_h])  # builds the problems outside the timed loop
+    build_s = time.perf_counter() - t0
+    wall = {b: [] for b in ctrl}
+    cpu = {b: [] for b in ctrl}
+    du = {b: [] for b in ctrl}
+    du_drive = {b: [] for b in ctrl}
+    y_prev, u_prev = y, np.zeros(3)
+    for k in range(steps):
+        if k:
+            dyn.update(((y - y_prev) / s.dt).ravel(), u_prev, y_prev.ravel())
+        st = {b: c.control(y) for b, c in ctrl_ref.items()}
+        u = st[drive].u
+        for b, m in st.items():
+            ctrl_ref[b].u_prev = u  # the shadows see the input actually applied
+            if b == "ref":
+                continue
+            wall[b].append(m.solve_s * 1e3)
+            cpu[b].append(m.solve_cpu_s * 1e3)
+            if m.ok and st["ref"].ok:
+                du[b].append(np.abs(m.u - st["ref"].u))
+            if m.ok and st[drive].ok:
+                du_drive[b].append(np.abs(m.u - st[drive].u).max())
+        sim.step(u, s.n_sub)
+        y_prev, u_prev, y = y, u, sim.observe()
+    sim.close()
+    box = np.array(mcfg.u_high) - mcfg.u_low
+    out = {}
+    for b in ctrl:
+        d = np.array(du[b]).reshape(-1, 3)
+        out[b] = {"problem": name, "backend": b, "terminal": t_h, "steps": steps,
+                  "build_s": build_s, "median_ms": float(np.median(wall[b])),
+                  "p95_ms": float(np.percentile(wall[b], 95)), "max_ms": float(max(wall[b])),
+                  "cpu_median_ms": float(np.median(cpu[b])),
+                  "cpu_p95_ms": float(np.percentile(cpu[b], 95)),
+                  "failures": ctrl[b].failures_,
+                  "du_ref_max": float(d.max()) if d.size else None,
+                  "du_ref_box_max": float((d / box).max()) if d.size else None,
+                  "du_ref_p95": float(np.percentile(d.max(axis=1), 95)) if d.size else None,
+                  f"du_{drive}_max": float(max(du_drive[b])) if du_drive[b] else None}
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", default="paper")
-    ap.add_argument("--problem", default="obstacles")
+    ap.add_argument("--problems", nargs="+", help="default: the study's install.problems")
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--horizon", type=int, help="override install.mpc.N")
-    ap.add_argument("--qpsol", help="override install.mpc.qpsol")
+    ap.add_argument("--qpsol", help="override install.mpc.qpsol (rti's QP solver)")
+    ap.add_argument("--backends", nargs="+", default=["rti", "rti_hpipm", "fatrop", "ipopt"])
+    ap.add_argument("--drive", default="rti", help="the backend whose inputs are applied")
+    ap.add_argument("--ref-tol", type=float, default=1e-10,
+                    help="tolerance of the converged reference (fatrop), tighter than the "
+                    "study's so that its own error does not count as the RTI's")
+    ap.add_argument("--out", default="bench/results", help="results folder")
     args = ap.parse_args()
 
     study = load_study(args.study)
-    cfg = study.config.install
     upd = {k: v for k, v in (("N", args.horizon), ("qpsol", args.qpsol)) if v is not None}
-    mcfg = cfg.mpc.model_copy(update=upd)
-    s = tm_setup(study, args.problem)
-    problem, model, scene, geom, goals = s.problem, s.model, s.scene, s.geom, s.goals
-    sim_cfg, dt, n_sub, n_t = s.sim_cfg, s.dt, s.n_sub, s.model.n_terminals
-    sim = DlonSim(model, sim_cfg, scene)
-    y = sim.reset(base_pose=np.array(problem.initial_pose))
-    t_h = select(geom, y, [], sorted(goals))
-    dyn = make_model("composite", n_t, t_h, cfg, round(cfg.n_e_s * cfg.control_rate_hz))
-    ctrl = {b: TmMpc(geom, dyn, dt, mcfg, backend=b, **s.mpc_kwargs())
-            for b in ("rti", "fatrop", "ipopt")}  # one model, read by every backend
-    sim.grasp(t_h)
-    t0 = time.perf_counter()
-    for c in ctrl.values():
-        c.start(goals[t_h])  # builds the problem outside the timed loop
-    build_s = time.perf_counter() - t0
-    times = {b: [] for b in ctrl}
-    du, y_prev, u_prev = [], y, np.zeros(3)
-    for k in range(args.steps):
-        if k:
-            dyn.update(((y - y_prev) / dt).ravel(), u_prev, y_prev.ravel())
-        steps = {b: c.control(y) for b, c in ctrl.items()}
-        u = steps["rti"].u
-        for b, s in steps.items():
-            times[b].append(s.solve_s * 1e3)
-            ctrl[b].u_prev = u  # the shadows see the input actually applied
-        if steps["fatrop"].ok:
-            du.append(np.abs(u - steps["fatrop"].u) / (np.array(mcfg.u_high) - mcfg.u_low))
-        sim.step(u, n_sub)
-        y_prev, u_prev, y = y, u, sim.observe()
-    sim.close()
-
-    base = np.median(times["ipopt"])
-    print(f"TM-MPC solve time, problem {args.problem} (first TM, terminal {t_h}), N = {mcfg.N},"
-          f" {args.steps} closed-loop steps, qpsol {mcfg.qpsol} (build {build_s:.1f} s)")
-    print(f"{'backend':<34}{'median ms':>10}{'p95 ms':>9}{'max ms':>9}{'x IPOPT':>9}"
-          f"{'failures':>9}")
-    names = {"rti": "RTI (sqpmethod + GN, 1 iteration)", "fatrop": "fatrop (converged)",
-             "ipopt": "IPOPT (same NLP, warm x0)"}
-    for b, ts in times.items():
-        ts = np.array(ts)
-        print(f"{names[b]:<34}{np.median(ts):>10.2f}{np.percentile(ts, 95):>9.2f}"
-              f"{ts.max():>9.1f}{np.median(ts) / base:>9.3f}{ctrl[b].failures_:>9d}")
-    du = np.array(du)
-    print(f"RTI vs fatrop input, fraction of the box U: median {np.median(du):.2e}, "
-          f"p95 {np.percentile(du, 95):.2e}, max {du.max():.2e}")
-    rt = np.array(times["rti"])
-    print(f"target RTI median <= 5 ms: {'met' if np.median(rt) <= 5 else 'MISSED'}; "
-          f"p95 <= 15 ms: {'met' if np.percentile(rt, 95) <= 15 else 'MISSED'}")
+    mcfg = study.config.install.mpc.model_copy(update=upd)
+    backends = list(dict.fromkeys([args.drive, *args.backends]))
+    problems = args.problems or list(study.config.install.problems)
+    rows, ratios = [], []
+    print(f"TM-MPC solve time, first TM, N = {mcfg.N}, {args.steps} closed-loop steps driven "
+          f"by {args.drive}; times in ms (wall; cpu = thread CPU time)")
+    print(f"{'problem':<11}{'backend':<11}{'median':>8}{'p95':>8}{'max':>8}{'cpu med':>8}"
+          f"{'cpu p95':>8}{'x IPOPT':>8}{'x rti':>7}{'fail':>5}{'du ref':>10}{'p95':>10}"
+          f"{'du drive':>10}")
+    for name in problems:
+        res = first_tm(study, name, mcfg, backends, args.drive, args.ref_tol, args.steps)
+        for b, r in res.items():
+            for base in ("ipopt", "rti"):
+                if base in res:
+                    r[f"x_{base}"] = r["median_ms"] / res[base]["median_ms"]
+                    r[f"cpu_x_{base}"] = r["cpu_median_ms"] / res[base]["cpu_median_ms"]
+            rows.append(r)
+            print(f"{name:<11}{b:<11}{r['median_ms']:>8.2f}{r['p95_ms']:>8.2f}"
+                  f"{r['max_ms']:>8.1f}{r['cpu_median_ms']:>8.2f}{r['cpu_p95_ms']:>8.2f}"
+                  f"{r.get('x_ipopt', float('nan')):>8.3f}{r.get('x_rti', float('nan')):>7.2f}"
+                  f"{r['failures']:>5d}{r['du_ref_max'] or 0:>10.1e}"
+                  f"{r['du_ref_p95'] or 0:>10.1e}{r[f'du_{args.drive}_max'] or 0:>10.1e}",
+                  flush=True)
+            if b not in BASELINES and "rti" in res:
+                ratios.append(ratio(f"{name}: {b} / rti, median wall", r["x_rti"], 1.0))
+                ratios.append(ratio(f"{name}: {b} / rti, median CPU", r["cpu_x_rti"], 1.0))
+            if b not in ("fatrop", "ipopt"):
+                ratios.append(ratio(f"{name}: {b} |u - u_converged| p95 / 1e-4",
+                                    (r["du_ref_p95"] or 0) / DU_MAX, 1.0,
+                                    "RTI's own error: one iteration per step"))
+                ratios.append(ratio(f"{name}: {b} median CPU ms / {MEDIAN_MS} ms",
+                                    r["cpu_median_ms"] / MEDIAN_MS, 1.0,
+                                    "absolute: this machine"))
+                ratios.append(ratio(f"{name}: {b} p95 CPU ms / {P95_MS} ms",
+                                    r["cpu_p95_ms"] / P95_MS, 1.0, "absolute: this machine"))
+    path = write_result(args.out, "mpc", "TM-MPC solve time per backend (first TM, closed "
+                        "loop)", "bench/bench_mpc.py " + " ".join(sys.argv[1:]), rows, ratios,
+                        [f"N = {mcfg.N}; driven by {args.drive}; du_ref: |u - u| against fatrop "
+                         f"at tol {args.ref_tol:g} (max over the 3 inputs; p95 over steps)"])
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -156,7 +156,7 @@ def test_a_spec_that_needs_an_artifact_must_say_how_to_load_it():
 def test_backends_are_a_registry():
     assert set(BACKENDS) >= {"rti", "fatrop", "ipopt"}
     assert get_backend("rti").real_time and not get_backend("fatrop").real_time
-    with pytest.raises(ConfigError, match="registered: rti, fatrop, ipopt"):
+    with pytest.raises(ConfigError, match="registered: rti, rti_hpipm, fatrop, ipopt"):
         get_backend("acados")
 
 

@@ -107,10 +107,12 @@ class MpcConfig(Strict):
     beta: NonNegFloat = Field(0.05, description="rotational weight of d_beta, m^2")
     u_low: Vec3 = Field((-0.05, -0.05, -0.3), description="box U, lower [vx, vy, wz]")
     u_high: Vec3 = Field((0.05, 0.05, 0.3), description="box U, upper [vx, vy, wz]")
-    backend: Literal["rti", "fatrop", "ipopt"] = Field(
+    backend: Literal["rti", "rti_hpipm", "fatrop", "ipopt"] = Field(
         "rti", description="rti: sqpmethod, one Gauss-Newton SQP iteration per step (real "
-        "time); fatrop: converged interior point exploiting the stage structure; ipopt: the "
-        "same NLP with IPOPT (a do-mpc-style baseline)")
+        "time); rti_hpipm: the same step with its QP solved by HPIPM's Riccati interior "
+        "point (faster: docs/methods.md#the-tm-mpc); fatrop: converged interior point "
+        "exploiting the stage structure; ipopt: the same NLP with IPOPT (a do-mpc-style "
+        "baseline)")
     qpsol: Literal["piqp", "qpoases"] = Field(
         "piqp", description="QP solver of the rti backend (the choice: "
         "docs/methods.md#the-tm-mpc)")

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -35,6 +35,7 @@ class Layout:
     iU: np.ndarray  # (N, 3)
     iS: np.ndarray  # (N, n_a): slacks of stages 1..N
     n_w: int
+    iSig: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (n_a,) or (0,)
 
 
 @dataclass
@@ -48,7 +49,8 @@ class Formulation:
         is the smooth part of f (for a Gauss-Newton Hessian).
     lbx, ubx, lbg, ubg : bounds (numpy).
     layout : indices of x_k, u_k, s_k in w.
-    structure : fatrop's stage structure (N, nx, nu, ng).
+    structure : the stage structure (N, nx, nu, ng) of fatrop, or of HPIPM with
+        ``terminal_slack_state``.
     active, mated : the un-mated terminals (in the state) and the mated ones (parameters).
     ny, nx, n_ineq, n_model_p : sizes (outputs, state, path rows per stage, model parameters).
     """
@@ -137,9 +139,9 @@ def _path_rows(geom: Clearance, cfg: MpcConfig, active: list[int], held: int,
     return path, sum(len(c) + 4 for c in circ) + len(reach)
 
 
-def _layout(N: int, nx: int, na: int) -> Layout:
+def _layout(N: int, nx: int, na: int, sig: bool) -> Layout:
     idx: dict[str, list[np.ndarray]] = {"X": [], "U": [], "S": []}
-    off = 0
+    off, iSig = 0, np.zeros(0, int)
     for k in range(N + 1):
         idx["X"].append(np.arange(off, off + nx))
         off += nx
@@ -149,12 +151,29 @@ def _layout(N: int, nx: int, na: int) -> Layout:
         if k >= 1:
             idx["S"].append(np.arange(off, off + na))
             off += na
+        if sig and k == N - 1:
+            iSig = np.arange(off, off + na)
+            off += na
     return Layout(np.array(idx["X"]), np.array(idx["U"]).reshape(N, 3),
-                  np.array(idx["S"]).reshape(N, na), off)
+                  np.array(idx["S"]).reshape(N, na), off, iSig)
+
+
+def _structure(N: int, nx: int, na: int, n_ineq: int, sig: bool) -> dict[str, Any]:
+    """Stage sizes (N, nx, nu, ng): a stage's "controls" are its input and its slack.
+
+    fatrop takes the last stage's slack s_N as that stage's control; HPIPM (through CasADi)
+    has no controls at the last stage, so with ``sig`` s_N is part of the last state, set by
+    the extra control sigma of stage N - 1 (row s_N - sigma = 0)."""
+    if not sig:
+        return {"N": N, "nx": [nx] * (N + 1), "nu": [3] + [3 + na] * (N - 1) + [na],
+                "ng": [nx] + [n_ineq] * N}
+    nu = [3 + (na if k >= 1 else 0) + (na if k == N - 1 else 0) for k in range(N)]
+    return {"N": N, "nx": [nx] * N + [nx + na], "nu": nu + [0], "ng": [nx] + [n_ineq] * N}
 
 
 def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
-              reach: Sequence[tuple[float, float, float]] = ()) -> Formulation:
+              reach: Sequence[tuple[float, float, float]] = (),
+              terminal_slack_state: bool = False) -> Formulation:
     """The TM-MPC of the model's current roles (``model.held``, ``model.mated``).
 
     Parameters
@@ -164,6 +183,9 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
     dt : control period, s.
     cfg : horizon, weights, box U and soft-constraint settings.
     reach : [(x, y, R)] soft rows keeping the held terminal within R of each point.
+    terminal_slack_state : add sigma (n_a,) to the controls of stage N - 1 and the rows
+        s_N - sigma = 0 after that stage's dynamics, so that s_N belongs to the last state
+        (the stage layout of HPIPM); the optimum is the same NLP's.
     """
     import casadi as ca
 
@@ -190,6 +212,7 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
     X = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
     U = [ca.SX.sym(f"u{k}", 3) for k in range(N)]
     S = [ca.SX.sym(f"s{k + 1}", na) for k in range(N)]  # S[k]: slack of stage k + 1
+    sig = ca.SX.sym("sigma", na if terminal_slack_state else 0)
     w, g, res, lbg, ubg = [], [], [], [], []
     for k in range(N + 1):
         w += [X[k]] + ([U[k]] if k < N else []) + ([S[k - 1]] if k >= 1 else [])
@@ -198,6 +221,11 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
             lbg += [0.0] * nx
             ubg += [0.0] * nx
             res += [pose_res(X[k]), sQ * U[k], sQd * (U[k] - X[k][ny:])]
+        if k == N - 1 and terminal_slack_state:
+            w.append(sig)
+            g.append(S[N - 1] - sig)
+            lbg += [0.0] * na
+            ubg += [0.0] * na
         if k == 0:
             g.append(X[0] - ca.vertcat(y0, u_prev))
             lbg += [0.0] * nx
@@ -211,13 +239,12 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
     res.append(math.sqrt(cfg.p) * pose_res(X[N]))
     wv, gv, rv = ca.vertcat(*w), ca.vertcat(*g), ca.vertcat(*res)
     f = ca.sumsqr(rv) + cfg.slack_l1 * ca.sum1(ca.vertcat(*S))
-    layout = _layout(N, nx, na)
+    layout = _layout(N, nx, na, terminal_slack_state)
     lbx, ubx = np.full(layout.n_w, -np.inf), np.full(layout.n_w, np.inf)
     lbx[layout.iU] = cfg.u_low
     ubx[layout.iU] = cfg.u_high
     lbx[layout.iS] = 0.0
-    structure = {"N": N, "nx": [nx] * (N + 1), "nu": [3] + [3 + na] * (N - 1) + [na],
-                 "ng": [nx] + [n_ineq] * N}
+    structure = _structure(N, nx, na, n_ineq, terminal_slack_state)
     return Formulation(w=wv, P=P, f=f, g=gv, res=rv, lbx=lbx, ubx=ubx, lbg=np.array(lbg),
                        ubg=np.array(ubg), layout=layout, structure=structure, active=active,
                        mated=mated, ny=ny, nx=nx, n_ineq=n_ineq, n_model_p=n_mp)

@@ -1,7 +1,7 @@
 """TM-MPC: the constrained adaptive MPC of one terminal manipulation (paper eq. TM-MPC,
 docs/methods.md#the-tm-mpc).
 
-One stage-structured formulation, three backends. Over a horizon of N steps of dt = 1/F_c:
+One stage-structured formulation, four backends. Over a horizon of N steps of dt = 1/F_c:
 
     min  sum_{j<N} d_beta(rho_h,j, rho_h,g) + u_j' Q u_j + du_j' Q_delta du_j
          + p d_beta(rho_h,N, rho_h,g) + sum_{j>=1} (l1 * 1's_j + l2 * |s_j|^2)
@@ -24,7 +24,8 @@ One stage-structured formulation, three backends. Over a horizon of N steps of d
 
 The dynamics come from the model the MPC is given (its ``B_casadi(y, p)``:
 :mod:`dlonid.control.formulation`); the formula above is the composite's. The solvers are a
-small registry, :mod:`dlonid.control.backends` (``rti``, ``fatrop``, ``ipopt``).
+small registry, :mod:`dlonid.control.backends` (``rti``, ``rti_hpipm``, ``fatrop``,
+``ipopt``).
 """
 
 from __future__ import annotations
@@ -65,6 +66,8 @@ class MpcStep:
     Y : (N + 1, n_active, 3) predicted poses of the active terminals (None after a failure).
     fallback : "" when the solution was used; "shifted" or "zero" after a failure.
     iterations : solver iterations.
+    solve_cpu_s : CPU time of this thread in the solver call(s), s (unlike ``solve_s``, not
+        inflated when other processes take the core; for benchmarks on a shared machine).
     """
 
     u: np.ndarray
@@ -75,6 +78,7 @@ class MpcStep:
     Y: np.ndarray | None = None
     fallback: str = ""
     iterations: int = 0
+    solve_cpu_s: float = 0.0
 
 
 class TmMpcProblem:
@@ -105,13 +109,15 @@ class TmMpcProblem:
         self.cfg = cfg
         self.backend = get_backend(backend or cfg.backend)
         self.reach = [tuple(float(v) for v in r) for r in reach]
-        self.form = formulate(geom, model, self.dt, cfg, self.reach)  # type: ignore[arg-type]
+        self.form = formulate(geom, model, self.dt, cfg, self.reach,  # type: ignore[arg-type]
+                              terminal_slack_state=self.backend.terminal_slack_state)
         f = self.form
         self.active, self.n_active, self.ny, self.nx = f.active, len(f.active), f.ny, f.nx
         self.n_ineq, self.n_p, self.layout = f.n_ineq, f.n_p, f.layout
         self.n_w, self.n_g = f.layout.n_w, int(f.g.numel())
         self._bounds, self._eq = self._casadi_bounds(), f.lbg == f.ubg
         self.solver = self.backend.build(f, cfg, dict(qp_options or {}), dict(nlp_options or {}))
+        self.last_cpu_s = 0.0  # thread CPU time of the last solve, s
 
     def _casadi_bounds(self) -> dict:
         import casadi as ca
@@ -147,6 +153,8 @@ class TmMpcProblem:
         out[L.iX[:-1]] = w[L.iX[1:]]
         out[L.iU[:-1]] = w[L.iU[1:]]
         out[L.iS[:-1]] = w[L.iS[1:]]
+        if L.iSig.size:  # sigma = s_N (rti_hpipm's layout)
+            out[L.iSig] = out[L.iS[-1]]
         out[L.iX[0]] = np.concatenate([np.asarray(y, float)[self.active].ravel(), u_prev])
         return out
 
@@ -154,15 +162,17 @@ class TmMpcProblem:
               ) -> tuple[np.ndarray | None, bool, str, float, int]:
         """Solve from guess ``w0``. Returns (w or None, ok, status, wall time s, iterations).
 
-        For rti, ``iterations`` SQP iterations are run (one per call of the one-iteration
-        solver, full steps). A solver's exception, non-finite solution or unsuccessful status
-        is a failure (ok False); a failed solver's iterate is still returned for diagnostics.
+        For a real-time backend (rti, rti_hpipm), ``iterations`` SQP iterations are run (one
+        per call of the one-iteration solver, full steps). A solver's exception, non-finite
+        solution or unsuccessful status is a failure (ok False); a failed solver's iterate is
+        still returned for diagnostics.
 
         An interrupt is never a failure: a SIGINT / SIGTERM during a solve is held until the
         solver returns (:func:`~dlonid.interrupts.deferred`) and then raised, and an exception
         that carries a KeyboardInterrupt (Python's own handler ran inside CasADi) is raised as
         one."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
+        self.last_cpu_s = 0.0
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(w0))):
             # a NaN measurement or model parameter never reaches a solver (fatrop can hang)
             return None, False, "non-finite measurement or parameter", 0.0, 0
@@ -192,7 +202,7 @@ class TmMpcProblem:
             # casadi raises on a failed QP inside sqpmethod
             return None, False, f"exception: {str(exc).splitlines()[0][:200]}", \
                 time.perf_counter() - t0, iters
-        dt = time.perf_counter() - t0
+        dt, self.last_cpu_s = time.perf_counter() - t0, time.thread_time() - c0
         if ok and not np.all(np.isfinite(w)):
             ok, status = False, f"{status} (non-finite solution)"
         return w, ok, status, dt, iters
@@ -292,7 +302,7 @@ class TmMpc:
             plan = pb.inputs(w)
             self._w, self._plan, self._since_ok = w, plan, 0
             step = MpcStep(plan[0].copy(), True, status, dt, plan, pb.states(w),
-                           iterations=n_it)
+                           iterations=n_it, solve_cpu_s=pb.last_cpu_s)
         else:
             self.failures_ += 1
             self._since_ok += 1
@@ -302,6 +312,7 @@ class TmMpc:
                 u, kind = self._plan[k].copy(), "shifted"
             else:
                 u, kind = np.zeros(3), "zero"
-            step = MpcStep(u, False, status, dt, fallback=kind, iterations=n_it)
+            step = MpcStep(u, False, status, dt, fallback=kind, iterations=n_it,
+                           solve_cpu_s=pb.last_cpu_s)
         self.u_prev = step.u
         return step

@@ -1,0 +1,110 @@
+"""The rti_hpipm backend (Gauss-Newton step with HPIPM) against the converged and the current
+RTI backends on small seeded problems, its choice by config, and unknown backend names."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from dlonid.cli import cli
+from dlonid.config import MpcConfig
+from dlonid.control.backends import GaussNewtonStep
+from dlonid.control.mpc import TmMpc, TmMpcProblem
+from dlonid.models import CompositeModel, RigidBodyModel
+
+from .conftest import write_study
+from .test_control import Y0, _geom
+
+GOAL = Y0[0] + np.array([0.03, -0.02, 0.1])
+
+
+def _geometry():
+    # two obstacles and a receptacle: clearance rows bind (the slacks are > 0 at the optimum)
+    return _geom(obstacles=((0.0, -0.3, 0.05), (0.25, -0.05, 0.04)),
+                 receptacles=((0.5, -0.5, 0.02, 1),))
+
+
+def _solve(backend: str, model, iterations: int, **cfg) -> tuple[np.ndarray, np.ndarray]:
+    pb = TmMpcProblem(_geometry(), model, 1 / 30, MpcConfig(N=8, backend=backend, **cfg))
+    p = pb.params(Y0, np.zeros(3), GOAL, model.param_vector())
+    w, ok, status, _, _ = pb.solve(p, pb.cold_guess(Y0, np.zeros(3)), iterations)
+    assert ok, (backend, status)
+    return pb.inputs(w), w[pb.layout.iS]
+
+
+def test_iterated_gauss_newton_steps_reach_the_converged_solution():
+    """Repeated RTI steps converge to the NLP's solution: the plan agrees with fatrop's
+    (tolerance 1e-10) within 1e-6 (measured 1.3e-8), with constraints binding."""
+    model = RigidBodyModel(3, 0)
+    u_ref, s_ref = _solve("fatrop", model, 1, tol=1e-10)
+    u, s = _solve("rti_hpipm", model, 10)
+    assert s_ref.max() > 0.1  # soft rows bind: not an unconstrained problem
+    assert np.abs(u - u_ref).max() < 1e-6
+    assert np.abs(s - s_ref).max() < 1e-6
+
+
+def test_one_step_equals_the_sqpmethod_rti_step():
+    """The same Gauss-Newton QP, solved by HPIPM instead of piqp inside sqpmethod: one step
+    from the same cold guess gives the same plan up to the QP tolerances (measured 1.3e-7),
+    with a composite model fed some data (its parameters in the NLP)."""
+    rng = np.random.default_rng(4)
+    model = CompositeModel(3, 0)
+    model.reset(held=0)
+    for _ in range(10):
+        y, u = Y0.ravel() + rng.normal(0, 0.02, 9), rng.uniform(-0.05, 0.05, 3)
+        model.update(model.predict_ydot(y, u) + rng.normal(0, 0.01, 9), u, y)
+    u_rti, _ = _solve("rti", model, 1)
+    u_hp, _ = _solve("rti_hpipm", model, 1)
+    assert np.abs(u_hp - u_rti).max() < 1e-5
+
+
+def test_the_backend_is_chosen_by_config_and_keeps_the_closed_loop():
+    cfg = MpcConfig(N=8, backend="rti_hpipm")
+    mpc = TmMpc(_geometry(), RigidBodyModel(3, 0), 1 / 30, cfg)
+    mpc.start(GOAL)
+    y = Y0.copy()
+    for _ in range(5):
+        s = mpc.control(y)
+        assert s.ok and s.solve_cpu_s > 0, s.status
+        y[0] += s.u / 30  # the held terminal follows u
+    pb = mpc.problem()
+    assert pb.backend.name == "rti_hpipm" and isinstance(pb.solver, GaussNewtonStep)
+    # the layout HPIPM needs: s_N in the last state, set by sigma of stage N - 1
+    assert pb.layout.iSig.size == pb.n_active and pb.form.structure["nu"][-1] == 0
+    w = pb.shift(mpc._w, y, mpc.u_prev)
+    np.testing.assert_array_equal(w[pb.layout.iSig], w[pb.layout.iS[-1]])
+
+
+def test_a_failed_hpipm_qp_falls_back():
+    mpc = TmMpc(_geometry(), RigidBodyModel(3, 0), 1 / 30, MpcConfig(N=6, backend="rti_hpipm"),
+                qp_options={"hpipm": {"iter_max": 1}})
+    mpc.start(GOAL)
+    s = mpc.control(Y0)
+    assert not s.ok and s.fallback == "zero" and "QP failed" in s.status
+
+
+def test_unknown_backend_in_the_study_is_exit_2(tmp_path):
+    p = write_study(tmp_path)
+    d = yaml.safe_load(p.read_text())
+    d.setdefault("install", {}).setdefault("mpc", {})["backend"] = "acados"
+    p.write_text(yaml.safe_dump(d))
+    r = CliRunner().invoke(cli, ["run-install", "--study", str(p), "--workdir",
+                                 str(tmp_path / "w")], catch_exceptions=False)
+    assert r.exit_code == 2, r.output
+    assert "install.mpc.backend" in r.output and "rti_hpipm" in r.output
+    assert "Traceback" not in r.output
+    r = CliRunner().invoke(cli, ["run-install", "--study", str(p), "--workdir",
+                                 str(tmp_path / "w"), "--set", "install.mpc.backend=rti_x"],
+                           catch_exceptions=False)
+    assert r.exit_code == 2 and "Traceback" not in r.output, r.output
+
+
+@pytest.mark.parametrize("N", [1, 4])
+def test_problem_sizes_of_the_hpipm_layout(N):
+    pb = TmMpcProblem(_geometry(), RigidBodyModel(3, 0), 1 / 30,
+                      MpcConfig(N=N, backend="rti_hpipm"))
+    st = pb.form.structure
+    assert sum(st["nx"]) + sum(st["nu"]) == pb.n_w
+    assert sum(st["nx"][1:]) + sum(st["ng"]) == pb.n_g
