@@ -103,7 +103,8 @@ run-install: $(WORK)/install/metrics.json
 # The report: one self-contained page from every stage's artifacts (+ one CSV per table).
 $(REPORT): $(WORK)/dataset.h5 $(WORK)/maps/metrics.json $(WORK)/sindy/metrics.json \
 		$(WORK)/composite/metrics.json $(WORK)/install/metrics.json \
-		$(wildcard dlonid/report/*.py) $(wildcard dlonid/report/templates/*)
+		$(wildcard dlonid/report/*.py) $(wildcard dlonid/report/templates/*) \
+		$(wildcard bench/results/*.json)
 	$(BIN)/dlonid report --study $(STUDY) --workdir $(WORK) --out $@
 
 report: $(REPORT)
@@ -125,6 +126,9 @@ lint: $(INSTALLED)
 	$(BIN)/ruff check .
 	$(BIN)/mypy dlonid
 
+# The benchmarks. Those that write results (bench/results/<name>.json, docs/bench.md) are
+# gathered into one page of ratios, reports/bench/index.html; `dlonid report` adds the same
+# section to a study's report when results exist.
 bench: $(INSTALLED)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_sim.py
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_collect.py
@@ -133,6 +137,7 @@ bench: $(INSTALLED)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_models.py
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_mpc.py
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_mpc_scaling.py
+	$(BIN)/python bench/page.py --results bench/results --out reports/bench/index.html
 
 clean:
 	rm -rf $(WORK) reports/$(STUDY)

@@ -258,19 +258,24 @@ def calibrate(ctx: click.Context, study_name: str, workdir: Path | None, dlon_na
               help="The page to write [default: reports/<study>/index.html]; every table is "
               "also written as <table id>.csv beside it.")
 @click.option("--no-gifs", is_flag=True, help="Skip the installation animations (faster).")
+@click.option("--bench", "bench_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("bench/results"), show_default=True,
+              help="Benchmark results (`make bench`, docs/bench.md) to add as a section when "
+              "the folder holds any.")
 @click.pass_context
 def report(ctx: click.Context, study_name: str, workdir: Path | None, out: Path | None,
-           no_gifs: bool) -> None:
+           no_gifs: bool, bench_dir: Path) -> None:
     """Build one self-contained HTML page of the study's results from WORKDIR's artifacts.
 
     Tables I-III with the paper's value beside ours in every cell, the trajectory figure, the
     SINDy coefficients (rigid-body terms highlighted) and C estimates, the gamma sweep and
     error-vs-horizon figures, each install problem from above with an animation of each run,
-    and provenance. Reads only what the stages wrote (it never re-fits); a stage that has not
-    run gets a "not run yet" section. Same artifacts, same bytes.
+    the benchmark ratios when --bench holds results, and provenance. Reads only what the
+    stages wrote (it never re-fits); a stage that has not run gets a "not run yet" section.
+    Same artifacts, same bytes.
     """
     from dlonid.report.stage import ReportOptions, run_report
 
     study = _load_study(study_name)
     _print(run_report(study, _workdir(study.config.name, workdir, check=False), ReportOptions(
-        **_common(ctx, study_name, workdir), out=out, gifs=not no_gifs)))
+        **_common(ctx, study_name, workdir), out=out, gifs=not no_gifs, bench=bench_dir)))

@@ -87,7 +87,7 @@ def _ratio_rows(results: list[dict]) -> list[list[C.Cell]]:
             met = None if t is None or v is None else bool(v <= t)
             rows.append([C.Cell(str(doc.get("name", ""))), C.Cell(str(r["name"])), _num(v),
                          _num(t), C.Cell({None: "", True: "met", False: "MISSED"}[met], met,
-                                         cls="" if met is not False else "bad"),
+                                         cls="" if met is not False else "viol"),
                          C.Cell(str(doc.get("commit", ""))[:12], doc.get("commit")),
                          C.Cell(str(doc.get("created", ""))), C.Cell(str(r.get("note", "")))])
     return rows

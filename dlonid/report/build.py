@@ -279,7 +279,7 @@ def provenance_section(a: Artifacts, current: dict[str, Any] | None, study_dir: 
 def build_report(workdir: Path, study_name: str, description: str = "",
                  current: dict[str, Any] | None = None, study_dir: Path | None = None,
                  workdir_option: str | None = None, gifs: bool = True,
-                 title: str | None = None) -> Report:
+                 title: str | None = None, bench: list[dict] | None = None) -> Report:
     """Read ``workdir``'s artifacts and compute the whole report (no files written).
 
     Parameters
@@ -292,6 +292,7 @@ def build_report(workdir: Path, study_name: str, description: str = "",
     workdir_option : the ``--workdir`` given (repeated in the commands), or None.
     gifs : animate the installation runs.
     title : the study's name for the title (default ``study_name``).
+    bench : benchmark results (:func:`dlonid.report.bench.load_results`); a section when any.
     """
     a = load_artifacts(Path(workdir), study_name, workdir_option)
     wd = workdir_option
@@ -307,8 +308,12 @@ def build_report(workdir: Path, study_name: str, description: str = "",
                 t1.notes.append(f"Rows of {stage}: not run yet: `{_cmd(stage, study_name, wd)}`")
     sections += [t1, trajectory_section(a, study_name, wd), sindy_section(a, study_name, wd),
                  composite_section(a, study_name, wd),
-                 install_section(a, study_name, wd, study_dir, gifs=gifs),
-                 provenance_section(a, current, study_dir, study_name, wd)]
+                 install_section(a, study_name, wd, study_dir, gifs=gifs)]
+    if bench:
+        from dlonid.report.bench import bench_section
+
+        sections.append(bench_section(bench))
+    sections.append(provenance_section(a, current, study_dir, study_name, wd))
     stages = []
     for s in STAGES:
         ran = {"collect": a.collect, "fit-maps": a.maps, "fit-sindy": a.sindy,

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from dlonid.config import Study
 from dlonid.paths import check_final_paths, check_output_dir, safe_child
+from dlonid.report.bench import load_results
 from dlonid.report.build import build_report, write_report
 from dlonid.report.page import Report
 from dlonid.stages import StageOptions
@@ -24,10 +25,13 @@ class ReportOptions(StageOptions):
     ----------
     out : the page [default: ``reports/<study name>/index.html``]; the CSVs go beside it.
     gifs : animate the installation runs.
+    bench : benchmark results folder (:mod:`dlonid.report.bench`); its results, if any, are
+        a section of the page.
     """
 
     out: Path | None = None
     gifs: bool = True
+    bench: Path | None = None
 
     def page(self, study: Study) -> Path:
         """The page to write."""
@@ -60,10 +64,11 @@ def run_report(study: Study, workdir: Path, options: ReportOptions) -> ReportRes
     check_final_paths([out])
     log.debug("report: building the page from %s", workdir)
     wd_arg = options.workdir_arg
+    bench = load_results(options.bench) if options.bench is not None else []
     rep = build_report(Path(workdir), options.study_arg or cfg.name, cfg.description,
                        study.resolved(), study.path.parent,
                        workdir_option=str(wd_arg) if wd_arg else None, gifs=options.gifs,
-                       title=cfg.name)
+                       title=cfg.name, bench=bench)
     result = ReportResult(rep, out)
     result.write(workdir)
     return result
