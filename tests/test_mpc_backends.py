@@ -108,3 +108,63 @@ def test_problem_sizes_of_the_hpipm_layout(N):
     st = pb.form.structure
     assert sum(st["nx"]) + sum(st["nu"]) == pb.n_w
     assert sum(st["nx"][1:]) + sum(st["ng"]) == pb.n_g
+
+
+def _crowded():
+    # five obstacles around the start: with 2 slots per terminal most circles are left out
+    return _geom(obstacles=((0.0, -0.3, 0.05), (0.25, -0.05, 0.04), (-0.2, -0.45, 0.05),
+                            (0.45, -0.3, 0.03), (0.3, -0.45, 0.04)),
+                 receptacles=((0.5, -0.5, 0.02, 1),))
+
+
+@pytest.mark.parametrize("backend", ["rti", "rti_hpipm", "fatrop"])
+def test_circle_slots_give_the_full_problems_solution(backend):
+    """Fewer clearance rows, the same plan: with 2 slots per terminal the solution equals
+    the one with a row per circle (up to the solvers' tolerances), over a short closed loop
+    for the real-time backends; and a circle left out that binds sends the solve to the
+    full problem."""
+    g, model = _crowded(), RigidBodyModel(3, 0)
+    runs = {}
+    for k in (0, 2):
+        mpc = TmMpc(g, model, 1 / 30, MpcConfig(N=8, backend=backend, circle_slots=k, tol=1e-10))
+        mpc.start(GOAL)
+        y, U = Y0.copy(), []
+        for _ in range(6 if backend != "fatrop" else 1):
+            s = mpc.control(y)
+            assert s.ok, s.status
+            U.append(s.plan)
+            y[0] += s.u / 30
+        runs[k] = (np.array(U), mpc.problem())
+    (U0, full), (U2, slotted) = runs[0], runs[2]
+    assert slotted.n_ineq < full.n_ineq
+    assert np.abs(U2 - U0).max() < 1e-5
+
+
+def test_a_circle_left_out_that_binds_is_caught():
+    """One slot per terminal where two circles bind: the left-out one is found violated and
+    the full problem is solved instead, so the plan is the full problem's."""
+    from dlonid.control.slots import assign, left_out_binds
+
+    g = _geom(obstacles=((0.0, 0.0, 0.1), (0.3, 0.0, 0.1)))
+    cand = [[(0, 0.15), (1, 0.15)]]
+    P = np.array([[[0.05, 0.0]], [[0.2, 0.0]]])  # (N=2, 1 terminal, 2): stage 2 in circle 1
+    params, left = assign(g, cand, [1], P)
+    np.testing.assert_allclose(params, [0.0, 0.0, 0.15])  # nearest: circle 0 (at stage 1)
+    S = np.zeros((2, 1))
+    assert left_out_binds(left, P, P, S, linearised=True)
+    assert left_out_binds(left, P, P, S, linearised=False)
+    far = P + np.array([0.0, 1.0])  # both stages 1 m away: nothing binds
+    assert not left_out_binds(left, far, far, S, linearised=False)
+    assert not left_out_binds(left, P, P, np.ones((2, 1)), linearised=True)  # slack covers it
+    # terminal 1 starts inside two clearance circles; one slot each: the other binds
+    g = _geom(obstacles=((0.3025, -0.06, 0.03), (0.3025, 0.06, 0.03)))
+    plans = {}
+    for k in (0, 1):
+        mpc = TmMpc(g, RigidBodyModel(3, 0), 1 / 30,
+                    MpcConfig(N=8, backend="rti_hpipm", circle_slots=k))
+        mpc.start(GOAL)
+        s = mpc.control(Y0)
+        assert s.ok, s.status
+        plans[k] = (s.plan, mpc.problem().full_solves_)
+    assert plans[0][1] == 0 and plans[1][1] == 3  # the 3 cold-start iterations (measured)
+    np.testing.assert_array_equal(plans[1][0], plans[0][0])

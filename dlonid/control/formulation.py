@@ -51,6 +51,11 @@ class Formulation:
     layout : indices of x_k, u_k, s_k in w.
     structure : the stage structure (N, nx, nu, ng) of fatrop, or of HPIPM with
         ``terminal_slack_state``.
+    candidates : per active terminal, its (circle, tightened radius) clearance rows
+        (:func:`circles`).
+    slots : per active terminal, its clearance rows with the circle as parameters (0: one
+        fixed row per candidate circle); ``n_slot_p`` = 3 sum(slots) parameters at the end
+        of P, (x, y, r) per slot.
     active, mated : the un-mated terminals (in the state) and the mated ones (parameters).
     ny, nx, n_ineq, n_model_p : sizes (outputs, state, path rows per stage, model parameters).
     """
@@ -72,6 +77,12 @@ class Formulation:
     nx: int
     n_ineq: int
     n_model_p: int
+    candidates: list[list[tuple[int, float]]] = field(default_factory=list)
+    slots: list[int] = field(default_factory=list)
+
+    @property
+    def n_slot_p(self) -> int:
+        return 3 * sum(self.slots)
 
     @property
     def n_p(self) -> int:
@@ -114,19 +125,29 @@ def _dynamics(model: OutputModel, active: list[int], mated: list[int], ny: int, 
 
 
 def _path_rows(geom: Clearance, cfg: MpcConfig, active: list[int], held: int,
-               reach: Sequence[tuple[float, float, float]]) -> tuple[Any, int]:
-    """path(x, s): the soft clearance, workspace and reach rows of one stage; their count."""
+               reach: Sequence[tuple[float, float, float]], slots: list[int], slot_p: Any
+               ) -> tuple[Any, int]:
+    """path(x, s): the soft clearance, workspace and reach rows of one stage; their count.
+
+    A terminal with ``slots[i] > 0`` has that many clearance rows whose circle (x, y, r) is
+    read from ``slot_p`` (3 parameters a slot, terminal by terminal) instead of one row per
+    circle."""
     import casadi as ca
 
     w_, hi = geom.workspace, active.index(held)
     m, L = cfg.clearance_margin, cfg.workspace_scale
     circ = [circles(geom, cfg, held, t) for t in active]
+    first = np.concatenate([[0], np.cumsum(slots)]).astype(int)
 
     def path(x: Any, s: Any) -> Any:
         rows = []
         for i in range(len(active)):
             px, py = x[3 * i], x[3 * i + 1]
-            for o, r in circ[i]:
+            if slots[i]:
+                for j in range(first[i], first[i + 1]):
+                    cx, cy, r = slot_p[3 * j], slot_p[3 * j + 1], slot_p[3 * j + 2]
+                    rows.append((r * r - (px - cx) ** 2 - (py - cy) ** 2) / (r * r) - s[i])
+            for o, r in ([] if slots[i] else circ[i]):
                 cx, cy = geom.centres[o]
                 rows.append((r * r - (px - cx) ** 2 - (py - cy) ** 2) / (r * r) - s[i])
             rows += [(w_.x_min + m - px) / L - s[i], (px - w_.x_max + m) / L - s[i],
@@ -136,7 +157,8 @@ def _path_rows(geom: Clearance, cfg: MpcConfig, active: list[int], held: int,
                     rows.append(((px - rx) ** 2 + (py - ry) ** 2 - r * r) / (r * r) - s[i])
         return ca.vertcat(*rows)
 
-    return path, sum(len(c) + 4 for c in circ) + len(reach)
+    n = sum((slots[i] or len(c)) + 4 for i, c in enumerate(circ)) + len(reach)
+    return path, n
 
 
 def _layout(N: int, nx: int, na: int, sig: bool) -> Layout:
@@ -173,7 +195,7 @@ def _structure(N: int, nx: int, na: int, n_ineq: int, sig: bool) -> dict[str, An
 
 def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
               reach: Sequence[tuple[float, float, float]] = (),
-              terminal_slack_state: bool = False) -> Formulation:
+              terminal_slack_state: bool = False, circle_slots: int = 0) -> Formulation:
     """The TM-MPC of the model's current roles (``model.held``, ``model.mated``).
 
     Parameters
@@ -186,6 +208,9 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
     terminal_slack_state : add sigma (n_a,) to the controls of stage N - 1 and the rows
         s_N - sigma = 0 after that stage's dynamics, so that s_N belongs to the last state
         (the stage layout of HPIPM); the optimum is the same NLP's.
+    circle_slots : 0: one clearance row per (terminal, circle); k > 0: each active terminal
+        has min(k, its circles) rows whose circles are parameters, chosen per solve
+        (:class:`~dlonid.control.mpc.TmMpcProblem`).
     """
     import casadi as ca
 
@@ -196,11 +221,15 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
     ny, nx = 3 * na, 3 * na + 3
     hi = active.index(model.held)
     n_mp = model.n_params
-    P = ca.SX.sym("p", ny + 6 + 3 * len(mated) + n_mp)
+    cand = [circles(geom, cfg, model.held, t) for t in active]
+    slots = [min(circle_slots, len(c)) for c in cand]
+    n0 = ny + 6 + 3 * len(mated)
+    P = ca.SX.sym("p", n0 + n_mp + 3 * sum(slots))
     y0, u_prev, goal = P[:ny], P[ny:ny + 3], P[ny + 3:ny + 6]
-    y_mated, p_model = P[ny + 6:ny + 6 + 3 * len(mated)], P[ny + 6 + 3 * len(mated):]
+    y_mated, p_model = P[ny + 6:n0], P[n0:n0 + n_mp]
     dyn = _dynamics(model, active, mated, ny, dt, y_mated, p_model)
-    path, n_ineq = _path_rows(geom, cfg, active, model.held, list(reach))
+    path, n_ineq = _path_rows(geom, cfg, active, model.held, list(reach), slots,
+                              P[n0 + n_mp:])
     sb = math.sqrt(cfg.beta)
 
     def pose_res(x: Any) -> Any:
@@ -247,4 +276,5 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
     structure = _structure(N, nx, na, n_ineq, terminal_slack_state)
     return Formulation(w=wv, P=P, f=f, g=gv, res=rv, lbx=lbx, ubx=ubx, lbg=np.array(lbg),
                        ubg=np.array(ubg), layout=layout, structure=structure, active=active,
-                       mated=mated, ny=ny, nx=nx, n_ineq=n_ineq, n_model_p=n_mp)
+                       mated=mated, ny=ny, nx=nx, n_ineq=n_ineq, n_model_p=n_mp,
+                       candidates=cand, slots=slots)

@@ -40,6 +40,7 @@ from dlonid.config import MpcConfig
 from dlonid.control.backends import get_backend
 from dlonid.control.constraints import Clearance
 from dlonid.control.formulation import formulate
+from dlonid.control.slots import assign, left_out_binds
 from dlonid.interrupts import deferred, is_interrupt, raise_if_interrupted
 from dlonid.models.base import OutputModel
 
@@ -110,14 +111,21 @@ class TmMpcProblem:
         self.backend = get_backend(backend or cfg.backend)
         self.reach = [tuple(float(v) for v in r) for r in reach]
         self.form = formulate(geom, model, self.dt, cfg, self.reach,  # type: ignore[arg-type]
-                              terminal_slack_state=self.backend.terminal_slack_state)
+                              terminal_slack_state=self.backend.terminal_slack_state,
+                              circle_slots=cfg.circle_slots)
         f = self.form
         self.active, self.n_active, self.ny, self.nx = f.active, len(f.active), f.ny, f.nx
-        self.n_ineq, self.n_p, self.layout = f.n_ineq, f.n_p, f.layout
+        self.n_ineq, self.n_p, self.layout = f.n_ineq, f.n_p - f.n_slot_p, f.layout
         self.n_w, self.n_g = f.layout.n_w, int(f.g.numel())
         self._bounds, self._eq = self._casadi_bounds(), f.lbg == f.ubg
         self.solver = self.backend.build(f, cfg, dict(qp_options or {}), dict(nlp_options or {}))
         self.last_cpu_s = 0.0  # thread CPU time of the last solve, s
+        # With circle slots, the problem with every row, for the solves where a row left out
+        # binds (dlonid/control/slots.py); built now, while the model has these roles.
+        self.full_solves_ = 0
+        self._full = None if not any(f.slots) else TmMpcProblem(
+            geom, model, dt, cfg.model_copy(update={"circle_slots": 0}), backend, qp_options,
+            nlp_options, self.reach)  # type: ignore[arg-type]
 
     def _casadi_bounds(self) -> dict:
         import casadi as ca
@@ -181,8 +189,8 @@ class TmMpcProblem:
             with deferred():  # casadi calls (the solve, its stats) end before a signal counts
                 rt = self.backend.real_time
                 for _ in range(iterations if rt else 1):
-                    sol = self.solver(x0=w, p=p, **self._bounds)
-                    st = self.solver.stats()
+                    sol, used = self._call(p, w, rt)
+                    st = used.solver.stats()
                     w = np.asarray(sol["x"], float).ravel()
                     status = str(st.get("return_status", ""))
                     iters += int(st.get("iter_count", 0) or 0)
@@ -190,7 +198,7 @@ class TmMpcProblem:
                     if not ok:
                         break
             if ok and rt:
-                gap = float(np.abs(np.asarray(sol["g"], float).ravel()[self._eq]).max())
+                gap = float(np.abs(np.asarray(sol["g"], float).ravel()[used._eq]).max())
                 if not gap <= _GAP_TOL:
                     ok, status = False, f"{status}; QP step rejected (gap {gap:.2g})"
         except (RuntimeError, SystemError) as exc:
@@ -206,6 +214,21 @@ class TmMpcProblem:
         if ok and not np.all(np.isfinite(w)):
             ok, status = False, f"{status} (non-finite solution)"
         return w, ok, status, dt, iters
+
+    def _call(self, p: np.ndarray, w: np.ndarray, rt: bool) -> tuple[dict, TmMpcProblem]:
+        """One solver call from ``w``; with circle slots, filled from ``w``'s path, and the
+        full problem's instead when a row left out binds. Returns (solution, problem used)."""
+        if self._full is None:
+            return self.solver(x0=w, p=p, **self._bounds), self
+        P0 = self.states(w)[1:, :, :2]
+        sp, left = assign(self.geom, self.form.candidates, self.form.slots, P0)
+        sol = self.solver(x0=w, p=np.concatenate([p, sp]), **self._bounds)
+        w1 = np.asarray(sol["x"], float).ravel()
+        if np.all(np.isfinite(w1)) and not left_out_binds(
+                left, P0, self.states(w1)[1:, :, :2], w1[self.layout.iS], linearised=rt):
+            return sol, self
+        self.full_solves_ += 1
+        return self._full.solver(x0=w, p=p, **self._full._bounds), self._full
 
     def inputs(self, w: np.ndarray) -> np.ndarray:
         """(N, 3) planned inputs of a solution, clipped to U (the QP meets bounds to its own
