@@ -6,8 +6,9 @@ driven by the inputs of one backend (--drive, default rti: sqpmethod + piqp, one
 iteration per step). At every step each other backend solves the same problem in shadow: same
 measurement, same model parameters, same previous input, each warm-started from its own
 previous solution. Backends (default): rti, rti_hpipm (the same Gauss-Newton step with HPIPM's
-Riccati interior point), fatrop (converged; the reference) and IPOPT (the same NLP, a
-do-mpc-style baseline).
+Riccati interior point), rti_hpipm+s2 (the same with mpc.circle_slots 2: clearance rows only
+for the 2 circles nearest each terminal's path, the full problem when another would bind),
+fatrop (converged) and IPOPT (the same NLP, a do-mpc-style baseline).
 
 Reported per (problem, backend): median / p95 / max wall time per solve and the median / p95
 thread CPU time (not inflated when other processes share the core), ratios to IPOPT and to rti
@@ -16,7 +17,8 @@ in the same run, failures, and how far the inputs are from the converged backend
 --out/mpc.json and mpc.csv (docs/bench.md), for the bench page (`make bench`).
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_mpc.py [--problems obstacles]
-        [--steps 300] [--horizon N] [--backends rti rti_hpipm fatrop ipopt] [--out DIR]
+        [--steps 300] [--horizon N] [--backends rti rti_hpipm rti_hpipm+s2 fatrop ipopt]
+        [--out DIR]
 
 Targets (issue 15): median <= 2 ms and p95 <= 5 ms per step on every paper problem, inputs
 within 1e-4 of the converged backend's.
@@ -45,6 +47,12 @@ MEDIAN_MS, P95_MS, DU_MAX = 2.0, 5.0, 1e-4  # the issue's targets
 BASELINES = ("rti", "fatrop", "ipopt")  # the backends the new ones are compared with
 
 
+def _cfg(mcfg, spec: str):
+    """``backend`` or ``backend+sK``: the study's MPC settings, with circle_slots K."""
+    _, _, k = spec.partition("+s")
+    return mcfg.model_copy(update={"circle_slots": int(k)}) if k else mcfg
+
+
 def first_tm(study, name: str, mcfg, backends: list[str], drive: str, ref_tol: float,
              steps: int) -> dict[str, dict]:
     """Closed loop over the first TM of problem ``name``: per backend its wall and CPU times
@@ -57,8 +65,8 @@ def first_tm(study, name: str, mcfg, backends: list[str], drive: str, ref_tol: f
     t_h = select(s.geom, y, [], sorted(s.goals))
     dyn = make_model("composite", s.model.n_terminals, t_h, cfg,
                      round(cfg.n_e_s * cfg.control_rate_hz))
-    ctrl = {b: TmMpc(s.geom, dyn, s.dt, mcfg, backend=b, **s.mpc_kwargs())
-            for b in backends}  # one model, read by every backend
+    ctrl = {b: TmMpc(s.geom, dyn, s.dt, _cfg(mcfg, b), backend=b.split("+")[0],
+                     **s.mpc_kwargs()) for b in backends}  # one model, read by every backend
     ref = TmMpc(s.geom, dyn, s.dt, mcfg.model_copy(update={"tol": ref_tol}), backend="fatrop",
                 **s.mpc_kwargs())
     ctrl_ref = {**ctrl, "ref": ref}
@@ -100,6 +108,7 @@ def first_tm(study, name: str, mcfg, backends: list[str], drive: str, ref_tol: f
                   "cpu_median_ms": float(np.median(cpu[b])),
                   "cpu_p95_ms": float(np.percentile(cpu[b], 95)),
                   "failures": ctrl[b].failures_,
+                  "full_solves": sum(p.full_solves_ for p in ctrl[b]._problems.values()),
                   "du_ref_max": float(d.max()) if d.size else None,
                   "du_ref_box_max": float((d / box).max()) if d.size else None,
                   "du_ref_p95": float(np.percentile(d.max(axis=1), 95)) if d.size else None,
@@ -114,7 +123,9 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--horizon", type=int, help="override install.mpc.N")
     ap.add_argument("--qpsol", help="override install.mpc.qpsol (rti's QP solver)")
-    ap.add_argument("--backends", nargs="+", default=["rti", "rti_hpipm", "fatrop", "ipopt"])
+    ap.add_argument("--backends", nargs="+",
+                    default=["rti", "rti_hpipm", "rti_hpipm+s2", "fatrop", "ipopt"],
+                    help="backend names; NAME+sK: with mpc.circle_slots K")
     ap.add_argument("--drive", default="rti", help="the backend whose inputs are applied")
     ap.add_argument("--ref-tol", type=float, default=1e-10,
                     help="tolerance of the converged reference (fatrop), tighter than the "
@@ -130,7 +141,7 @@ def main() -> None:
     rows, ratios = [], []
     print(f"TM-MPC solve time, first TM, N = {mcfg.N}, {args.steps} closed-loop steps driven "
           f"by {args.drive}; times in ms (wall; cpu = thread CPU time)")
-    print(f"{'problem':<11}{'backend':<11}{'median':>8}{'p95':>8}{'max':>8}{'cpu med':>8}"
+    print(f"{'problem':<11}{'backend':<14}{'median':>8}{'p95':>8}{'max':>8}{'cpu med':>8}"
           f"{'cpu p95':>8}{'x IPOPT':>8}{'x rti':>7}{'fail':>5}{'du ref':>10}{'p95':>10}"
           f"{'du drive':>10}")
     for name in problems:
@@ -141,7 +152,7 @@ def main() -> None:
                     r[f"x_{base}"] = r["median_ms"] / res[base]["median_ms"]
                     r[f"cpu_x_{base}"] = r["cpu_median_ms"] / res[base]["cpu_median_ms"]
             rows.append(r)
-            print(f"{name:<11}{b:<11}{r['median_ms']:>8.2f}{r['p95_ms']:>8.2f}"
+            print(f"{name:<11}{b:<14}{r['median_ms']:>8.2f}{r['p95_ms']:>8.2f}"
                   f"{r['max_ms']:>8.1f}{r['cpu_median_ms']:>8.2f}{r['cpu_p95_ms']:>8.2f}"
                   f"{r.get('x_ipopt', float('nan')):>8.3f}{r.get('x_rti', float('nan')):>7.2f}"
                   f"{r['failures']:>5d}{r['du_ref_max'] or 0:>10.1e}"
