@@ -69,6 +69,27 @@ REPORT = ["report", "--study", "probe", "--workdir", "work", "--no-gifs", "--out
           "work/report/index.html"]
 
 
+def _hostile_bench(sb: Sandbox) -> None:
+    """A bench result (docs/formats.md#bench) with HTML in every text it shows."""
+    seed(sb, *EVERY)
+    d = sb.cwd / "bench" / "results"
+    d.mkdir(parents=True, exist_ok=True)
+    doc = {"format": "dlonid-bench/1", "name": "evil", "title": SCRIPT, "command": MARK,
+           "commit": MARK, "created": SCRIPT, "notes": [SCRIPT],
+           "rows": [{MARK: SCRIPT, "x": 1.0}],
+           "ratios": [{"name": MARK, "value": 2.0, "target": 1.0, "note": SCRIPT}]}
+    (d / "evil.json").write_text(json.dumps(doc))
+
+
+def _bench_section(sb: Sandbox, p):
+    bad = _escaped()(sb, p)
+    if bad is not None:
+        return bad
+    if '<section id="bench">' not in (sb.cwd / "work/report/index.html").read_text():
+        return failed("the bench results in bench/results/ are not in the page")
+    return None
+
+
 def probes() -> list[Probe]:
     """The report group."""
     wd = f"w{MARK.replace('/', '')}"
@@ -102,4 +123,10 @@ def probes() -> list[Probe]:
         cli("report-collect-json", "report", "collect.json with an HTML dataset path: escaped",
             REPORT, 0, extra=_escaped(),
             setup=_edit_json("collect.json", lambda m: m.update(dataset=SCRIPT))),
+        cli("report-bench-result", "report", "a bench result with HTML in its title, "
+            "ratio names, rows and notes: in the page, escaped", REPORT, 0,
+            extra=_bench_section, setup=_hostile_bench),
+        cli("report-bench-file", "report", "--bench naming a file, not a folder: exit 2",
+            [*REPORT, "--bench", "work/collect.json"], 2, mention=["--bench"],
+            setup=lambda sb: seed(sb, *EVERY)),
     ]

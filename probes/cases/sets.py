@@ -32,6 +32,8 @@ BAD = [
     ("null-section", "maps=null", "maps"),
     ("yaml-tag", "seed=!!python/object/apply:os.getpid []", "seed"),
     ("bad-model", "install.models=[rigid, nosuch]", "install.models"),
+    ("bad-backend", "install.mpc.backend=acados", "install.mpc.backend"),
+    ("negative-slots", "install.mpc.circle_slots=-1", "install.mpc.circle_slots"),
 ]
 
 
@@ -74,6 +76,9 @@ def probes() -> list[Probe]:
                       "run-install"),
         _same_as_file("nested", "--set install.mpc.N=7 is applied", ["install.mpc.N=7"],
                       "install.mpc.N", 7, "run-install"),
+        _same_as_file("backend", "--set install.mpc.backend=rti_hpipm is applied",
+                      ["install.mpc.backend=rti_hpipm"], "install.mpc.backend", "rti_hpipm",
+                      "run-install"),
         _same_as_file("repeat-last-wins", "two --set of one key: the last wins",
                       ["seed=5", "seed=9"], "seed", 9, "fit-sindy"),
         _same_as_file("new-section", "--set creates a section the file does not have",
