@@ -136,8 +136,19 @@ def test_circle_slots_give_the_full_problems_solution(backend):
             y[0] += s.u / 30
         runs[k] = (np.array(U), mpc.problem())
     (U0, full), (U2, slotted) = runs[0], runs[2]
-    assert slotted.n_ineq < full.n_ineq
+    assert slotted.n_ineq < full.n_ineq and slotted.form.slots == [2, 2, 2]
     assert np.abs(U2 - U0).max() < 1e-5
+
+
+def test_slots_only_where_they_remove_two_rows():
+    pb = TmMpcProblem(_geometry(), RigidBodyModel(3, 0), 1 / 30,
+                      MpcConfig(N=4, backend="rti_hpipm", circle_slots=1))
+    # 3 circles for the free terminals (2 obstacles, the receptacle), the held one's own
+    # receptacle a collision row too: 3 - 1 >= 2 everywhere
+    assert pb.form.slots == [1, 1, 1] and pb._full is not None
+    pb = TmMpcProblem(_geometry(), RigidBodyModel(3, 0), 1 / 30,
+                      MpcConfig(N=4, backend="rti_hpipm", circle_slots=2))
+    assert pb.form.slots == [0, 0, 0] and pb._full is None  # one row less: not worth it
 
 
 def test_a_circle_left_out_that_binds_is_caught():
@@ -156,8 +167,9 @@ def test_a_circle_left_out_that_binds_is_caught():
     far = P + np.array([0.0, 1.0])  # both stages 1 m away: nothing binds
     assert not left_out_binds(left, far, far, S, linearised=False)
     assert not left_out_binds(left, P, P, np.ones((2, 1)), linearised=True)  # slack covers it
-    # terminal 1 starts inside two clearance circles; one slot each: the other binds
-    g = _geom(obstacles=((0.3025, -0.06, 0.03), (0.3025, 0.06, 0.03)))
+    # terminal 1 starts inside two clearance circles; one slot each: the other binds (a third
+    # circle far away: a terminal gets slots only when they remove two rows)
+    g = _geom(obstacles=((0.3025, -0.06, 0.03), (0.3025, 0.06, 0.03), (-0.6, 0.6, 0.03)))
     plans = {}
     for k in (0, 1):
         mpc = TmMpc(g, RigidBodyModel(3, 0), 1 / 30,

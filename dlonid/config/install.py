@@ -118,9 +118,10 @@ class MpcConfig(Strict):
         "docs/methods.md#the-tm-mpc)")
     circle_slots: Annotated[int, Field(ge=0)] = Field(
         0, description="0: one clearance row per terminal and circle (the paper's "
-        "formulation); k > 0: k rows per terminal, given each solve the circles nearest its "
-        "predicted path, the full problem solved instead when a circle left out would bind "
-        "(the same solution with fewer rows; docs/methods.md#the-tm-mpc)")
+        "formulation); k > 0: k rows for each terminal with at least k + 2 circles, given "
+        "each solve the circles nearest its predicted path, the full problem solved instead "
+        "when a circle left out would bind (the same solution with fewer rows; "
+        "docs/methods.md#the-tm-mpc)")
     rti_cold_iters: Annotated[int, Field(ge=1)] = Field(
         3, description="SQP iterations of a cold-started rti solve (first step of a TM)")
     clearance_margin: NonNegFloat = Field(0.001, description="tightening of every clearance "

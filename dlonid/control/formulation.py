@@ -209,8 +209,8 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
         s_N - sigma = 0 after that stage's dynamics, so that s_N belongs to the last state
         (the stage layout of HPIPM); the optimum is the same NLP's.
     circle_slots : 0: one clearance row per (terminal, circle); k > 0: each active terminal
-        has min(k, its circles) rows whose circles are parameters, chosen per solve
-        (:class:`~dlonid.control.mpc.TmMpcProblem`).
+        with at least k + 2 circles has k rows whose circles are parameters, chosen per
+        solve (:class:`~dlonid.control.mpc.TmMpcProblem`); the others keep a row per circle.
     """
     import casadi as ca
 
@@ -222,7 +222,9 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
     hi = active.index(model.held)
     n_mp = model.n_params
     cand = [circles(geom, cfg, model.held, t) for t in active]
-    slots = [min(circle_slots, len(c)) for c in cand]
+    # slots only where they remove two rows or more: choosing the circles each solve costs
+    # about what a row or two costs the QP (docs/notes/2026-12-15-mpc-speed.md)
+    slots = [circle_slots if circle_slots and len(c) - circle_slots >= 2 else 0 for c in cand]
     n0 = ny + 6 + 3 * len(mated)
     P = ca.SX.sym("p", n0 + n_mp + 3 * sum(slots))
     y0, u_prev, goal = P[:ny], P[ny:ny + 3], P[ny + 3:ny + 6]
