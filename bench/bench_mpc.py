@@ -48,9 +48,10 @@ BASELINES = ("rti", "fatrop", "ipopt")  # the backends the new ones are compared
 
 
 def _cfg(mcfg, spec: str):
-    """``backend`` or ``backend+sK``: the study's MPC settings, with circle_slots K."""
+    """``backend`` or ``backend+sK``: the study's MPC settings with circle_slots K (0 without
+    the suffix: the baseline rows keep one clearance row per circle whatever the study says)."""
     _, _, k = spec.partition("+s")
-    return mcfg.model_copy(update={"circle_slots": int(k)}) if k else mcfg
+    return mcfg.model_copy(update={"circle_slots": int(k or 0)})
 
 
 def first_tm(study, name: str, mcfg, backends: list[str], drive: str, ref_tol: float,
@@ -67,8 +68,8 @@ def first_tm(study, name: str, mcfg, backends: list[str], drive: str, ref_tol: f
                      round(cfg.n_e_s * cfg.control_rate_hz))
     ctrl = {b: TmMpc(s.geom, dyn, s.dt, _cfg(mcfg, b), backend=b.split("+")[0],
                      **s.mpc_kwargs()) for b in backends}  # one model, read by every backend
-    ref = TmMpc(s.geom, dyn, s.dt, mcfg.model_copy(update={"tol": ref_tol}), backend="fatrop",
-                **s.mpc_kwargs())
+    ref = TmMpc(s.geom, dyn, s.dt, _cfg(mcfg, "fatrop").model_copy(update={"tol": ref_tol}),
+                backend="fatrop", **s.mpc_kwargs())
     ctrl_ref = {**ctrl, "ref": ref}
     sim.grasp(t_h)
     t0 = time.perf_counter()

@@ -77,6 +77,10 @@ install:                     # run-install (Table III): Install-DLON with the TM
     beta: 0.05               # m^2
     u_low: [-0.05, -0.05, -0.3]    # the box U, as in collect
     u_high: [0.05, 0.05, 0.3]
-    backend: rti             # rti (sqpmethod + piqp, one Gauss-Newton iteration) | fatrop | ipopt
-    qpsol: piqp
+    # rti_hpipm: the Gauss-Newton RTI step with HPIPM (rti: the same with sqpmethod + piqp)
+    backend: rti_hpipm       # rti_hpipm | rti | fatrop | ipopt
+    qpsol: piqp              # rti's QP solver
+    # 0: a clearance row per circle; 2 (rows for the 2 circles nearest each path) is faster on
+    # obstacles and wall, same plans up to QP tolerance (docs/notes/2026-12-15-mpc-speed.md)
+    circle_slots: 0
     clearance_margin: 0.001  # m
