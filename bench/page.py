@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import argparse
 
-from dlonid.report.bench import load_results, write_page
+from dlonid.report.bench import load_results
+from dlonid.report.stage import write_bench_page
 
 
 def main() -> None:
@@ -20,7 +21,7 @@ def main() -> None:
     ap.add_argument("--out", default="reports/bench/index.html")
     args = ap.parse_args()
     n = len(load_results(args.results))
-    write_page(args.results, args.out)
+    write_bench_page(args.results, args.out)
     print(f"wrote {args.out} ({n} benchmark result(s) from {args.results})")
 
 

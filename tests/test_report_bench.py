@@ -9,7 +9,8 @@ import json
 from click.testing import CliRunner
 
 from dlonid.cli import cli
-from dlonid.report.bench import FORMAT, load_results, ratio, write_page, write_result
+from dlonid.report.bench import FORMAT, load_results, ratio, write_result
+from dlonid.report.stage import write_bench_page
 
 from .conftest import write_study
 
@@ -35,7 +36,7 @@ def test_every_result_of_the_format_is_gathered(tmp_path):
 def test_the_page_shows_every_ratio_and_the_missed_targets(tmp_path):
     _results(tmp_path / "res")
     out = tmp_path / "page" / "index.html"
-    write_page(tmp_path / "res", out)
+    write_bench_page(tmp_path / "res", out)
     html = out.read_text(encoding="utf-8")
     for text in ("a: new / old", "a: reported only", "b: new / old", "Alpha bench",
                  "Beta bench"):

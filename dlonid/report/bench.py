@@ -4,7 +4,8 @@ A bench script writes ``<results dir>/<name>.json`` with :func:`write_result` (a
 rows as ``<name>.csv``); the format is documented in docs/bench.md. :func:`load_results` reads
 every such file of a folder, whatever script wrote it, so a new script needs no change here;
 :func:`bench_section` turns them into a report section (the study report adds it when results
-exist) and :func:`write_page` into the stand-alone page ``reports/bench/index.html``.
+exist) and :func:`dlonid.report.stage.write_bench_page` into the stand-alone page
+``reports/bench/index.html``.
 
 Ratios are what the page shows first: times measured in the same run against a baseline of
 the same run, so they can be compared across commits on a shared or different machine where
@@ -22,7 +23,7 @@ from typing import Any
 
 from dlonid.atomic import records_frame, write_csv, write_json
 from dlonid.report import cells as C
-from dlonid.report.page import Report, Section
+from dlonid.report.page import Section
 
 FORMAT = "dlonid-bench/1"
 
@@ -121,14 +122,3 @@ def bench_section(results: list[dict]) -> Section:
         if t is not None:
             sec.blocks.append(t)
     return sec
-
-
-def write_page(results_dir: Path | str, out: Path | str) -> list[Path]:
-    """The stand-alone benchmark page ``out`` (and its tables' CSVs) from ``results_dir``."""
-    from dlonid.report.build import write_report
-
-    results = load_results(results_dir)
-    report = Report(study="bench", description=f"Benchmark results of {results_dir} "
-                    f"({len(results)} benchmarks).", workdir=str(results_dir),
-                    sections=[bench_section(results)], stages=[])
-    return write_report(report, Path(out))

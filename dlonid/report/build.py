@@ -19,6 +19,7 @@ from dlonid.paths import check_final_paths
 from dlonid.report import cells as C
 from dlonid.report import sindy_tables, tables
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
+from dlonid.report.bench import bench_section
 from dlonid.report.install import install_section
 from dlonid.report.page import Figure, Report, Section, Text, stage_section
 from dlonid.report.page import stage_command as _cmd
@@ -310,8 +311,6 @@ def build_report(workdir: Path, study_name: str, description: str = "",
                  composite_section(a, study_name, wd),
                  install_section(a, study_name, wd, study_dir, gifs=gifs)]
     if bench:
-        from dlonid.report.bench import bench_section
-
         sections.append(bench_section(bench))
     sections.append(provenance_section(a, current, study_dir, study_name, wd))
     stages = []

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from dlonid.config import Study
 from dlonid.paths import check_final_paths, check_output_dir, safe_child
-from dlonid.report.bench import load_results
+from dlonid.report.bench import bench_section, load_results
 from dlonid.report.build import build_report, write_report
 from dlonid.report.page import Report
 from dlonid.stages import StageOptions
@@ -74,4 +74,14 @@ def run_report(study: Study, workdir: Path, options: ReportOptions) -> ReportRes
     return result
 
 
-__all__ = ["ReportOptions", "ReportResult", "run_report"]
+def write_bench_page(results_dir: Path | str, out: Path | str) -> list[Path]:
+    """The stand-alone benchmark page ``out`` (and its tables' CSVs) from every result in
+    ``results_dir`` (:mod:`dlonid.report.bench`); returns the paths written."""
+    results = load_results(results_dir)
+    report = Report(study="bench", description=f"Benchmark results of {results_dir} "
+                    f"({len(results)} benchmarks).", workdir=str(results_dir),
+                    sections=[bench_section(results)], stages=[])
+    return write_report(report, Path(out))
+
+
+__all__ = ["ReportOptions", "ReportResult", "run_report", "write_bench_page"]
