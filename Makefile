@@ -126,9 +126,9 @@ lint: $(INSTALLED)
 	$(BIN)/ruff check .
 	$(BIN)/mypy dlonid
 
-# The benchmarks. Those that write results (bench/results/<name>.json, docs/bench.md) are
-# gathered into one page of ratios, reports/bench/index.html; `dlonid report` adds the same
-# section to a study's report when results exist.
+# The benchmarks. Those that write results (bench/results/<name>.json, docs/formats.md#bench)
+# are gathered into one page of ratios, reports/bench/index.html; `dlonid report` adds the
+# same section to a study's report when results exist.
 bench: $(INSTALLED)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_sim.py
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python bench/bench_collect.py

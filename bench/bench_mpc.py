@@ -11,10 +11,11 @@ for the 2 circles nearest each terminal's path, the full problem when another wo
 fatrop (converged) and IPOPT (the same NLP, a do-mpc-style baseline).
 
 Reported per (problem, backend): median / p95 / max wall time per solve and the median / p95
-thread CPU time (not inflated when other processes share the core), ratios to IPOPT and to rti
-in the same run, failures, and how far the inputs are from the converged backend's (max
-|u - u_ref| over the steps, absolute and as a fraction of the box U). Results go to
---out/mpc.json and mpc.csv (docs/bench.md), for the bench page (`make bench`).
+thread CPU time (less inflated than wall time when other processes share the core), ratios
+to IPOPT and to rti in the same run, failures, and how far the inputs are from the converged
+backend's (max |u - u_ref| over the steps against fatrop at --ref-tol, absolute and as a
+fraction of the box U). Results go to --out/mpc.json and mpc.csv (docs/formats.md#bench),
+for the bench page (`make bench`).
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_mpc.py [--problems obstacles]
         [--steps 300] [--horizon N] [--backends rti rti_hpipm rti_hpipm+s2 fatrop ipopt]

@@ -1,5 +1,5 @@
 """The benchmark page: every result in bench/results/ (whatever bench script wrote it, in the
-format of docs/bench.md) as one HTML page of ratios, with each benchmark's table.
+format of docs/formats.md#bench) as one HTML page of ratios, with each benchmark's table.
 
     .venv/bin/python bench/page.py [--results bench/results] [--out reports/bench/index.html]
 

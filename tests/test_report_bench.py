@@ -1,4 +1,4 @@
-"""The bench result format and page (docs/bench.md): any script's results are gathered,
+"""The bench result format and page (docs/formats.md#bench): any script's results are gathered,
 other files skipped, missed targets shown, and a study report gets the section only when
 results exist."""
 

@@ -260,8 +260,8 @@ def calibrate(ctx: click.Context, study_name: str, workdir: Path | None, dlon_na
 @click.option("--no-gifs", is_flag=True, help="Skip the installation animations (faster).")
 @click.option("--bench", "bench_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("bench/results"), show_default=True,
-              help="Benchmark results (`make bench`, docs/bench.md) to add as a section when "
-              "the folder holds any.")
+              help="Benchmark results (`make bench`, docs/formats.md#bench) to add as a "
+              "section when the folder holds any.")
 @click.pass_context
 def report(ctx: click.Context, study_name: str, workdir: Path | None, out: Path | None,
            no_gifs: bool, bench_dir: Path) -> None:

@@ -1,11 +1,11 @@
 """Benchmark results: the one file format of bench/ scripts, and the page of their ratios.
 
 A bench script writes ``<results dir>/<name>.json`` with :func:`write_result` (and the same
-rows as ``<name>.csv``); the format is documented in docs/bench.md. :func:`load_results` reads
-every such file of a folder, whatever script wrote it, so a new script needs no change here;
-:func:`bench_section` turns them into a report section (the study report adds it when results
-exist) and :func:`dlonid.report.stage.write_bench_page` into the stand-alone page
-``reports/bench/index.html``.
+rows as ``<name>.csv``); the format is documented in docs/formats.md#bench.
+:func:`load_results` reads every such file of a folder, whatever script wrote it, so a new
+script needs no change here; :func:`bench_section` turns them into a report section (the
+study report adds it when results exist) and :func:`dlonid.report.stage.write_bench_page`
+into the stand-alone page ``reports/bench/index.html``.
 
 Ratios are what the page shows first: times measured in the same run against a baseline of
 the same run, so they can be compared across commits on a shared or different machine where
@@ -37,7 +37,7 @@ def ratio(name: str, value: float, target: float | None = None, note: str = "") 
 def write_result(out_dir: Path | str, name: str, title: str, command: str,
                  rows: list[dict[str, Any]], ratios: list[dict],
                  notes: Sequence[str] = ()) -> Path:
-    """Write ``out_dir/<name>.json`` (the format of docs/bench.md) and ``<name>.csv`` (the
+    """Write ``out_dir/<name>.json`` (the format of docs/formats.md#bench) and ``<name>.csv`` (the
     rows); returns the JSON's path. The commit is git's HEAD (``-dirty`` with changes)."""
     from dlonid.provenance import git_commit
 
