@@ -19,6 +19,7 @@ from dlonid.paths import check_final_paths
 from dlonid.report import cells as C
 from dlonid.report import sindy_tables, tables
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
+from dlonid.report.bench import bench_section
 from dlonid.report.install import install_section
 from dlonid.report.page import Figure, Report, Section, Text, stage_section
 from dlonid.report.page import stage_command as _cmd
@@ -305,7 +306,7 @@ def provenance_section(a: Artifacts, current: dict[str, Any] | None, study_dir: 
 def build_report(workdir: Path, study_name: str, description: str = "",
                  current: dict[str, Any] | None = None, study_dir: Path | None = None,
                  workdir_option: str | None = None, gifs: bool = True,
-                 title: str | None = None) -> Report:
+                 title: str | None = None, bench: list[dict] | None = None) -> Report:
     """Read ``workdir``'s artifacts and compute the whole report (no files written).
 
     Parameters
@@ -318,6 +319,7 @@ def build_report(workdir: Path, study_name: str, description: str = "",
     workdir_option : the ``--workdir`` given (repeated in the commands), or None.
     gifs : animate the installation runs.
     title : the study's name for the title (default ``study_name``).
+    bench : benchmark results (:func:`dlonid.report.bench.load_results`); a section when any.
     """
     a = load_artifacts(Path(workdir), study_name, workdir_option)
     wd = workdir_option
@@ -333,8 +335,10 @@ def build_report(workdir: Path, study_name: str, description: str = "",
                 t1.notes.append(f"Rows of {stage}: not run yet: `{_cmd(stage, study_name, wd)}`")
     sections += [t1, trajectory_section(a, study_name, wd), sindy_section(a, study_name, wd),
                  composite_section(a, study_name, wd),
-                 install_section(a, study_name, wd, study_dir, gifs=gifs),
-                 provenance_section(a, current, study_dir, study_name, wd)]
+                 install_section(a, study_name, wd, study_dir, gifs=gifs)]
+    if bench:
+        sections.append(bench_section(bench))
+    sections.append(provenance_section(a, current, study_dir, study_name, wd))
     stages = []
     for s in STAGES:
         ran = {"collect": a.collect, "fit-maps": a.maps, "fit-sindy": a.sindy,
