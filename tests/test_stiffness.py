@@ -70,15 +70,17 @@ def test_paper3_is_6_to_13_mm_off_after_10_s(paper_dlon, sim_cfg):
 
 
 def test_an_oscillation_passing_the_equilibrium_at_10_s_fails(paper_dlon, sim_cfg):
-    """A lightly damped candidate of the first calibration (drag 0.42): 0.09-0.2 mm from the
-    equilibrium at 10 s, but swinging through it, 3-11 mm over 10-15 s. It does not settle."""
+    """A lightly damped candidate of the first calibration (drag 0.42): within the 2 mm
+    tolerance at 10 s (0.09-0.2 mm with the velocity-motor friction it was found with, 0.5-0.9 mm
+    with the torque friction), but swinging through it, 3-11 mm over 10-15 s. It does not
+    settle."""
     params = {"stiffness_scale": 1.443, "damping_scale": 0.1611, "drag_linear": 0.4196,
               "drag_angular": 0.5459, "friction_scale": 0.3119, "joint_limit_deg": 48.29,
               "stiffness_ratio.b": 0.294, "stiffness_ratio.c": 0.8266}
     r = check_stiff_dlo(candidate(paper_dlon, params), sim_cfg, seed=0)
-    assert (r.deviation_at(10.0) < 0.0005).all()
+    assert (r.deviation_at(10.0) < 0.001).all()
     assert not r.passed and r.worst_m > 0.002
-    assert np.all(r.settle_times_s > 10.0)
+    assert not np.any(r.settle_times_s <= 10.0)  # later, or NaN: not back by the end
     assert check_stiff_dlo(candidate(paper_dlon, params), sim_cfg, seed=0, hold_s=0.0).passed
 
 

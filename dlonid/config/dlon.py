@@ -3,7 +3,7 @@ simulator (``sim``)."""
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 
@@ -151,5 +151,12 @@ class SimConfig(Strict):
     )
     max_joint_speed: PosFloat = Field(
         90.0, description="rad/s; above this the simulation is declared diverged"
+    )
+    joint_friction: Literal["torque", "motors"] = Field(
+        "torque",
+        description="how the joints' Coulomb friction is applied: 'torque' adds a saturated "
+        "viscous torque to the spring torques (the solver has nothing to iterate on); 'motors' "
+        "is PyBullet's zero-target velocity motors with the friction as max force, the model "
+        "before 2026-12-15, several times dearer per step (docs/methods.md#simulator)",
     )
 

@@ -41,6 +41,8 @@ class LinkSpec:
     damping: float = 0.0  # N m s / rad
     limit: float = math.pi  # max |q - rest|, rad
     friction: float = 0.0  # N m
+    # |qdot| below which the friction torque is viscous (SimConfig.joint_friction = torque), rad/s
+    friction_speed: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -84,6 +86,25 @@ class DlonModel:
     @property
     def max_stiffness(self) -> float:
         return max(self.links[i].stiffness for i in self.joint_links)
+
+
+#: The friction torque's viscous slope (friction / friction_speed) is kept at 1 / FRICTION_MARGIN
+#: of the link's inertia / dt: the stability margin the shipped stabiliser gives the damping
+#: (``damping_factor`` 8), so the explicit friction is as stable as the explicit damper.
+FRICTION_MARGIN = 8.0
+
+
+def friction_speed(friction: float, inertia_z: float, dt: float) -> float:
+    """The regularisation speed v_s (rad/s) of a joint's Coulomb friction ``friction`` (N m)
+    on a link of rotational inertia ``inertia_z`` (kg m^2) at time step ``dt`` (s).
+
+    The torque is -friction * clip(qdot / v_s, -1, 1): Coulomb friction above v_s, a viscous
+    torque of slope friction / v_s = inertia_z / (FRICTION_MARGIN dt) below it, which an
+    explicit step integrates stably (a slope of inertia_z / dt would stop the link in one step,
+    what a perfectly converged stiction constraint does)."""
+    if friction <= 0.0:
+        return 0.0
+    return friction * FRICTION_MARGIN * dt / inertia_z
 
 
 def _cylinder_inertia(m: float, r: float, length: float) -> tuple[float, float, float]:
@@ -130,15 +151,16 @@ def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
         m = b.linear_density * seg_len
         for li in range(b.links):
             idx = len(links)
+            inertia = floored(_cylinder_inertia(m, b.radius, seg_len))
             links.append(LinkSpec(
                 name=f"{b.name}_{li}", parent=parent, kind="segment", branch=bi,
                 offset=offset, yaw=math.radians(b.heading_deg) if li == 0 else 0.0,
                 length=seg_len, radius=b.radius, mass=m,
-                inertia=floored(_cylinder_inertia(m, b.radius, seg_len)),
-                com=(seg_len / 2, 0.0), revolute=True,
+                inertia=inertia, com=(seg_len / 2, 0.0), revolute=True,
                 rest_angle=0.0 if li == 0 else b.rest_curvature * seg_len,
                 stiffness=k, damping=b.damping, limit=math.radians(b.joint_limit_deg),
                 friction=b.joint_friction,
+                friction_speed=friction_speed(b.joint_friction, inertia[2], dt),
             ))
             joint_links.append(idx)
             joint_names.append(f"q_{b.name}_{li}")

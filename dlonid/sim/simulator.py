@@ -32,6 +32,7 @@ from dlonid.sim.model import DlonModel, base_pose_holding
 from dlonid.sim.scene import Scene
 
 _OBSTACLE_HEIGHT = 0.2  # m; tall enough that the planar DLON at z = 0 always meets it
+_RESIDUAL_THRESHOLD = 1e-12  # squared impulse change, N^2 s^2, that ends a solver pass early
 
 
 def _quat_z(theta: float) -> tuple[float, float, float, float]:
@@ -90,7 +91,11 @@ class DlonSim:
         self._body = -1
         self._hold: _Hold | None = None
         self._mated: dict[int, int] = {}
-        self._theta_prev: np.ndarray | None = None
+        self._theta_prev: list[float] | None = None
+        self._terminal_links = list(model.terminal_links)
+        self._joints: list[int] = []
+        self._params: list[tuple[float, float, float, float, float]] = []
+        self._states: Any = ()  # the last getJointStates read, kept by reset() and step()
         self.steps = 0
 
     # ------------------------------------------------------------------ lifecycle
@@ -147,6 +152,13 @@ class DlonSim:
         p.setGravity(0, 0, 0)
         p.setTimeStep(self.dt)
         p.setPhysicsEngineParameter(deterministicOverlappingPairs=1)
+        if self.sim.joint_friction == "torque":
+            # Without friction rows the solver converges in a few iterations and would stop at
+            # PyBullet's default residual (1e-7), leaving the held terminal lagging its pivot
+            # by ~1e-5 rad after 3 s; 1e-12 keeps the constraints as tight as the 50 full
+            # iterations of "motors" mode did, at almost no cost
+            # (docs/notes/2026-12-15-sim-speed.md).
+            p.setPhysicsEngineParameter(solverResidualThreshold=_RESIDUAL_THRESHOLD)
         m = self.model
         q = m.rest_q if q is None else np.asarray(q, dtype=float)
         if q.shape != (m.n_joints,):
@@ -159,6 +171,7 @@ class DlonSim:
         self._body = self._build(p, base_pose)
         for j, qj in enumerate(q):
             p.resetJointState(self._body, m.joint_links[j], float(qj), 0.0)
+        self._states = p.getJointStates(self._body, self._joints)
         for c in self.scene.cylinders:
             shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=c.r, height=_OBSTACLE_HEIGHT)
             p.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape,
@@ -217,13 +230,19 @@ class DlonSim:
             if not np.allclose(got, ln.inertia, rtol=1e-6):
                 raise SimulationError(f"PyBullet did not take the inertia of link {ln.name}")
         joints = list(m.joint_links)
-        friction = [m.links[i].friction for i in joints]
+        motors = self.sim.joint_friction == "motors"
+        # PyBullet gives every joint a velocity motor; in "torque" mode its max force is 0, so
+        # the solver finds nothing to iterate on and stops at once.
+        friction = [m.links[i].friction if motors else 0.0 for i in joints]
         p.setJointMotorControlArray(body, joints, p.VELOCITY_CONTROL,
                                     targetVelocities=[0.0] * len(joints), forces=friction)
         self._joints = joints
-        self._k = np.array([m.links[i].stiffness for i in joints])
-        self._c = np.array([m.links[i].damping for i in joints])
-        self._q_rest = m.rest_q
+        # Per joint (k, c, q_rest, F, 1 / v_s) as Python floats: the step's arithmetic runs on
+        # 30-odd scalars, where a Python loop beats numpy's per-call overhead.
+        self._params = [(ln.stiffness, ln.damping, ln.rest_angle,
+                         0.0 if motors else ln.friction,
+                         1.0 / ln.friction_speed if ln.friction_speed > 0 and not motors else 0.0)
+                        for ln in (m.links[i] for i in joints)]
         return body
 
     # ------------------------------------------------------------------ grasping and mating
@@ -281,36 +300,44 @@ class DlonSim:
     def step(self, u: np.ndarray | None = None, n: int = 1) -> None:
         """Advance ``n`` steps of ``dt`` with held-terminal velocity ``u`` = [vx, vy, wz].
 
-        ``u`` is in the world frame (m/s, m/s, rad/s) and ignored when nothing is held."""
+        ``u`` is in the world frame (m/s, m/s, rad/s) and ignored when nothing is held.
+        Raises DivergenceError after the step that made a joint faster than
+        ``sim.max_joint_speed`` (or non-finite)."""
         if self._p is None:
             raise SimulationError("call reset() before step()")
         # The hot loop calls the pybullet module directly (the BulletClient wrapper costs a
-        # Python call per function) and does the same arithmetic as the plain formulas, so
-        # the trajectory is bit-identical to them.
+        # Python call per function), reads the joints once per step (after stepping: the next
+        # step's springs and joint_angles() use the same read) and does the plain formulas'
+        # arithmetic on Python floats, so "motors" mode is bit-identical to the numpy version.
         pb, cid = self._pb, self._p._client
-        body, joints, nj = self._body, self._joints, len(self._joints)
+        body, joints, params = self._body, self._joints, self._params
         get_states, set_motors = pb.getJointStates, pb.setJointMotorControlArray
         change, step_sim, torque = pb.changeConstraint, pb.stepSimulation, pb.TORQUE_CONTROL
-        k, c, q_rest, vmax = self._k, self._c, self._q_rest, self.sim.max_joint_speed
+        vmax, states = self.sim.max_joint_speed, self._states
         hold = self._hold
         if hold is not None:
-            du = (np.zeros(3) if u is None else np.asarray(u, dtype=float)) * self.dt
+            du = ((0.0, 0.0, 0.0) if u is None else
+                  tuple(float(v) * self.dt for v in np.asarray(u, dtype=float)))
             lead, fmax = self.sim.hold_lead, self.sim.hold_max_force
+            rx, ry, rt = (float(v) for v in hold.ref)
         for _ in range(n):
-            states = get_states(body, joints, physicsClientId=cid)
-            q = np.fromiter((s[0] for s in states), float, nj)
-            qd = np.fromiter((s[1] for s in states), float, nj)
-            if not np.abs(qd).max() < vmax:  # also catches NaN
-                self._diverged(qd)
-            tau = -k * (q - q_rest) - c * qd
+            # spring, damper and Coulomb friction f * sat(qdot / v_s) (0 in "motors" mode)
+            tau = [-k * (q - q0) - c * qd - f * (1.0 if qd * iv > 1.0 else
+                                                 -1.0 if qd * iv < -1.0 else qd * iv)
+                   for (k, c, q0, f, iv), (q, qd, _f, _t) in zip(params, states, strict=True)]
             set_motors(body, joints, torque, forces=tau, physicsClientId=cid)
             if hold is not None:
-                hold.ref += du
-                pivot = (hold.ref + lead * du).tolist()
-                change(hold.constraint, [pivot[0], pivot[1], 0.0], _quat_z(pivot[2]),
+                rx, ry, rt = rx + du[0], ry + du[1], rt + du[2]
+                th = rt + lead * du[2]
+                change(hold.constraint, [rx + lead * du[0], ry + lead * du[1], 0.0],
+                       (0.0, 0.0, math.sin(th / 2), math.cos(th / 2)),
                        maxForce=fmax, physicsClientId=cid)
+                hold.ref[:] = (rx, ry, rt)
             step_sim(physicsClientId=cid)
             self.steps += 1
+            states = self._states = get_states(body, joints, physicsClientId=cid)
+            if not all(-vmax < st[1] < vmax for st in states):  # also catches NaN
+                self._diverged(np.array([st[1] for st in states]))
 
     def _diverged(self, qd: np.ndarray) -> None:
         j = int(np.nanargmax(np.where(np.isfinite(qd), np.abs(qd), np.inf)))
@@ -327,21 +354,30 @@ class DlonSim:
     # ------------------------------------------------------------------ observation
     def joint_angles(self) -> np.ndarray:
         """(n_joints,) joint angles, rad."""
-        states = self._p.getJointStates(self._body, self._joints)
-        return np.array([s[0] for s in states])
+        if self._p is None:
+            raise SimulationError("call reset() before joint_angles()")
+        return np.array([s[0] for s in self._states])
 
     def base_pose(self) -> np.ndarray:
         pos, orn = self._p.getBasePositionAndOrientation(self._body)
         return np.array([pos[0], pos[1], _yaw(orn)])
 
-    def terminal_poses(self) -> np.ndarray:
-        """(n_terminals, 3) terminal poses [x, y, theta] as PyBullet has them (theta wrapped)."""
-        states = self._p.getLinkStates(self._body, list(self.model.terminal_links))
-        out = np.array([[s[4][0], s[4][1], _yaw(s[5])] for s in states])
-        if not np.all(np.isfinite(out)):
+    def _terminal_rows(self) -> list[tuple[float, float, float]]:
+        """The terminal poses as Python floats (one row each): observe() runs at every collect
+        step, where numpy's per-call overhead on 3 x 3 values would cost more than the read."""
+        if self._p is None:
+            raise SimulationError("call reset() before observing")
+        states = self._pb.getLinkStates(self._body, self._terminal_links,
+                                        physicsClientId=self._p._client)
+        rows = [(s[4][0], s[4][1], _yaw(s[5])) for s in states]
+        if not all(math.isfinite(v) for r in rows for v in r):
             raise DivergenceError(f"simulation diverged at t = {self.time:.3f} s: "
                                   "non-finite terminal poses")
-        return out
+        return rows
+
+    def terminal_poses(self) -> np.ndarray:
+        """(n_terminals, 3) terminal poses [x, y, theta] as PyBullet has them (theta wrapped)."""
+        return np.array(self._terminal_rows())
 
     def observe(self, rng: np.random.Generator | None = None, pos_std: float = 0.0,
                 rot_std: float = 0.0) -> np.ndarray:
@@ -349,20 +385,24 @@ class DlonSim:
 
         Optional Gaussian measurement noise (std in m and rad) is drawn from ``rng``.
         Raises DivergenceError if the DLON has flown apart."""
-        y = self.terminal_poses()
-        base = self._p.getBasePositionAndOrientation(self._body)[0]
-        reach = np.hypot(y[:, 0] - base[0], y[:, 1] - base[1])
-        if np.any(reach > self.model.total_length) or abs(base[2]) > 0.05:
+        rows = self._terminal_rows()
+        bx, by, bz = self._pb.getBasePositionAndOrientation(
+            self._body, physicsClientId=self._p._client)[0]
+        reach = [math.hypot(x - bx, y - by) for x, y, _ in rows]
+        far = max(range(len(reach)), key=reach.__getitem__)
+        if reach[far] > self.model.total_length or abs(bz) > 0.05:
             raise DivergenceError(
                 f"simulation diverged at t = {self.time:.3f} s: links flew apart "
-                f"(terminal {int(np.argmax(reach))} is {reach.max():.3f} m from the junction, "
+                f"(terminal {far} is {reach[far]:.3f} m from the junction, "
                 f"the DLON is {self.model.total_length:.3f} m long)")
+        y = np.array(rows)
         if rng is not None and (pos_std > 0 or rot_std > 0):
             y = y + rng.normal(0.0, 1.0, y.shape) * np.array([pos_std, pos_std, rot_std])
-        if self._theta_prev is not None:
-            d = y[:, 2] - self._theta_prev
-            y[:, 2] = self._theta_prev + (d + np.pi) % (2 * np.pi) - np.pi
-        self._theta_prev = y[:, 2].copy()
+        prev = self._theta_prev
+        if prev is not None:  # the same float arithmetic as numpy's elementwise version
+            y[:, 2] = [p + (th - p + math.pi) % (2 * math.pi) - math.pi
+                       for p, th in zip(prev, y[:, 2].tolist(), strict=True)]
+        self._theta_prev = y[:, 2].tolist()
         return y
 
     @property
