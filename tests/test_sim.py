@@ -184,26 +184,67 @@ def test_full_hold_force_against_a_wall_is_stable(paper_dlon):
     assert d.min() > 0.045 + paper_dlon.terminal.size / 2 - 3e-3
 
 
-@pytest.mark.parametrize("force", [20.0, 50.0, 100.0, 200.0])
-def test_pulling_a_taut_cable_from_a_mated_terminal(paper_dlon, force):
-    """The gripper pulls terminal 1 away from mated terminal 0 far beyond the cable's reach.
-    Up to 50 N (run-install uses 20 N) the cable just stays taut for 20 s. At any force the
-    user gets finite poses or a DivergenceError, never NaN poses: whether PyBullet copes with
-    two constraints fighting across a straightened chain at 100-200 N is not what is tested
-    (a more stable simulation must pass too)."""
+# (mated, held, u): pulled straight away along the a-b line, diagonally across it, turning,
+# and around the 90-degree corner of branch c (which once diverged at 50 N).
+TAUT_PULLS = [(0, 1, (0.05, 0.05, 0.0)), (0, 1, (0.0, 0.05, 0.15)), (1, 2, (0.0, 0.05, 0.0)),
+              (2, 0, (-0.05, -0.05, 0.1))]
+
+
+@pytest.mark.parametrize("force", [20.0, 100.0, 200.0])
+@pytest.mark.parametrize("mated,held,u", TAUT_PULLS)
+def test_pulling_a_taut_cable_from_a_mated_terminal(paper_dlon, force, mated, held, u):
+    """The gripper pulls a terminal away from a mated one far beyond the cable's reach for
+    12 s. Up to 200 N the simulation stays finite and bounded (docs/methods.md#gripper-force):
+    the gripper stalls at its force limit, its pivot stays within hold_max_lag_m (+ the
+    8-step check interval) of the held terminal, the mated terminal stays within 10 mm of its
+    goal and no joint spins."""
+    cfg = SimConfig(hold_max_force=force)
+    with _sim(paper_dlon, cfg) as sim:
+        sim.reset()
+        sim.mate(mated)
+        goal = sim.observe()[mated]
+        sim.grasp(held)
+        qd_max = 0.0
+        for _ in range(12 * 30):
+            sim.step(np.array(u), RATE // 30)
+            y = sim.observe()
+            qd_max = max(qd_max, float(np.abs([s[1] for s in sim._states]).max()))
+        assert np.all(np.isfinite(y))
+        assert np.hypot(*(y[mated, :2] - goal[:2])) < 0.010
+        assert np.hypot(*(sim.held_reference[:2] - y[held, :2])) < cfg.hold_max_lag_m + 0.008
+        assert qd_max < 20.0
+
+
+@pytest.mark.parametrize("force", [400.0, 1000.0])
+def test_a_gripper_beyond_the_stable_range_diverges_cleanly(paper_dlon, force):
+    """Above 200 N some taut pulls still make PyBullet diverge: the user gets finite poses or
+    a DivergenceError, never NaN poses."""
     with _sim(paper_dlon, SimConfig(hold_max_force=force)) as sim:
         sim.reset()
-        sim.mate(0)
-        sim.grasp(1)
+        sim.mate(2)
+        sim.grasp(0)
         try:
-            for _ in range(20 * 30):
-                sim.step(np.array([0.05, 0.05, 0.0]), RATE // 30)
+            for _ in range(5 * 30):
+                sim.step(np.array([-0.05, -0.05, 0.1]), RATE // 30)
                 y = sim.observe()
         except DivergenceError as exc:
-            assert force > 50, f"diverged at {force} N: {exc}"
             assert "diverged" in str(exc)
             return
-        assert np.all(np.isfinite(y)) and np.hypot(*(y[1, :2] - y[0, :2])) > 0.5
+        assert np.all(np.isfinite(y))
+
+
+def test_equal_mate_and_gripper_limits_drag_the_mated_terminal(paper_dlon):
+    """mate_force_factor 1 (the model before 2026-12-15): the taut pull drags the mated
+    terminal out by centimetres even at 20 N; the default factor holds it."""
+    drift = {}
+    for factor in (1.0, 10.0):
+        with _sim(paper_dlon, SimConfig(hold_max_force=20.0, mate_force_factor=factor)) as sim:
+            y0 = sim.reset()
+            sim.mate(0)
+            sim.grasp(1)
+            sim.step(np.array([0.05, 0.05, 0.0]), 8 * RATE)
+            drift[factor] = float(np.hypot(*(sim.observe()[0, :2] - y0[0, :2])))
+    assert drift[1.0] > 0.02 and drift[10.0] < 0.002, drift
 
 
 def _kick(sim: DlonSim, speed: float = 1e4) -> None:

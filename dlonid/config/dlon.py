@@ -152,6 +152,22 @@ class SimConfig(Strict):
     max_joint_speed: PosFloat = Field(
         90.0, description="rad/s; above this the simulation is declared diverged"
     )
+    mate_force_factor: Annotated[float, Field(ge=1.0, le=1e4)] = Field(
+        10.0,
+        description="a mated terminal's constraint holds this times hold_max_force: a mated "
+        "connector holds harder than the gripper pulls, so a taut pull saturates the gripper "
+        "rather than dragging the terminal out (1: the same limit, the model before "
+        "2026-12-15, where the two constraints fight and PyBullet can diverge)",
+    )
+    hold_max_lag_m: NonNegFloat = Field(
+        0.005,
+        description="m; the gripper's pivot is kept within this of the held terminal (checked "
+        "every 8 steps): a force-limited gripper that cannot follow stalls instead of winding "
+        "its reference up (0: no limit, the model before 2026-12-15)",
+    )
+    hold_max_lag_rad: NonNegFloat = Field(
+        0.05, description="rad; the same for the pivot's angle (0: no limit)"
+    )
     joint_friction: Literal["torque", "motors"] = Field(
         "torque",
         description="how the joints' Coulomb friction is applied: 'torque' adds a saturated "

@@ -32,6 +32,7 @@ from dlonid.sim.model import DlonModel, base_pose_holding
 from dlonid.sim.scene import Scene
 
 _OBSTACLE_HEIGHT = 0.2  # m; tall enough that the planar DLON at z = 0 always meets it
+_LAG_CHECK_EVERY = 8  # steps between checks of the gripper's lag (SimConfig.hold_max_lag_m)
 _RESIDUAL_THRESHOLD = 1e-12  # squared impulse change, N^2 s^2, that ends a solver pass early
 
 
@@ -293,7 +294,8 @@ class DlonSim:
             return
         pose = self.terminal_poses()[terminal] if pose is None else np.asarray(pose, float)
         cid = self._fix(terminal, pose)
-        self._p.changeConstraint(cid, maxForce=self.sim.hold_max_force)
+        self._p.changeConstraint(cid, maxForce=self.sim.hold_max_force
+                                 * self.sim.mate_force_factor)
         self._mated[terminal] = cid
 
     # ------------------------------------------------------------------ stepping
@@ -319,8 +321,12 @@ class DlonSim:
             du = ((0.0, 0.0, 0.0) if u is None else
                   tuple(float(v) * self.dt for v in np.asarray(u, dtype=float)))
             lead, fmax = self.sim.hold_lead, self.sim.hold_max_force
+            lag_m, lag_rad = self.sim.hold_max_lag_m, self.sim.hold_max_lag_rad
             rx, ry, rt = (float(v) for v in hold.ref)
         for _ in range(n):
+            if (hold is not None and self.steps % _LAG_CHECK_EVERY == 0
+                    and (lag_m > 0 or lag_rad > 0)):
+                rx, ry, rt = self._limit_lag(hold.terminal, rx, ry, rt, lag_m, lag_rad)
             # spring, damper and Coulomb friction f * sat(qdot / v_s) (0 in "motors" mode)
             tau = [-k * (q - q0) - c * qd - f * (1.0 if qd * iv > 1.0 else
                                                  -1.0 if qd * iv < -1.0 else qd * iv)
@@ -338,6 +344,26 @@ class DlonSim:
             states = self._states = get_states(body, joints, physicsClientId=cid)
             if not all(-vmax < st[1] < vmax for st in states):  # also catches NaN
                 self._diverged(np.array([st[1] for st in states]))
+
+    def _limit_lag(self, terminal: int, rx: float, ry: float, rt: float, lag_m: float,
+                   lag_rad: float) -> tuple[float, float, float]:
+        """The reference (rx, ry, rt) pulled back to within ``lag_m`` / ``lag_rad`` of where the
+        held terminal is (a limit of 0 leaves that part alone).
+
+        A gripper at its force limit against a taut cable cannot follow; without this its
+        pivot would run on, metres ahead after a long stall, and the saturated constraint
+        would pull ever harder against the mated one until PyBullet diverges."""
+        st = self._pb.getLinkStates(self._body, [self.model.terminal_links[terminal]],
+                                    physicsClientId=self._p._client)[0]
+        x, y, th = st[4][0], st[4][1], _yaw(st[5])
+        dx, dy = rx - x, ry - y
+        d = math.hypot(dx, dy)
+        if lag_m > 0 and d > lag_m:
+            rx, ry = x + dx * lag_m / d, y + dy * lag_m / d
+        e = (rt - th + math.pi) % (2 * math.pi) - math.pi  # rt is unwrapped, th is not
+        if lag_rad > 0 and abs(e) > lag_rad:
+            rt -= e - math.copysign(lag_rad, e)
+        return rx, ry, rt
 
     def _diverged(self, qd: np.ndarray) -> None:
         j = int(np.nanargmax(np.where(np.isfinite(qd), np.abs(qd), np.inf)))
