@@ -1,5 +1,8 @@
 """`collect` wall time: --jobs 1 vs --jobs 2, and how it grows with the number of trajectories.
 
+Each run also reports its CPU time (this process and its finished worker processes, from
+``resource.getrusage``), which other processes on a shared machine do not inflate.
+
 Runs the paper study's collection (its DLON, 15 s trajectories at 240 Hz) for a few sizes into
 temporary folders, each size at --jobs 1 and 2, and reports wall time, seconds per trajectory,
 the jobs-2 speed-up (a ratio within the same run), a linear fit t = a + b n, and the projected
@@ -13,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import sys
 import tempfile
 import time
@@ -27,15 +31,21 @@ from dlonid.config import load_study  # noqa: E402
 from dlonid.dataset import TrajectoryStore  # noqa: E402
 
 
-def _time_collect(n: int, jobs: int) -> float:
+def _cpu() -> float:
+    return sum(r.ru_utime + r.ru_stime for r in (resource.getrusage(resource.RUSAGE_SELF),
+                                                 resource.getrusage(resource.RUSAGE_CHILDREN)))
+
+
+def _time_collect(n: int, jobs: int) -> tuple[float, float]:
+    """(wall s, CPU s) of collecting the paper study's first ``n`` trajectories."""
     study = load_study("paper", {"collect.n_trajectories": n, "collect.jobs": jobs})
     c = study.config
     job = CollectJob(study.dlon, c.sim, c.collect, c.seed)
     with tempfile.TemporaryDirectory() as tmp:
         store = TrajectoryStore(Path(tmp) / "p", job.key()).open()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu()
         collect(study, store, jobs=jobs)
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, _cpu() - c0
 
 
 def main() -> None:
@@ -48,21 +58,23 @@ def main() -> None:
     sizes = list(args.sizes) + ([full_n] if args.full else [])
     rows = []
     for n in sizes:
-        t1 = _time_collect(n, 1)
-        t2 = _time_collect(n, 2)
-        rows.append({"n": n, "jobs1_s": t1, "jobs2_s": t2, "speedup": t1 / t2})
+        t1, c1 = _time_collect(n, 1)
+        t2, c2 = _time_collect(n, 2)
+        rows.append({"n": n, "jobs1_s": t1, "jobs2_s": t2, "speedup": t1 / t2,
+                     "jobs1_cpu_s": c1, "jobs2_cpu_s": c2})
     ns = np.array([r["n"] for r in rows], float)
     fits = {}
-    for key in ("jobs1_s", "jobs2_s"):
+    for key in ("jobs1_s", "jobs2_s", "jobs1_cpu_s"):
         b, a = np.polyfit(ns, [r[key] for r in rows], 1)
         fits[key] = {"a_s": a, "b_s_per_traj": b, "projected_full_s": a + b * full_n}
     print(f"{'n':>5} {'jobs=1 s':>9} {'jobs=2 s':>9} {'s/traj j1':>9} {'s/traj j2':>9} "
-          f"{'speed-up':>8}")
+          f"{'speed-up':>8} {'CPU j1 s':>9} {'CPU j2 s':>9}")
     for r in rows:
         print(f"{r['n']:>5} {r['jobs1_s']:>9.1f} {r['jobs2_s']:>9.1f} "
-              f"{r['jobs1_s'] / r['n']:>9.2f} {r['jobs2_s'] / r['n']:>9.2f} {r['speedup']:>8.2f}")
+              f"{r['jobs1_s'] / r['n']:>9.2f} {r['jobs2_s'] / r['n']:>9.2f} {r['speedup']:>8.2f} "
+              f"{r['jobs1_cpu_s']:>9.1f} {r['jobs2_cpu_s']:>9.1f}")
     for key, f in fits.items():
-        print(f"fit {key[:5]}: t = {f['a_s']:.1f} s + {f['b_s_per_traj']:.2f} s x n; "
+        print(f"fit {key}: t = {f['a_s']:.2f} s + {f['b_s_per_traj']:.3f} s x n; "
               f"projected for the paper study (n = {full_n}): {f['projected_full_s']:.0f} s")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
