@@ -16,10 +16,6 @@ pickle it.
 from __future__ import annotations
 
 import math
-import os
-import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,39 +25,12 @@ from dlonid.config import SimConfig
 from dlonid.errors import DivergenceError, InputError, SimulationError
 from dlonid.interrupts import deferred
 from dlonid.sim.model import DlonModel, base_pose_holding
+from dlonid.sim.pybullet_util import native_output_silenced, quat_z, yaw
 from dlonid.sim.scene import Scene
 
 _OBSTACLE_HEIGHT = 0.2  # m; tall enough that the planar DLON at z = 0 always meets it
 _LAG_CHECK_EVERY = 8  # steps between checks of the gripper's lag (SimConfig.hold_max_lag_m)
 _RESIDUAL_THRESHOLD = 1e-12  # squared impulse change, N^2 s^2, that ends a solver pass early
-
-
-def _quat_z(theta: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2))
-
-
-def _yaw(q: tuple[float, float, float, float]) -> float:
-    x, y, z, w = q
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-@contextmanager
-def _native_output_silenced() -> Iterator[None]:
-    """Silence what PyBullet's C code prints on import and connect ("argv[0]=", build time),
-    which would otherwise corrupt the CLI's stdout."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = os.dup(1), os.dup(2)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        os.dup2(devnull, 2)
-        yield
-    finally:
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in (*saved, devnull):
-            os.close(fd)
 
 
 @dataclass
@@ -115,7 +84,7 @@ class DlonSim:
 
     def _client(self):  # noqa: ANN202 - pybullet's client has no public type
         if self._p is None:
-            with _native_output_silenced():
+            with native_output_silenced():
                 import pybullet
                 from pybullet_utils.bullet_client import BulletClient
 
@@ -203,7 +172,7 @@ class DlonSim:
             shapes.append(shape)
             masses.append(ln.mass)
             pos.append([ln.offset[0], ln.offset[1], 0.0])
-            orn.append(_quat_z(ln.yaw))
+            orn.append(quat_z(ln.yaw))
             com.append([ln.com[0], ln.com[1], 0.0])
             parents.append(ln.parent + 1)  # pybullet: 0 is the base, k is link k-1
         base_shape = p.createCollisionShape(p.GEOM_SPHERE, radius=m.base_radius)
@@ -211,7 +180,7 @@ class DlonSim:
         body = p.createMultiBody(
             baseMass=m.base_mass, baseCollisionShapeIndex=base_shape,
             basePosition=[base_pose[0], base_pose[1], 0.0],
-            baseOrientation=_quat_z(float(base_pose[2])),
+            baseOrientation=quat_z(float(base_pose[2])),
             linkMasses=masses, linkCollisionShapeIndices=shapes,
             linkVisualShapeIndices=[-1] * n, linkPositions=pos, linkOrientations=orn,
             linkInertialFramePositions=com, linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
@@ -261,7 +230,7 @@ class DlonSim:
         return p.createConstraint(
             self._body, self.model.terminal_links[terminal], -1, -1, p.JOINT_FIXED,
             [0, 0, 0], [0, 0, 0], [float(pose[0]), float(pose[1]), 0.0],
-            childFrameOrientation=_quat_z(float(pose[2])))
+            childFrameOrientation=quat_z(float(pose[2])))
 
     def _check_terminal(self, terminal: int) -> None:
         if not 0 <= terminal < self.model.n_terminals:
@@ -355,7 +324,7 @@ class DlonSim:
         would pull ever harder against the mated one until PyBullet diverges."""
         st = self._pb.getLinkStates(self._body, [self.model.terminal_links[terminal]],
                                     physicsClientId=self._p._client)[0]
-        x, y, th = st[4][0], st[4][1], _yaw(st[5])
+        x, y, th = st[4][0], st[4][1], yaw(st[5])
         dx, dy = rx - x, ry - y
         d = math.hypot(dx, dy)
         if lag_m > 0 and d > lag_m:
@@ -386,7 +355,7 @@ class DlonSim:
 
     def base_pose(self) -> np.ndarray:
         pos, orn = self._p.getBasePositionAndOrientation(self._body)
-        return np.array([pos[0], pos[1], _yaw(orn)])
+        return np.array([pos[0], pos[1], yaw(orn)])
 
     def _terminal_rows(self) -> list[tuple[float, float, float]]:
         """The terminal poses as Python floats (one row each): observe() runs at every collect
@@ -395,7 +364,7 @@ class DlonSim:
             raise SimulationError("call reset() before observing")
         states = self._pb.getLinkStates(self._body, self._terminal_links,
                                         physicsClientId=self._p._client)
-        rows = [(s[4][0], s[4][1], _yaw(s[5])) for s in states]
+        rows = [(s[4][0], s[4][1], yaw(s[5])) for s in states]
         if not all(math.isfinite(v) for r in rows for v in r):
             raise DivergenceError(f"simulation diverged at t = {self.time:.3f} s: "
                                   "non-finite terminal poses")
