@@ -42,6 +42,10 @@ STUDY_VALUES = [
     ("empty-models", "install.models", [], "models"),
     ("name-empty", "name", "", "name"),
     ("dlon-empty", "dlon", "", "dlon"),
+    ("sim-friction", "sim.joint_friction", "coulomb", "joint_friction"),
+    ("sim-mate-factor", "sim.mate_force_factor", 0.5, "mate_force_factor"),
+    ("sim-lag-neg", "sim.hold_max_lag_m", -0.01, "hold_max_lag_m"),
+    ("sim-lag-nan", "sim.hold_max_lag_rad", float("nan"), "hold_max_lag_rad"),
 ]
 #: absurd sizes that must be refused by collect before it allocates or simulates anything.
 ABSURD = [
