@@ -3,11 +3,13 @@
 Construction (docs/methods.md#simulator): the junction is the base, cable segments are rigid
 cylinders joined by
 revolute-z joints, so with gravity off the motion is exactly planar and a tree maps onto
-``linkParentIndices``. Each step the springs ``tau = -k (q - q_rest) - c qdot`` are sent with
-``TORQUE_CONTROL`` (the default velocity motors are replaced by zero-target motors whose small
-max force is the joint's Coulomb friction). A held terminal is a ``JOINT_FIXED`` constraint to
-the world whose pivot follows ``rho_ref <- rho_ref + u dt`` under a bounded force; a mated
-terminal is the same constraint, fixed at its goal.
+``linkParentIndices``. Each step the torques ``tau = -k (q - q_rest) - c qdot - F sat(qdot /
+v_s)`` (spring, damper, Coulomb friction) are sent with ``TORQUE_CONTROL``; with
+``sim.joint_friction = "motors"`` (the model before 2026-12-15) the friction is instead the max
+force of zero-target velocity motors. A held terminal is a ``JOINT_FIXED`` constraint to the
+world whose pivot follows ``rho_ref <- rho_ref + u dt`` under ``sim.hold_max_force``, kept
+within ``sim.hold_max_lag_m`` of the terminal; a mated terminal is the same constraint, fixed
+at its goal, ``sim.mate_force_factor`` times stronger (docs/methods.md#gripper-force).
 
 The simulator owns its ``BulletClient``: create one per process (or per task), never share or
 pickle it.
