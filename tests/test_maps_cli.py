@@ -81,10 +81,13 @@ def _check_results(workdir: Path, m: dict) -> None:
     aff_trans, _ = _rel_errors(np.c_[q_te, np.ones(len(q_te))] @ W, y_te)
     mean_trans, mean_rot = _rel_errors(np.broadcast_to(y_tr.mean(0), y_te.shape), y_te)
     assert m["baselines"]["affine"]["h"]["trans_err_m"] == pytest.approx(aff_trans, rel=1e-6)
-    # ĥ must beat the affine map translationally (measured 0.0127 vs 0.0198 m with this
-    # budget) and the mean map by far (0.073 m); at 2 trials of 15 epochs it does not beat the
-    # affine map's rotation (0.032 vs 0.010 rad), nor does Ĥ beat affine least squares.
-    assert trans < 0.9 * aff_trans and trans < mean_trans / 3 and rot < mean_rot / 3
+    # ĥ must beat the mean map by far (0.073 m). Against the affine map it depends on the
+    # simulator: with the velocity-motor friction (before 2026-12-15) ĥ beat it (0.0127 vs
+    # 0.0198 m with this budget); with the torque friction the joint angles are nearly collinear
+    # (no stiction dead band decorrelates them, docs/notes/2026-12-15-sim-speed.md) and the
+    # affine map fits better (0.0092 m) than ĥ at 2 trials of 15 epochs (0.0108 m). Nor does
+    # ĥ beat the affine map's rotation, nor Ĥ affine least squares, at this budget.
+    assert trans < 1.5 * aff_trans and trans < mean_trans / 3 and rot < mean_rot / 3
     assert m["H"]["rot_err_rad"] < m["baselines"]["mean"]["H"]["rot_err_rad"]
 
 
