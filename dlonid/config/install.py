@@ -189,8 +189,8 @@ class InstallConfig(Strict):
                                  "moves more than this per control period, m (measured)")
     settle_max_s: PosFloat = Field(4.0, description="longest wait for the DLON to settle, s")
     hold_max_force: PosFloat | None = Field(
-        20.0, description="force limit of the gripper and of the mating constraints during "
-        "installation, N (None: sim.hold_max_force); why 20 N: "
+        20.0, description="force limit of the gripper during installation, N (None: "
+        "sim.hold_max_force); a mated terminal holds sim.mate_force_factor times it; why 20 N: "
         "docs/methods.md#gripper-force")
     noise: NoiseConfig = Field(NoiseConfig(), description="noise on the measured terminal "
                                "poses the controller reads")
