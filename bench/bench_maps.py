@@ -1,15 +1,21 @@
-"""`fit-maps` cost: seconds per epoch and per Optuna trial, and the whole paper-study fit.
+"""`fit-maps` cost: seconds per epoch and per Optuna trial, the cost per trial, the whole fit.
 
 1. Seconds per training epoch on the paper dataset's training split for a few network sizes and
    batch sizes (median of --repeats), as a ratio to the smallest network at the largest batch
-   measured in the same run.
+   measured in the same run; then the same networks' L-BFGS epochs (``lbfgs_iters``
+   iterations on every ``train_stride``-th sample, the paper study's settings).
 2. Seconds per Optuna trial: a short study (--trials per network, --epochs per trial) through
    `fit_maps` in a temporary folder; median trial time per network and the stage's wall time.
-3. The whole paper-study fit: with --full, `fit_maps` with the paper study's budget in a
-   temporary folder (about 20 minutes here); otherwise the wall time recorded by the last real
-   run in data/paper/maps/metrics.json, if there is one.
+3. Cost against trials: the paper study's fit grown in one folder to each of --scaling trials
+   per network (a re-run resumes the study, so each step adds trials); the cumulative CPU and
+   wall seconds, and the least-squares line cost = a + b * trials with its R^2.
+4. The whole paper-study fit: with --full, `fit_maps` with the paper study's budget in a
+   temporary folder; otherwise the wall time recorded by the last real run in
+   data/paper/maps/metrics.json, if there is one.
 
-Run: OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_maps.py [--full] [--json PATH]
+--study names the study whose maps section parts 2-4 use (default paper; paper_adamw is the
+paper's AdamW training). Run:
+OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_maps.py [--full] [--scaling 2 4 8] [--json P]
 """
 
 from __future__ import annotations
@@ -39,13 +45,14 @@ SIZES = [((32,), 1024), ((64, 64), 1024), ((64, 64), 512), ((64, 64), 256),
          ((128, 128, 128), 512)]
 
 
-def epoch_seconds(data, hidden, batch, repeats: int) -> float:
-    q_tr, y_tr = data.rows(0)
+def epoch_seconds(data, hidden, batch, repeats: int, stride: int = 1, **solver) -> float:
+    q_tr, y_tr = data.rows(0, stride)
     q_va, y_va = data.rows(1)
     times = []
     with torch_runtime(1):
         for r in range(repeats):
-            reg = MLPRegressor(hidden=hidden, batch_size=batch, max_epochs=2, patience=5, seed=r)
+            reg = MLPRegressor(hidden=hidden, batch_size=batch, max_epochs=2, patience=5, seed=r,
+                               **solver)
             t0 = time.perf_counter()
             reg.fit(q_tr, y_tr, q_va, y_va)
             times.append((time.perf_counter() - t0) / reg.n_epochs_)
@@ -59,6 +66,9 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=4, help="trials per network in part 2")
     ap.add_argument("--epochs", type=int, default=20, help="max epochs per trial in part 2")
     ap.add_argument("--full", action="store_true", help="time the full paper-study fit")
+    ap.add_argument("--study", default="paper", help="study whose maps section parts 2-4 use")
+    ap.add_argument("--scaling", type=int, nargs="*", default=[],
+                    help="trials per network to grow the fit to in part 3 (e.g. 2 4 8)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     ds = read_dataset(args.dataset)
@@ -76,8 +86,19 @@ def main() -> None:
         r["ratio"] = r["s_per_epoch"] / base
         print(f"{str(r['hidden']):>16} {r['batch']:>6} {r['s_per_epoch']:8.3f} {r['ratio']:6.2f}")
     out["epochs"] = rows
+    paper = load_study(args.study).config.maps
+    out["study"] = args.study
+    lb = {"solver": "lbfgs", "lbfgs_iters": paper.lbfgs_iters,
+          "lbfgs_history": paper.lbfgs_history}
+    print(f"\n   L-BFGS epochs ({paper.lbfgs_iters} iterations, every {paper.train_stride}-th "
+          "training sample)")
+    lrows = []
+    for hidden, _ in SIZES[:2] + SIZES[-1:]:
+        sec = epoch_seconds(data, hidden, 0, args.repeats, paper.train_stride, **lb)
+        lrows.append({"hidden": list(hidden), "s_per_epoch": sec, "ratio": sec / base})
+        print(f"{str(list(hidden)):>16} {'full':>6} {sec:8.3f} {sec / base:6.2f}")
+    out["lbfgs_epochs"] = lrows
 
-    paper = load_study("paper").config.maps
     short = MapsConfig.model_validate({**paper.model_dump(), "n_trials": args.trials,
                                        "max_epochs": args.epochs, "timeout_s": None})
     with tempfile.TemporaryDirectory() as tmp:
@@ -93,7 +114,10 @@ def main() -> None:
     print(f"   median s/trial: h {trial['h']:.1f}, H {trial['H']:.1f}; stage wall {wall:.1f} s "
           f"(beyond the trials: {overhead:.1f} s)")
 
-    print(f"\n3. whole paper-study fit ({paper.n_trials} trials per network, <= "
+    if args.scaling:
+        out["scaling"] = scaling(ds, paper, sorted(args.scaling))
+
+    print(f"\n4. whole {args.study}-study fit ({paper.n_trials} trials per network, <= "
           f"{paper.max_epochs} epochs, timeout {paper.timeout_s} s)")
     if args.full:
         with tempfile.TemporaryDirectory() as tmp:
@@ -127,6 +151,33 @@ def main() -> None:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(out, indent=2) + "\n")
+
+
+def scaling(ds, cfg: MapsConfig, steps: list[int]) -> dict:
+    """Grow one study to each of ``steps`` trials per network; cumulative CPU and wall seconds
+    per step and the least-squares line cost = a + b * trials (both networks' trials)."""
+    print(f"\n3. cost against trials: {cfg.solver}, {steps} trials per network")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        c0, w0 = time.process_time(), time.perf_counter()
+        for n in steps:
+            step = MapsConfig.model_validate({**cfg.model_dump(), "n_trials": n,
+                                              "timeout_s": None})
+            fit_maps(ds, step, seed=0, maps_dir=Path(tmp))
+            rows.append({"trials_per_network": n, "cpu_s": time.process_time() - c0,
+                         "wall_s": time.perf_counter() - w0})
+            print(f"   {n:3d} trials per network: {rows[-1]['cpu_s']:7.1f} s CPU, "
+                  f"{rows[-1]['wall_s']:7.1f} s wall (cumulative)")
+    fit = {}
+    if len(rows) >= 2:
+        n = np.array([r["trials_per_network"] for r in rows], float)
+        for key in ("cpu_s", "wall_s"):
+            c = np.array([r[key] for r in rows])
+            b, a = np.polyfit(n, c, 1)
+            r2 = 1 - ((c - (a + b * n)) ** 2).sum() / max(((c - c.mean()) ** 2).sum(), 1e-300)
+            fit[key] = {"a": float(a), "b_per_trial": float(b), "r2": float(r2)}
+            print(f"   {key}: {a:.1f} + {b:.2f} * trials per network (R^2 {r2:.3f})")
+    return {"steps": rows, "fit": fit}
 
 
 if __name__ == "__main__":

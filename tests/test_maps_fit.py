@@ -156,3 +156,26 @@ def test_two_jobs_same_result_as_one(smoke, tmp_path):
     m1, m2 = strip_timing(one.metrics), strip_timing(two.metrics)
     m1["budget"].pop("jobs"), m2["budget"].pop("jobs")
     assert m1 == m2
+
+
+def test_lbfgs_study_searches_the_network_only_and_is_reproducible(smoke, tmp_path):
+    """solver: lbfgs tunes layers, width and activation (no lr, weight decay or batch to
+    search), trains on every train_stride-th sample, and is seeded like the AdamW study."""
+    cfg = tiny_cfg(solver="lbfgs", train_stride=3, lbfgs_iters=5, max_epochs=4)
+    a = fit_maps(smoke, cfg, seed=5, maps_dir=tmp_path / "a")
+    b = fit_maps(smoke, cfg, seed=5, maps_dir=tmp_path / "b")
+    assert strip_timing(a.metrics) == strip_timing(b.metrics)
+    for role in ("h", "H"):
+        assert set(a.metrics[role]["hyperparameters"]) == {"n_layers", "width", "activation"}
+    adamw = fit_maps(smoke, tiny_cfg(max_epochs=4), seed=5, maps_dir=tmp_path / "c")
+    assert a.metrics["h"]["study"] != adamw.metrics["h"]["study"]
+    assert a.metrics["h"]["trans_err_m"] < a.metrics["baselines"]["mean"]["h"]["trans_err_m"]
+
+
+def test_train_stride_takes_every_kth_sample_of_each_trajectory(smoke):
+    data = prepare(smoke)
+    q, y = data.rows(0, 4)
+    train = data.split == 0
+    assert np.array_equal(q, data.q[train][:, ::4].reshape(-1, data.q.shape[-1]))
+    assert np.array_equal(y[:3], data.y_rel[train][0, [0, 4, 8]])
+    assert len(q) == train.sum() * len(range(0, data.q.shape[1], 4))

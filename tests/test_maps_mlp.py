@@ -114,3 +114,34 @@ def test_unknown_activation_refused():
     with pytest.raises(ValueError, match="activation"):
         MLPRegressor(activation="sigmoid").fit(np.zeros((4, 1)), np.zeros((4, 1)),
                                                np.zeros((4, 1)), np.zeros((4, 1)))
+
+
+def test_lbfgs_learns_the_map_better_than_adamw_on_the_same_network(fitted):
+    """Full-batch L-BFGS (the paper study's solver): on the same network and seed it fits the
+    smooth toy map with a far lower validation loss than the AdamW fixture, reproducibly."""
+    reg, (x, y, xv, yv) = fitted
+    kw = {"hidden": (32, 32), "activation": "tanh", "solver": "lbfgs", "max_epochs": 15,
+          "patience": 15, "lbfgs_iters": 20, "seed": 7}
+    with torch_runtime(1):
+        a = MLPRegressor(**kw).fit(x, y, xv, yv)
+        b = MLPRegressor(**kw).fit(x, y, xv, yv)
+    assert a.history_ == b.history_ and np.array_equal(a.predict(xv), b.predict(xv))
+    assert a.best_val_loss_ < 0.2 * reg.best_val_loss_
+    assert a.history_[a.best_epoch_] == a.best_val_loss_ == min(a.history_)
+    assert len(a.history_) <= 15
+
+
+def test_lbfgs_l2_penalty_shrinks_the_weights(fitted):
+    _, (x, y, xv, yv) = fitted
+    kw = {"hidden": (16,), "solver": "lbfgs", "max_epochs": 5, "seed": 0}
+    with torch_runtime(1):
+        free = MLPRegressor(**kw).fit(x, y, xv, yv).module_
+        held = MLPRegressor(**kw, weight_decay=1e-2).fit(x, y, xv, yv).module_
+    norm = [sum(float((p.detach() ** 2).sum()) for p in n.net.parameters()) for n in (free, held)]
+    assert norm[1] < norm[0]
+
+
+def test_unknown_solver_refused():
+    with pytest.raises(ValueError, match="solver 'sgd'"):
+        MLPRegressor(solver="sgd").fit(np.zeros((4, 1)), np.zeros((4, 1)), np.zeros((4, 1)),
+                                       np.zeros((4, 1)))

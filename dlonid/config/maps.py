@@ -47,6 +47,18 @@ class MapsConfig(Strict):
     docs/methods.md#output-maps)."""
 
     n_trials: Annotated[int, Field(ge=1)] = Field(30, description="Optuna trials per network")
+    solver: Literal["adamw", "lbfgs"] = Field(
+        "adamw", description="trainer: 'adamw' (mini-batches; an epoch is one pass over the "
+        "training set; searches lr, weight_decay, batch_sizes too) or 'lbfgs' (full-batch "
+        "L-BFGS, docs/methods.md#output-maps; an epoch is lbfgs_iters iterations; searches "
+        "the network only)")
+    lbfgs_iters: Annotated[int, Field(ge=1, le=10000)] = Field(
+        20, description="L-BFGS iterations per epoch (solver: lbfgs)")
+    lbfgs_history: Annotated[int, Field(ge=1, le=1000)] = Field(
+        20, description="L-BFGS memory, curvature pairs (solver: lbfgs)")
+    train_stride: Annotated[int, Field(ge=1, le=10000)] = Field(
+        1, description="train on every train_stride-th sample of each training trajectory "
+        "(consecutive samples at F_c are nearly duplicates); validation and test use all")
     timeout_s: PosFloat | None = Field(None, description="wall-time budget of the whole stage, "
                                        "s: no trial starts after it (None: trials only)")
     max_epochs: Annotated[int, Field(ge=1)] = Field(300, description="epochs per trial at "

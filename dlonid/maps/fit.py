@@ -42,7 +42,8 @@ log = logging.getLogger("dlonid")
 TRAINING_VERSION = 1
 #: The study's settings that change what a trial computes (budgets and jobs do not).
 _STUDY_KEYS = ("max_epochs", "patience", "lr_patience", "n_startup_trials",
-               "pruner_startup_trials", "pruner_warmup_epochs", "search")
+               "pruner_startup_trials", "pruner_warmup_epochs", "search", "solver",
+               "lbfgs_iters", "lbfgs_history", "train_stride")
 
 
 @dataclass(frozen=True)
@@ -63,11 +64,12 @@ class MapsData:
     free: tuple[int, ...]
     t: np.ndarray
 
-    def rows(self, code: int) -> tuple[np.ndarray, np.ndarray]:
-        """(q, y_rel) of one split (0 train, 1 validation, 2 test) as (n, width) rows."""
+    def rows(self, code: int, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """(q, y_rel) of one split (0 train, 1 validation, 2 test) as (n, width) rows; every
+        ``stride``-th sample of each trajectory (from its first)."""
         m = self.split == code
-        return (self.q[m].reshape(-1, self.q.shape[-1]),
-                self.y_rel[m].reshape(-1, self.y_rel.shape[-1]))
+        return (self.q[m][:, ::stride].reshape(-1, self.q.shape[-1]),
+                self.y_rel[m][:, ::stride].reshape(-1, self.y_rel.shape[-1]))
 
     def sha256(self) -> str:
         """Hash of what the networks learn from: an Optuna study belongs to one dataset."""
@@ -116,7 +118,7 @@ def study_key(cfg: MapsConfig, seed: int, data_sha256: str) -> str:
 
 
 def _tasks(data: MapsData, cfg: MapsConfig, seed: int, maps_dir: Path) -> dict[str, TuneTask]:
-    q_tr, y_tr = data.rows(0)
+    q_tr, y_tr = data.rows(0, cfg.train_stride)
     q_va, y_va = data.rows(1)
     key = study_key(cfg, seed, data.sha256())
     url = sqlite_url(maps_dir / "optuna.db")

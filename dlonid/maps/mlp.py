@@ -125,37 +125,58 @@ class MapNet(nn.Module):
         return np.concatenate(out).reshape(*lead, -1)
 
 
+#: The trainers :class:`MLPRegressor` offers (``solver``).
+SOLVERS = ("adamw", "lbfgs")
+
+
 class MLPRegressor:
-    """Train a :class:`MapNet` with AdamW on mini-batches, early stopping on validation.
+    """Train a :class:`MapNet`, early stopping on validation.
 
     The loss is the mean squared error of standardised outputs (every output weighs the same
     whatever its unit); the validation loss, evaluated after each epoch, is what Optuna sees.
+    Two solvers:
+
+    * ``'adamw'`` (the paper's kind of training): AdamW on shuffled mini-batches of
+      ``batch_size``; an epoch is one pass over the training set; the learning rate is halved
+      when validation stalls for ``lr_patience`` epochs.
+    * ``'lbfgs'``: full-batch L-BFGS with a strong-Wolfe line search (second-order, no
+      learning rate or batch to tune; for these small networks it reaches a far lower loss per
+      second than mini-batches); an epoch is ``lbfgs_iters`` L-BFGS iterations. ``lr``,
+      ``batch_size`` and ``lr_patience`` are unused; ``weight_decay`` is an L2 penalty
+      ``weight_decay * sum(w^2)`` added to the loss.
 
     Parameters
     ----------
     hidden : hidden-layer widths.
     activation : ``'tanh'``, ``'silu'`` or ``'relu'``.
+    solver : ``'adamw'`` or ``'lbfgs'`` (above).
     lr : AdamW learning rate; halved when validation stalls for ``lr_patience`` epochs.
-    weight_decay : AdamW decoupled weight decay.
-    batch_size : mini-batch size.
+    weight_decay : AdamW decoupled weight decay (L-BFGS: L2 penalty).
+    batch_size : mini-batch size (AdamW).
     max_epochs : epoch limit.
     patience : stop after this many epochs without a new best validation loss.
-    lr_patience : epochs without improvement before the learning rate is halved.
-    seed : seeds the initial weights and the batch order.
+    lr_patience : epochs without improvement before the learning rate is halved (AdamW).
+    lbfgs_iters : L-BFGS iterations per epoch.
+    lbfgs_history : L-BFGS memory (curvature pairs kept).
+    seed : seeds the initial weights (and AdamW's batch order).
     """
 
     def __init__(self, hidden: Sequence[int] = (64, 64), activation: str = "tanh",
-                 lr: float = 1e-3, weight_decay: float = 0.0, batch_size: int = 256,
-                 max_epochs: int = 200, patience: int = 20, lr_patience: int = 8,
+                 solver: str = "adamw", lr: float = 1e-3, weight_decay: float = 0.0,
+                 batch_size: int = 256, max_epochs: int = 200, patience: int = 20,
+                 lr_patience: int = 8, lbfgs_iters: int = 20, lbfgs_history: int = 20,
                  seed: int = 0) -> None:
         self.hidden = tuple(hidden)
         self.activation = activation
+        self.solver = solver
         self.lr = lr
         self.weight_decay = weight_decay
         self.batch_size = batch_size
         self.max_epochs = max_epochs
         self.patience = patience
         self.lr_patience = lr_patience
+        self.lbfgs_iters = lbfgs_iters
+        self.lbfgs_history = lbfgs_history
         self.seed = seed
 
     def get_params(self) -> dict[str, Any]:
@@ -171,6 +192,8 @@ class MLPRegressor:
         raise to stop). Sets ``module_`` (the best-validation network), ``history_``
         (validation loss per epoch), ``best_epoch_``, ``best_val_loss_``, ``n_epochs_``.
         """
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver {self.solver!r}: choose one of {', '.join(SOLVERS)}")
         X, Y = np.asarray(X, float), np.asarray(Y, float)
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(self.seed)  # initial weights; the global RNG is restored after
@@ -178,31 +201,19 @@ class MLPRegressor:
                          _std(X), Y.mean(axis=0), _std(Y), input_names, output_names)
         zx, zy = net.standardise_x(X), net.standardise_y(Y)
         vx, vy = net.standardise_x(X_val), net.standardise_y(Y_val)
-        gen = torch.Generator().manual_seed(self.seed + 1)
-        # fused: one kernel per step instead of a Python loop over tensors, 2x faster at these
-        # sizes on one CPU thread (elementwise, so deterministic)
-        opt = torch.optim.AdamW(net.net.parameters(), lr=self.lr, weight_decay=self.weight_decay,
-                                fused=True)
-        sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5,
-                                                           patience=self.lr_patience)
+        epoch_step, after_epoch = (self._adamw(net, zx, zy) if self.solver == "adamw"
+                                   else self._lbfgs(net, zx, zy))
         best, best_state, best_epoch, history = math.inf, None, -1, []
-        n = len(zx)
         for epoch in range(self.max_epochs):
             net.train()
-            perm = torch.randperm(n, generator=gen)
-            for i in range(0, n, self.batch_size):
-                idx = perm[i:i + self.batch_size]
-                opt.zero_grad(set_to_none=True)
-                loss = nn.functional.mse_loss(net.net(zx[idx]), zy[idx])
-                loss.backward()
-                opt.step()
+            epoch_step()
             net.eval()
             with torch.no_grad():
                 val = float(nn.functional.mse_loss(net.net(vx), vy))
             if not math.isfinite(val):
                 break  # diverged: keep the best epoch so far
             history.append(val)
-            sched.step(val)
+            after_epoch(val)
             if val < best:
                 best, best_epoch = val, epoch
                 best_state = copy.deepcopy(net.net.state_dict())
@@ -218,6 +229,54 @@ class MLPRegressor:
         self.best_val_loss_ = best
         self.n_epochs_ = len(history)
         return self
+
+    def _adamw(self, net: MapNet, zx: torch.Tensor, zy: torch.Tensor
+               ) -> tuple[Callable[[], None], Callable[[float], None]]:
+        """One AdamW epoch over shuffled mini-batches, and the plateau schedule after it."""
+        gen = torch.Generator().manual_seed(self.seed + 1)
+        # fused: one kernel per step instead of a Python loop over tensors, 2x faster at these
+        # sizes on one CPU thread (elementwise, so deterministic)
+        opt = torch.optim.AdamW(net.net.parameters(), lr=self.lr, weight_decay=self.weight_decay,
+                                fused=True)
+        sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5,
+                                                           patience=self.lr_patience)
+        n = len(zx)
+
+        def epoch() -> None:
+            perm = torch.randperm(n, generator=gen)
+            for i in range(0, n, self.batch_size):
+                idx = perm[i:i + self.batch_size]
+                opt.zero_grad(set_to_none=True)
+                loss = nn.functional.mse_loss(net.net(zx[idx]), zy[idx])
+                loss.backward()
+                opt.step()
+
+        return epoch, sched.step
+
+    def _lbfgs(self, net: MapNet, zx: torch.Tensor, zy: torch.Tensor
+               ) -> tuple[Callable[[], None], Callable[[float], None]]:
+        """``lbfgs_iters`` full-batch L-BFGS iterations; the memory carries over epochs."""
+        params = list(net.net.parameters())
+        # tolerances 0: the epoch budget and early stopping decide when training ends, not a
+        # gradient threshold that float32 losses of ~1e-6 would trip at once
+        opt = torch.optim.LBFGS(params, lr=1.0, max_iter=self.lbfgs_iters,
+                                history_size=self.lbfgs_history,
+                                line_search_fn="strong_wolfe", tolerance_grad=0.0,
+                                tolerance_change=0.0)
+        wd = float(self.weight_decay)
+
+        def closure() -> torch.Tensor:
+            opt.zero_grad(set_to_none=True)
+            loss = nn.functional.mse_loss(net.net(zx), zy)
+            if wd > 0:
+                loss = loss + wd * torch.stack([(p * p).sum() for p in params]).sum()
+            loss.backward()
+            return loss
+
+        def epoch() -> None:
+            opt.step(closure)
+
+        return epoch, lambda val: None
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         return self.module_.predict(X)

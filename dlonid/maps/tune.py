@@ -92,24 +92,29 @@ def prepare_study(task: TuneTask, attrs: dict[str, Any]) -> None:
 
 def suggest(trial: optuna.Trial, cfg: MapsConfig) -> dict[str, Any]:
     """Draw one trial's hyper-parameters from ``cfg.search`` (Optuna's names; see
-    :func:`regressor`)."""
+    :func:`regressor`): the network, and with ``solver: adamw`` the learning rate, weight
+    decay and batch size (L-BFGS has none of them to tune, and a dimension that changes
+    nothing would only thin out TPE's model of the others)."""
     s = cfg.search
     trial.suggest_int("n_layers", *s.n_layers)
     trial.suggest_int("width", *s.width, log=True)
     trial.suggest_categorical("activation", list(s.activations))
-    trial.suggest_float("lr", *s.lr, log=True)
-    trial.suggest_float("weight_decay", *s.weight_decay, log=True)
-    trial.suggest_categorical("batch_size", list(s.batch_sizes))
+    if cfg.solver == "adamw":
+        trial.suggest_float("lr", *s.lr, log=True)
+        trial.suggest_float("weight_decay", *s.weight_decay, log=True)
+        trial.suggest_categorical("batch_size", list(s.batch_sizes))
     return dict(trial.params)
 
 
 def regressor(params: dict[str, Any], cfg: MapsConfig, train_seed: int) -> MLPRegressor:
     """The trainer of a trial from its Optuna params: ``n_layers`` hidden layers of ``width``
-    units, and ``activation``, ``lr``, ``weight_decay``, ``batch_size`` as they are."""
+    units, and ``activation`` (and ``lr``, ``weight_decay``, ``batch_size``) as they are."""
     p = dict(params)
     hidden = (int(p.pop("width")),) * int(p.pop("n_layers"))
-    return MLPRegressor(hidden=hidden, max_epochs=cfg.max_epochs, patience=cfg.patience,
-                        lr_patience=cfg.lr_patience, seed=train_seed, **p)
+    return MLPRegressor(hidden=hidden, solver=cfg.solver, max_epochs=cfg.max_epochs,
+                        patience=cfg.patience, lr_patience=cfg.lr_patience,
+                        lbfgs_iters=cfg.lbfgs_iters, lbfgs_history=cfg.lbfgs_history,
+                        seed=train_seed, **p)
 
 
 def trial_path(task: TuneTask, number: int) -> Path:
