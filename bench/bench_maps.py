@@ -13,8 +13,8 @@
    temporary folder; otherwise the wall time recorded by the last real run in
    data/paper/maps/metrics.json, if there is one.
 
---study names the study whose maps section parts 2-4 use (default paper; paper_adamw is the
-paper's AdamW training). Run:
+--study names the study whose maps section parts 2-4 use (default paper, AdamW; paper_lbfgs is
+the L-BFGS one). Run:
 OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_maps.py [--full] [--scaling 2 4 8] [--json P]
 """
 

@@ -179,3 +179,20 @@ def test_train_stride_takes_every_kth_sample_of_each_trajectory(smoke):
     assert np.array_equal(q, data.q[train][:, ::4].reshape(-1, data.q.shape[-1]))
     assert np.array_equal(y[:3], data.y_rel[train][0, [0, 4, 8]])
     assert len(q) == train.sum() * len(range(0, data.q.shape[1], 4))
+
+
+def test_study_key_leaves_out_later_settings_at_their_defaults():
+    """A config that does not use solver / lbfgs_* / train_stride keeps the study name it had
+    before they existed (its stored trials are resumed); setting any of them renames it."""
+    import hashlib
+    import json
+
+    from dlonid.maps.fit import _STUDY_KEYS, TRAINING_VERSION
+
+    cfg = tiny_cfg()
+    old = {"data": "d", "seed": 3, "training_version": TRAINING_VERSION,
+           **cfg.model_dump(mode="json", include=set(_STUDY_KEYS))}
+    expected = hashlib.sha256(json.dumps(old, sort_keys=True).encode()).hexdigest()[:12]
+    assert study_key(cfg, 3, "d") == expected
+    for change in ({"solver": "lbfgs"}, {"train_stride": 2}, {"lbfgs_iters": 7}):
+        assert study_key(tiny_cfg(**change), 3, "d") != expected

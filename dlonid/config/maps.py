@@ -51,7 +51,7 @@ class MapsConfig(Strict):
         "adamw", description="trainer: 'adamw' (mini-batches; an epoch is one pass over the "
         "training set; searches lr, weight_decay, batch_sizes too) or 'lbfgs' (full-batch "
         "L-BFGS, docs/methods.md#output-maps; an epoch is lbfgs_iters iterations; searches "
-        "the network only)")
+        "the network only; study paper_lbfgs)")
     lbfgs_iters: Annotated[int, Field(ge=1, le=10000)] = Field(
         20, description="L-BFGS iterations per epoch (solver: lbfgs)")
     lbfgs_history: Annotated[int, Field(ge=1, le=1000)] = Field(

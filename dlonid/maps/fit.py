@@ -42,8 +42,10 @@ log = logging.getLogger("dlonid")
 TRAINING_VERSION = 1
 #: The study's settings that change what a trial computes (budgets and jobs do not).
 _STUDY_KEYS = ("max_epochs", "patience", "lr_patience", "n_startup_trials",
-               "pruner_startup_trials", "pruner_warmup_epochs", "search", "solver",
-               "lbfgs_iters", "lbfgs_history", "train_stride")
+               "pruner_startup_trials", "pruner_warmup_epochs", "search")
+#: Trial settings added later: in the key only when not at their defaults, so a study of a
+#: config that does not use them keeps the name (and the stored trials) it had before.
+_LATER_KEYS = ("solver", "lbfgs_iters", "lbfgs_history", "train_stride")
 
 
 @dataclass(frozen=True)
@@ -111,8 +113,10 @@ class MapsResult:
 
 def study_key(cfg: MapsConfig, seed: int, data_sha256: str) -> str:
     """12 hex digits naming a study: same dataset, seed and trial settings -> same study."""
+    later = {k: v for k, v in cfg.model_dump(mode="json", include=set(_LATER_KEYS)).items()
+             if v != MapsConfig.model_fields[k].default}
     payload = {"data": data_sha256, "seed": seed, "training_version": TRAINING_VERSION,
-               **cfg.model_dump(mode="json", include=set(_STUDY_KEYS))}
+               **cfg.model_dump(mode="json", include=set(_STUDY_KEYS)), **later}
     text = json.dumps(payload, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 

@@ -1,8 +1,8 @@
-# The paper study with the paper's kind of fit-maps training (AdamW on mini-batches, the
-# `paper` study's fit-maps until 2026-12-15): identical to paper.yaml but its maps section.
-# `make all STUDY=paper_adamw`; docs/notes/2026-12-15-maps-speed.md compares the two.
-name: paper_adamw
-description: Toner et al. simulated study, full scale, fit-maps by AdamW (the paper's training)
+# The paper study with fit-maps by full-batch L-BFGS (maps.solver: lbfgs): identical to
+# paper.yaml but its maps section. `make all STUDY=paper_lbfgs`; docs/notes/2026-12-15-maps-speed.md
+# compares it with paper.yaml's AdamW training (faster per trial, worse Table I errors there).
+name: paper_lbfgs
+description: Toner et al. simulated study, full scale, fit-maps by full-batch L-BFGS
 seed: 0
 dlon: paper3
 sim:
@@ -34,23 +34,26 @@ composite:                   # eval-composite (Table II)
   terminal_reduce: max       # worst free terminal per step, then max over the horizon
   ls_rcond: 1.0e-3           # minimum-norm least squares (ls_lam: 0)
   ls_lam: 0.0
-maps:                        # fit-maps (Table I rows 1-3): budget for ~20 min on one core
-  solver: adamw
-  n_trials: 20               # Optuna trials per network (ĥ and Ĥ)
+maps:                        # fit-maps (Table I rows 1-3): full-batch L-BFGS, docs/methods.md#output-maps
+  solver: lbfgs
+  train_stride: 10           # every 10th sample of each training trajectory (3 Hz)
+  lbfgs_iters: 20            # L-BFGS iterations per epoch
+  lbfgs_history: 20
+  n_trials: 8                # Optuna trials per network (ĥ and Ĥ)
   timeout_s: 1380            # wall-time guard for the whole stage (23 min); trials normally bind
-  max_epochs: 150
-  patience: 20               # early stopping on the validation loss
-  lr_patience: 8             # halve the learning rate after 8 epochs without improvement
-  n_startup_trials: 8        # random trials before TPE
-  pruner_startup_trials: 4   # median pruner: complete trials before it prunes
-  pruner_warmup_epochs: 10
+  max_epochs: 50             # <= 1000 L-BFGS iterations per trial
+  patience: 8                # early stopping on the validation loss
+  lr_patience: 8             # (AdamW only)
+  n_startup_trials: 4        # random trials before TPE
+  pruner_startup_trials: 2   # median pruner: complete trials before it prunes
+  pruner_warmup_epochs: 5
   search:
     n_layers: [1, 4]
     width: [16, 128]
     activations: [tanh, silu]
-    lr: [1.0e-3, 2.0e-2]
-    weight_decay: [1.0e-8, 1.0e-3]
-    batch_sizes: [256, 512, 1024]
+    lr: [1.0e-3, 2.0e-2]             # (AdamW only)
+    weight_decay: [1.0e-8, 1.0e-3]   # (AdamW only)
+    batch_sizes: [256, 512, 1024]    # (AdamW only)
   jobs: 1
 sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   degree: 2                  # polynomial library on [y, u]
