@@ -11,7 +11,7 @@
    wall seconds, and the least-squares line cost = a + b * trials with its R^2.
 4. The whole paper-study fit: with --full, `fit_maps` with the paper study's budget in a
    temporary folder; otherwise the wall time recorded by the last real run in
-   data/paper/maps/metrics.json, if there is one.
+   data/STUDY/maps/metrics.json, if there is one.
 
 --study names the study whose maps section parts 2-4 use (default paper, AdamW; paper_lbfgs is
 the L-BFGS one). Run:
@@ -128,7 +128,7 @@ def main() -> None:
                     "median_trial_s": {k: float(np.median(r.trial_seconds))
                                        for k, r in res.tuning.items()}}
     else:
-        path = ROOT / "data" / "paper" / "maps" / "metrics.json"
+        path = ROOT / "data" / args.study / "maps" / "metrics.json"
         if path.exists():
             m = json.loads(path.read_text())
             # wall_time_s is the last invocation's (a resumed run's is short); the trials'
