@@ -57,6 +57,7 @@ from dlonid.config.install import (
     ObstacleConfig,
     ProblemConfig,
     ReceptacleConfig,
+    StallConfig,
     WorkspaceConfig,
 )
 from dlonid.config.loading import load_model, read_yaml, set_dotted
@@ -81,8 +82,9 @@ __all__ = [
     "GammaValue", "InstallConfig", "InstallModel", "Jobs", "Junction", "MapsConfig",
     "MapsSearchSpace", "MpcConfig", "NoiseConfig", "NonNegFloat", "ObstacleConfig", "PosFloat",
     "PosRange", "Pose", "ProblemConfig", "ReceptacleConfig", "SafeName", "SimConfig",
-    "SindyConfig", "StDloCheckConfig", "Stabiliser", "Strict", "Study", "StudyConfig",
-    "Terminal", "WorkspaceConfig", "config_sha256", "configs_dir", "is_path", "load_dlon",
+    "SindyConfig", "StallConfig", "StDloCheckConfig", "Stabiliser", "Strict", "Study",
+    "StudyConfig", "Terminal", "WorkspaceConfig", "config_sha256", "configs_dir", "is_path",
+    "load_dlon",
     "load_model", "load_problem_config", "load_study", "problem_file", "read_yaml",
     "resolve_config_path",
     "set_dotted", "shipped_configs",

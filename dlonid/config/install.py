@@ -17,6 +17,7 @@ from dlonid.config.base import (
     Strict,
 )
 from dlonid.config.collect import NoiseConfig
+from dlonid.errors import ConfigError
 
 
 class WorkspaceConfig(Strict):
@@ -145,6 +146,36 @@ class MpcConfig(Strict):
         return self
 
 
+def _registered_planner(name: str) -> str:
+    from dlonid.control.planners import get  # the registry lists them
+
+    try:
+        get(name)
+    except ConfigError as exc:  # as a ValueError pydantic names the file and the field
+        raise ValueError(str(exc)) from None
+    return name
+
+
+#: A planner of the registry (dlonid/control/planners.py).
+PlannerName = Annotated[str, AfterValidator(_registered_planner)]
+
+
+class StallConfig(Strict):
+    """Stall detection (docs/methods.md#planners): over the last ``window_s`` the held terminal
+    followed less than ``ratio`` of a commanded translation of at least ``min_command_m``."""
+
+    window_s: PosFloat = Field(2.0, description="window of the comparison, s")
+    ratio: Annotated[float, Field(gt=0, lt=1)] = Field(
+        0.25, description="a stall: the held terminal moved less than this fraction of the "
+        "commanded translation along its direction")
+    min_command_m: PosFloat = Field(0.03, description="commanded translations over the window "
+                                    "shorter than this are never a stall (the slow approach "
+                                    "near the goal), m")
+    same_state_m: PosFloat = Field(0.01, description="stall_aware planner: a start state is "
+                                   "the same as a failed TM's when the mated set is and no "
+                                   "terminal is farther than this (planar) from where it was, m")
+
+
 class InstallConfig(Strict):
     """`dlonid run-install`: Install-DLON (paper Algorithm 1) in simulation
     (docs/methods.md#install-dlon, Table
@@ -166,6 +197,13 @@ class InstallConfig(Strict):
     eps_g: PosFloat = Field(2.5e-5, description="goal tolerance on d_beta, m^2")
     N_bar: Annotated[int, Field(ge=1)] = Field(1800, description="max control steps of one TM")
     max_tms: Annotated[int, Field(ge=1)] = Field(12, description="max TMs of one run")
+    planner: PlannerName = Field(
+        "paper", description="how the next terminal is chosen (dlonid/control/planners.py): "
+        "paper: the paper's SELECT, stateless, a stalled TM runs to N_bar; stall_aware: ours, "
+        "a stalled TM ends early and a (terminal, start state) that failed is not tried again "
+        "(docs/methods.md#planners)")
+    stall: StallConfig = Field(StallConfig(), description="stall detection (both planners "
+                               "log it as an event; stall_aware also ends the TM)")
     gamma: Annotated[float, Field(gt=0, le=1)] = Field(
         0.99, description="alpha discount per control step of the composite model (why not "
         "faster: docs/methods.md#install-dlon)")

@@ -1,7 +1,8 @@
 """Install-DLON (paper Algorithm 1) in closed loop with the simulator
 (docs/methods.md#install-dlon, Table III).
 
-Verbatim: observe; SELECT a terminal (none -> stop); grasp it; reset alpha and the LS buffers;
+Verbatim: observe; SELECT a terminal (none -> stop; the planner ``install.planner``, paper by
+default, :mod:`dlonid.control.planners`); grasp it; reset alpha and the LS buffers;
 control at F_c with the TM-MPC until d_beta(rho_h, rho_h,g) < eps_g (mate) or N_bar steps (give
 up this TM); release; repeat. After a release nothing holds the DLON (gravity off, the medium's
 drag damps it): the loop waits, reading only measurements, until no terminal moves more than
@@ -11,8 +12,14 @@ The controller reads only measured terminal poses (``DlonSim.observe``), never t
 state. The LS buffers get ydot_{k-1} = (y_k - y_{k-1}) / dt, a backward difference of measured
 outputs, paired with the input u_{k-1} applied over that period.
 
-A run that cannot finish (no graspable terminal left, or the TM limit ``max_tms`` reached) ends
-cleanly with ``finished = False`` and its reason. Terminals without a receptacle are not
+Every TM is watched by a stall detector (:mod:`dlonid.control.stall`: the held terminal not
+following the commanded translation); a stall is a ``stall`` event, and a planner with
+``stop_on_stall`` (stall_aware) ends the TM there instead of running to N_bar. The planner is
+told how each TM ended (mate, give_up, stall) and from which measured state it started.
+
+A run that cannot finish (no graspable terminal left, the planner's verdict "infeasible
+order", or the TM limit ``max_tms`` reached) ends cleanly with ``finished = False``, its reason
+and its ``verdict``. Terminals without a receptacle are not
 installed and never selected.
 
 Table III's columns: c(y) "between TMs" is sampled at every SELECT (the initial state and after
@@ -26,22 +33,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from dlonid.config import DlonConfig, InstallConfig, ProblemConfig, SimConfig
-from dlonid.control.constraints import (
-    Clearance,
-    cable_lengths,
-    d_beta,
-    free_mask,
-    terminal_clearance,
-    workspace_excess,
-)
+from dlonid.control import planners
+from dlonid.control.constraints import Clearance, cable_lengths, d_beta
 from dlonid.control.mpc import TmMpc
-from dlonid.control.select import select
+from dlonid.control.recording import Event, InstallRun, Recorder
+from dlonid.control.stall import StallDetector
 from dlonid.errors import ConfigError, SimulationError
 from dlonid.interrupts import raise_if_interrupted
 from dlonid.models import registry
@@ -51,144 +52,6 @@ from dlonid.sim.scene import problem_scene
 from dlonid.sim.simulator import DlonSim
 
 PHASE_IDLE, PHASE_CONTROL = 0, 1
-
-
-@dataclass
-class Event:
-    """Something that happened at control sample ``k`` (time ``t``, s)."""
-
-    k: int
-    t: float
-    kind: str  # select, grasp, mate, give_up, release, settled, fallback, stop
-    terminal: int
-    detail: str = ""
-
-
-@dataclass
-class InstallRun:
-    """One Install-DLON run: the recording at F_c and its summary.
-
-    Arrays have one row per control sample (n samples):
-
-    t (n,) s; y (n, n_t, 3) measured poses; u (n, 3) input applied after the sample (0 when
-    nothing is held); held (n,) held terminal or -1; tm (n,) TM index or -1; phase (n,) 0 idle /
-    settling, 1 control; alpha (n,) the model's ``alpha_``, weight of B_rb (NaN idle); c (n,)
-    c(y) over free terminals (-inf when none is free); c_terminal (n, n_t) max_o c_{t,o} per
-    terminal (the held terminal's own receptacle excluded; NaN when mated); ws_excess (n, n_t)
-    distance outside W (<= 0 inside); solve_ms (n,) MPC wall time (NaN without a solve);
-    solve_ok (n,) bool; base_pose (n, 3) junction pose and q (n, n_joints) joint angles, rad:
-    the simulator's state, recorded only so the report can draw the cable (the controller never
-    reads it).
-    """
-
-    problem: str
-    model: str
-    n_terminals: int
-    t: np.ndarray
-    y: np.ndarray
-    u: np.ndarray
-    held: np.ndarray
-    tm: np.ndarray
-    phase: np.ndarray
-    alpha: np.ndarray
-    c: np.ndarray
-    c_terminal: np.ndarray
-    ws_excess: np.ndarray
-    solve_ms: np.ndarray
-    solve_ok: np.ndarray
-    base_pose: np.ndarray
-    q: np.ndarray
-    between_k: np.ndarray
-    between_c: np.ndarray
-    events: list[Event]
-    finished: bool
-    reason: str
-    n_tms: int
-    mated: tuple[int, ...]
-    solver_failures: int
-    goals: dict[int, tuple[float, float, float]]
-    wall_s: float = 0.0
-
-    def metrics(self) -> dict:
-        """Table III's numbers for this run (docs/formats.md#install keys, plus a few more)."""
-        finite = self.c[np.isfinite(self.c)]
-        solves = self.solve_ms[np.isfinite(self.solve_ms)]
-        held_c = [self.c_terminal[i, h] for i, h in enumerate(self.held) if h >= 0]
-
-        def num(v: float | None) -> float | None:
-            return None if v is None or not np.isfinite(v) else round(float(v), 6)
-
-        bc = self.between_c[np.isfinite(self.between_c)]
-        return {
-            "finished": bool(self.finished), "reason": self.reason,
-            "max_c_between": num(bc.max()) if bc.size else None,
-            "final_c": num(bc[-1]) if bc.size else None,
-            "max_c_all": num(finite.max()) if finite.size else None,
-            "n_tms": int(self.n_tms), "n_mated": len(self.mated),
-            "time_s": num(self.t[-1]),
-            "solve_ms_median": num(np.median(solves)) if solves.size else None,
-            "solve_ms_p95": num(np.percentile(solves, 95)) if solves.size else None,
-            "solve_ms_max": num(solves.max()) if solves.size else None,
-            "n_solves": int(solves.size),
-            "solver_failures": int(self.solver_failures),
-            "max_c_held": num(max(held_c)) if held_c else None,
-            "max_ws_excess": num(np.nanmax(self.ws_excess)),
-            "max_release_drift_m": num(self.release_drift().max(initial=0.0)),
-            "wall_s": round(self.wall_s, 2),
-        }
-
-    def release_drift(self) -> np.ndarray:
-        """(n_releases,) how far the free terminals moved, m (the largest of them), between
-        each release and the end of the settling after it: the cable relaxing on its own,
-        which no model of ydot = B(y) u predicts."""
-        out, start = [], None
-        for e in self.events:
-            if e.kind == "release":
-                start = e.k
-            elif e.kind == "settled" and start is not None:
-                free = ~np.isnan(self.c_terminal[e.k])  # mated terminals are NaN
-                d = np.hypot(*(self.y[e.k, :, :2] - self.y[start, :, :2]).T)[free]
-                out.append(float(d.max(initial=0.0)))
-                start = None
-        return np.array(out)
-
-
-@dataclass
-class _Recorder:
-    n_t: int
-    rows: dict = field(default_factory=lambda: {k: [] for k in (
-        "t", "y", "u", "held", "tm", "phase", "alpha", "c", "c_terminal", "ws_excess",
-        "solve_ms", "solve_ok", "base_pose", "q")})
-
-    def add(self, t: float, y: np.ndarray, geom: Clearance, held: int | None, mated: set,
-            tm: int, phase: int, shape: tuple[np.ndarray, np.ndarray],
-            alpha: float = np.nan) -> int:
-        ct = terminal_clearance(geom, y, held)
-        free = free_mask(self.n_t, held, mated)
-        c = float(ct[free].max()) if free.any() else -np.inf  # c(y), as c_value computes it
-        ct[list(mated)] = np.nan
-        r = self.rows
-        r["t"].append(t)
-        r["y"].append(y.copy())
-        r["u"].append(np.zeros(3))
-        r["held"].append(-1 if held is None else held)
-        r["tm"].append(tm)
-        r["phase"].append(phase)
-        r["alpha"].append(alpha)
-        r["c"].append(c)
-        r["c_terminal"].append(ct)
-        r["ws_excess"].append(workspace_excess(geom, y))
-        r["solve_ms"].append(np.nan)
-        r["solve_ok"].append(True)
-        r["base_pose"].append(shape[0])
-        r["q"].append(shape[1])
-        return len(r["t"]) - 1
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        out = {k: np.asarray(v) for k, v in self.rows.items()}
-        out["y"] = out["y"].reshape(-1, self.n_t, 3)
-        out["u"] = out["u"].reshape(-1, 3)
-        return out
 
 
 def make_model(name: str, n_terminals: int, held: int, cfg: InstallConfig, N_e: int,
@@ -266,10 +129,15 @@ class _Loop:
         self.mpc = TmMpc(self.geom, self.dyn, self.dt, cfg.mpc,
                          cable=cable_lengths(self.model), anchors=self.goals, **mpc_overrides)
         self.sim = DlonSim(self.model, sim_cfg, self.scene)
+        self.planner = planners.get(cfg.planner).build(cfg.stall)
+        self.planner.reset(self.geom, self.candidates)
+        st = cfg.stall
+        self.stall = StallDetector(max(1, round(st.window_s * cfg.control_rate_hz)), self.dt,
+                                   st.ratio, st.min_command_m)
         self.rng = np.random.default_rng(seed)
         self.progress = progress
         self.next_report = 1.0
-        self.rec = _Recorder(self.n_t)
+        self.rec = Recorder(self.n_t)
         self.events: list[Event] = []
         self.between_k: list[int] = []
         self.between_c: list[float] = []
@@ -297,7 +165,7 @@ class _Loop:
     # ------------------------------------------------------------------ Algorithm 1
     def run(self) -> InstallRun:
         wall0 = time.perf_counter()
-        finished, reason = False, ""
+        finished, reason, verdict = False, "", ""
         with self.sim:
             self.sim.reset(base_pose=np.array(self.problem.initial_pose))
             try:
@@ -306,24 +174,32 @@ class _Loop:
                 while True:
                     if all(t in self.mated for t in self.candidates):
                         finished, reason = True, "installed"
+                        verdict = reason
                         break
                     self.between_k.append(self.k)
                     # c(y) of the sample just recorded (nothing held, the same mated set)
                     self.between_c.append(self.rec.rows["c"][self.k])
-                    t_h = select(self.geom, y, self.mated, self.candidates)
-                    if t_h is None:
-                        reason = "no graspable terminal left"
+                    choice = self.planner.choose(y, self.mated)
+                    for t, why in choice.skipped:
+                        self.event("skip", t, why)
+                    if choice.terminal is None:
+                        reason = choice.verdict
+                        verdict = reason.split(":", 1)[0]
                         self.event("stop", detail=reason)
                         break
                     if self.n_tms >= self.cfg.max_tms:
                         reason = f"TM limit ({self.cfg.max_tms}) reached"
+                        verdict = "TM limit"
                         self.event("stop", detail=reason)
                         break
-                    self.event("select", t_h)
-                    y = self.terminal_manipulation(t_h, y)
+                    self.event("select", choice.terminal)
+                    y0, mated0 = y, sorted(self.mated)
+                    y, outcome = self.terminal_manipulation(choice.terminal, y)
+                    self.planner.tm_ended(choice.terminal, y0, mated0, outcome)
                     y = self.settle(y)
             except SimulationError as exc:  # a failed simulation ends this run, not the study
                 reason = f"simulation failed: {exc}"
+                verdict = "simulation failed"
                 self.event("stop", detail=reason)
         # A run that saw a signal is not a result, whatever caught it on the way.
         raise_if_interrupted()
@@ -334,10 +210,12 @@ class _Loop:
             events=self.events, finished=finished, reason=reason, n_tms=self.n_tms,
             mated=tuple(sorted(self.mated)), solver_failures=self.mpc.failures_,
             goals={t: (float(g[0]), float(g[1]), float(g[2])) for t, g in self.goals.items()},
-            wall_s=time.perf_counter() - wall0)
+            wall_s=time.perf_counter() - wall0, planner=self.cfg.planner, verdict=verdict)
 
-    def terminal_manipulation(self, t_h: int, y: np.ndarray) -> np.ndarray:
-        """Grasp t_h, control it to its goal (mate) or for N_bar steps (give up), release."""
+    def terminal_manipulation(self, t_h: int, y: np.ndarray) -> tuple[np.ndarray, str]:
+        """Grasp t_h, control it to its goal (mate), for N_bar steps (give up) or, with a
+        planner that stops on a stall, until it stalls; release. Returns the last measured
+        poses and how the TM ended (mate, give_up, stall)."""
         cfg, rec, sim = self.cfg, self.rec, self.sim
         tm, goal = self.n_tms, self.goals[t_h]
         self.n_tms += 1
@@ -346,10 +224,13 @@ class _Loop:
         self.dyn.reset(held=t_h, mated=sorted(self.mated))  # alpha_0 = 1, empty LS buffers
         self.mpc.start(goal)
         y_prev, u_prev = y, np.zeros(3)
+        self.stall.reset(y[t_h])
+        outcome, check, stalled = "give_up", None, False
         for step in range(cfg.N_bar + 1):
             if step > 0:  # a model that does not learn online ignores the sample
                 # ydot_{k-1} from measured outputs only, paired with the input applied then.
                 self.dyn.update(((y - y_prev) / self.dt).ravel(), u_prev, y_prev.ravel())
+                check = self.stall.update(u_prev, y[t_h])
             for key, v in (("alpha", self.dyn.alpha_), ("phase", PHASE_CONTROL), ("held", t_h),
                            ("tm", tm)):
                 rec.rows[key][self.k] = v
@@ -357,7 +238,17 @@ class _Loop:
                 sim.mate(t_h, goal)
                 self.mated.add(t_h)
                 self.event("mate", t_h)
+                outcome = "mate"
                 break
+            if check is not None and not stalled:  # logged once per TM
+                stalled = True
+                stop = self.planner.stop_on_stall
+                self.event("stall", t_h, check.describe() + (
+                    f" over {cfg.stall.window_s:g} s; TM ended" if stop else
+                    f" over {cfg.stall.window_s:g} s; the TM goes on (planner {cfg.planner})"))
+                if stop:
+                    outcome = "stall"
+                    break
             if step == cfg.N_bar:
                 self.event("give_up", t_h, f"goal not reached in N_bar = {cfg.N_bar} steps")
                 break
@@ -373,7 +264,7 @@ class _Loop:
             self.k = self.record(y, t_h, tm, PHASE_CONTROL)
         sim.release()
         self.event("release", t_h)
-        return y
+        return y, outcome
 
     def settle(self, y: np.ndarray) -> np.ndarray:
         """Nothing held: wait, on measurements only, until no terminal moves more than
@@ -390,3 +281,6 @@ class _Loop:
                 break
         self.event("settled", detail=f"{waited:.2f} s")
         return y
+
+
+__all__ = ["Event", "InstallRun", "install_dlon", "make_model"]

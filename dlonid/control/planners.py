@@ -1,0 +1,120 @@
+"""The planner registry: how Install-DLON chooses the next terminal to hold, and what it does
+with a TM that failed (docs/methods.md#planners).
+
+A planner is one module that calls :func:`register` with a :class:`PlannerSpec` (its name, a
+one-line description and a factory of fresh :class:`Planner` objects); the module's path is
+one line of :data:`PLANNER_MODULES`. ``install.planner`` is validated against :func:`names`.
+
+The install loop talks to a planner through three calls, in the estimator style of the rest of
+the package (parameters in the constructor, state set by ``reset`` and ending in ``_``):
+
+- ``reset(geom, candidates)`` before a run;
+- ``choose(y, mated)`` at every SELECT: a :class:`Choice` (a terminal, or none with the verdict
+  that ends the run; terminals passed over are listed with why, the loop logs them as ``skip``
+  events);
+- ``tm_ended(terminal, y_start, mated, outcome)`` after each TM (``mate``, ``give_up`` or
+  ``stall``), with the measured poses ``y_start`` the TM started from.
+
+``stop_on_stall`` says whether the loop ends a TM when the stall detector fires
+(:mod:`dlonid.control.stall`); the paper's planner lets it run to N_bar, as Algorithm 1 does.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from dlonid.control.constraints import Clearance
+from dlonid.errors import ConfigError
+
+#: The modules that register the shipped planners. Adding a planner: write its module (it calls
+#: :func:`register`) and add its path here.
+PLANNER_MODULES: tuple[str, ...] = (
+    "dlonid.control.select",
+    "dlonid.control.stall_aware",
+)
+
+#: What a TM can end in (the loop's ``tm_ended`` outcomes).
+OUTCOMES = ("mate", "give_up", "stall")
+
+
+@dataclass(frozen=True)
+class Choice:
+    """A planner's answer at a SELECT.
+
+    Attributes
+    ----------
+    terminal : the terminal to grasp, or None: the run ends.
+    verdict : when ``terminal`` is None, why (it becomes the run's ``reason``).
+    skipped : (terminal, why) of graspable terminals passed over (``skip`` events).
+    """
+
+    terminal: int | None
+    verdict: str = ""
+    skipped: tuple[tuple[int, str], ...] = ()
+
+
+class Planner(Protocol):
+    """What the install loop calls (see the module docstring)."""
+
+    stop_on_stall: bool
+
+    def reset(self, geom: Clearance, candidates: Iterable[int]) -> None: ...
+
+    def choose(self, y: np.ndarray, mated: Iterable[int]) -> Choice: ...
+
+    def tm_ended(self, terminal: int, y_start: np.ndarray, mated: Iterable[int],
+                 outcome: str) -> None: ...
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """One registered planner: ``build(stall_cfg)`` returns a fresh planner (no I/O); it gets
+    the ``install.stall`` section (thresholds it may use to compare start states)."""
+
+    name: str
+    build: Callable[..., Planner]
+    description: str = ""
+
+
+_REGISTRY: dict[str, PlannerSpec] = {}
+
+
+def register(spec: PlannerSpec) -> PlannerSpec:
+    """Add ``spec`` (a planner module calls this once, at import); returns it.
+
+    Raises
+    ------
+    ValueError : another planner of that name is registered.
+    """
+    if spec.name in _REGISTRY and _REGISTRY[spec.name] is not spec:
+        raise ValueError(f"planner {spec.name!r} is already registered")
+    _REGISTRY[spec.name] = spec
+    return spec
+
+
+def _loaded() -> dict[str, PlannerSpec]:
+    for module in PLANNER_MODULES:  # importing a module registers its planner
+        importlib.import_module(module)
+    return dict(_REGISTRY)
+
+
+def names() -> tuple[str, ...]:
+    """The registered planner names, in :data:`PLANNER_MODULES` order."""
+    return tuple(_loaded())
+
+
+def get(name: str) -> PlannerSpec:
+    """The spec of planner ``name``; an unknown name is a ConfigError listing the others."""
+    reg = _loaded()
+    if name not in reg:
+        raise ConfigError(f"unknown planner {name!r}; registered: {', '.join(reg)}")
+    return reg[name]
+
+
+__all__ = ["OUTCOMES", "PLANNER_MODULES", "Choice", "Planner", "PlannerSpec", "get", "names",
+           "register"]
