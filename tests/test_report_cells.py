@@ -254,6 +254,8 @@ def _check_table3(html, rows, m) -> None:
         for key in ("max_c_all", "n_tms", "time_s", "solve_ms_median", "solve_ms_p95",
                     "solver_failures"):
             assert _num_eq(rows[i][key], e[key]), f"table-3.csv {where} {key}"
+        want = [e["planner"], e["verdict"], str(e["n_stalls"]), str(e["n_skips"])]
+        assert [c[0] for c in cells[13:17]] == want, f"{where}: {cells[13:17]} != {want}"
 
 
 def _check_sindy(tables, out: Path, art) -> None:

@@ -134,7 +134,9 @@ def table3(a: Artifacts) -> Table | None:
              Column("TMs", "n_tms"), Column("time to install (s)", "time_s"),
              Column("MPC solve median (ms)", "solve_ms_median"),
              Column("MPC solve p95 (ms)", "solve_ms_p95"),
-             Column("solver failures", "solver_failures")]
+             Column("solver failures", "solver_failures"),
+             Column("planner", "planner"), Column("verdict", "verdict"),
+             Column("stalls", "n_stalls"), Column("skips", "n_skips")]
     rows = []
     for prob, model, r in install_entries(a.install.metrics):
         paper_prob = PAPER_TABLE3.get(prob, {})
@@ -168,12 +170,23 @@ def table3(a: Artifacts) -> Table | None:
                 cell(r.get("solve_ms_median"), lambda v: fixed(v, 1)),
                 cell(r.get("solve_ms_p95"), lambda v: fixed(v, 1)),
                 cell(r.get("solver_failures"), integer)]
+        # the planner's columns (docs/methods.md#planners); runs made before them show "—"
+        verdict = r.get("verdict")
+        row += [text(str(r.get("planner", MISSING)), cls="mono"),
+                Cell(str(verdict) if verdict else MISSING, value=verdict or "",
+                     cls="" if ok or not verdict else "dnf", title=reason),
+                cell(r.get("n_stalls"), integer), cell(r.get("n_skips"), integer)]
         rows.append(row)
     notes = ["c(y) = max over free terminals t and obstacles o of r_t,o − ‖p_t − p_o‖ (m); "
              "positive (red) is a violation. Between TMs: sampled at every SELECT; final: the "
              "last of those. Time to install is simulated time; solve times are wall time of "
              "the TM-MPC on this machine.",
-             "Paper '—': a problem or model the paper did not run."]
+             "Paper '—': a problem or model the paper did not run.",
+             "Planner: paper is the paper's SELECT (Algorithm 1, stateless); stall_aware ends "
+             "a TM whose held terminal stops following the command (a stall) and does not "
+             "retry a terminal that failed from the same state; verdict 'infeasible order': "
+             "every graspable terminal failed from the state the run ended in "
+             "(docs/methods.md#planners)."]
     return Table("table-3", "Table III. Simulation problem constraint c(y) satisfaction", cols,
                  rows, notes)
 

@@ -1,0 +1,140 @@
+"""Planners (docs/methods.md#planners): the paper's SELECT unchanged, stall detection on a real
+run, the stall_aware planner's memory of failed (terminal, start state) pairs and its
+"infeasible order" verdict."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dlonid.config import InstallConfig, SimConfig, StallConfig
+from dlonid.control import planners
+from dlonid.control.constraints import Clearance
+from dlonid.control.install import install_dlon
+from dlonid.control.run import load_problem
+from dlonid.control.stall import StallDetector
+from dlonid.errors import ConfigError
+from dlonid.sim.model import sim_model, terminal_poses
+from dlonid.sim.scene import problem_scene
+
+from .conftest import ROOT
+
+PROBLEMS = ROOT / "dlonid" / "configs" / "problems"
+
+
+def _run(name: str, model: str = "rigid", **cfg):
+    problem, dlon, _ = load_problem(str(PROBLEMS / f"{name}.yaml"))
+    return install_dlon(problem, dlon, SimConfig(), InstallConfig(**cfg), model)
+
+
+def _kinds(run) -> list[tuple[str, int]]:
+    return [(e.kind, e.terminal) for e in run.events if e.kind not in ("grasp", "release",
+                                                                         "settled")]
+
+
+def test_the_paper_planner_gives_mains_table3_on_the_smoke_problem():
+    # Recorded on main at dbfd9ca (before planners existed) with the smoke study's install
+    # settings: `dlonid run-install --study smoke`, tiny.rigid (docs/notes/2026-12-15-planner.md).
+    m = _run("tiny", N_bar=600, max_tms=6).metrics()
+    got = {k: m[k] for k in ("finished", "max_c_between", "final_c", "max_c_all", "n_tms",
+                             "n_mated", "time_s", "n_solves", "max_release_drift_m")}
+    assert got == {"finished": True, "max_c_between": -0.077298, "final_c": -0.266715,
+                   "max_c_all": -0.076656, "n_tms": 3, "n_mated": 3, "time_s": 18.633333,
+                   "n_solves": m["n_solves"], "max_release_drift_m": m["max_release_drift_m"]}
+    assert m["planner"] == "paper" and m["n_stalls"] == 0 and m["n_skips"] == 0
+    assert m["verdict"] == "installed"
+
+
+def test_a_stall_ends_the_tm_and_another_terminal_is_taken():
+    run = _run("paper3_blocked", planner="stall_aware", N_bar=300, max_tms=2)
+    kinds = _kinds(run)
+    # terminal 2 (next to the obstacle) is SELECT's first choice and stalls; it is not taken
+    # again from the state its own TM left, terminal 1 is
+    assert kinds[:4] == [("select", 2), ("stall", 2), ("skip", 2), ("select", 1)], kinds
+    stall = next(e for e in run.events if e.kind == "stall")
+    assert stall.t < 4.0 and "TM ended" in stall.detail  # not N_bar = 10 s
+    held2 = run.y[(run.held == 2), 2, :2]
+    assert np.hypot(*(held2[-1] - held2[0])) < 0.06  # it had really stopped short
+    m = run.metrics()
+    assert m["n_stalls"] == 1 and m["n_skips"] == 1 and m["planner"] == "stall_aware"
+
+
+def test_the_paper_planner_logs_a_stall_but_runs_the_tm_to_n_bar():
+    run = _run("paper3_blocked", N_bar=150, max_tms=1)
+    kinds = _kinds(run)
+    assert kinds == [("select", 2), ("stall", 2), ("give_up", 2), ("stop", -1)], kinds
+    assert "the TM goes on" in next(e for e in run.events if e.kind == "stall").detail
+    assert run.metrics()["verdict"] == "TM limit"
+
+
+def test_every_terminal_failing_from_one_state_is_an_infeasible_order_verdict():
+    # 5 steps per TM: none reaches its goal; each moves the cable by about 13 mm (measured),
+    # within a same_state_m of 5 cm
+    run = _run("tiny", planner="stall_aware", N_bar=5, max_tms=12,
+               stall=StallConfig(same_state_m=0.05))
+    m = run.metrics()
+    assert not run.finished and m["verdict"] == "infeasible order", run.reason
+    assert run.reason.startswith("infeasible order: every graspable terminal (")
+    # skips: 1 at the second choice, 2 at the third, all 3 at the last
+    assert m["n_tms"] == 3 and m["n_give_ups"] == 3 and m["n_skips"] == 1 + 2 + 3
+    selected = [e.terminal for e in run.events if e.kind == "select"]
+    assert sorted(selected) == [0, 1, 2]  # each tried once, none twice
+    # the paper's planner repeats them until the TM limit instead
+    paper = _run("tiny", N_bar=5, max_tms=4).metrics()
+    assert paper["n_tms"] == 4 and paper["verdict"] == "TM limit"
+
+
+@pytest.fixture(scope="module")
+def blocked():
+    problem, dlon, _ = load_problem(str(PROBLEMS / "paper3_blocked.yaml"))
+    model = sim_model(dlon)
+    geom = Clearance.from_scene(problem_scene(problem), problem.r_t, problem.r_eps)
+    y0 = terminal_poses(model, np.array(problem.initial_pose), model.rest_q)
+    return geom, y0
+
+
+def test_the_stall_aware_planner_does_not_repeat_a_failed_pair(blocked):
+    geom, y0 = blocked
+    p = planners.get("stall_aware").build(StallConfig(same_state_m=0.01))
+    p.reset(geom, [0, 1, 2])
+    paper = planners.get("paper").build(StallConfig())
+    paper.reset(geom, [0, 1, 2])
+    first = p.choose(y0, ())
+    assert first.terminal == paper.choose(y0, ()).terminal == 2 and not first.skipped
+    p.tm_ended(2, y0, (), "stall")
+    moved = y0.copy()
+    moved[:, 0] += 0.03  # its own TM pushed the cable 3 cm: still the state it failed from
+    again = p.choose(moved, ())
+    assert again.terminal != 2 and again.skipped[0][0] == 2
+    assert paper.choose(y0, ()).terminal == 2  # stateless: the same choice again
+    p.tm_ended(again.terminal, moved, (), "give_up")
+    # another terminal has been manipulated since: terminal 2 is tried again once the state
+    # is a new one, but not from (close to) where it failed
+    third = ({0, 1, 2} - {2, again.terminal}).pop()
+    assert p.choose(y0 + [0.005, 0.0, 0.0], ()).terminal == third
+    far = y0.copy()
+    far[:, 0] -= 0.05
+    assert p.choose(far, ()).terminal == 2
+    assert p.choose(y0, (1,)).terminal == 2  # another mated set is another state
+
+
+def test_the_stall_detector_compares_the_motion_with_the_command():
+    d = StallDetector(window=10, dt=0.1, ratio=0.25, min_command_m=0.03)
+    d.reset(np.zeros(2))
+    u = np.array([0.05, 0.0, 0.0])
+    checks = [d.update(u, np.array([0.005 * (k + 1), 0.0])) for k in range(10)]
+    assert all(c is None for c in checks)  # followed: 50 mm of 50 mm
+    d.reset(np.zeros(2))
+    checks = [d.update(u, np.array([0.001 * (k + 1), 0.0])) for k in range(10)]
+    assert checks[-1] is not None and checks[:-1] == [None] * 9  # a full window first
+    assert checks[-1].commanded_m == pytest.approx(0.05) and checks[-1].followed_m < 0.0125
+    d.reset(np.zeros(2))
+    slow = [d.update(u / 10, np.zeros(2)) for _ in range(10)]
+    assert slow == [None] * 10  # 5 mm commanded: the approach near the goal, never a stall
+
+
+def test_an_unknown_planner_is_refused_naming_the_registered_ones():
+    with pytest.raises(ValueError, match="unknown planner 'greedy'.*paper, stall_aware"):
+        InstallConfig(planner="greedy")
+    with pytest.raises(ConfigError, match="registered: paper, stall_aware"):
+        planners.get("greedy")
