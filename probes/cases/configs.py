@@ -40,6 +40,9 @@ STUDY_VALUES = [
     ("splits-sum", "collect.splits", [0.5, 0.5, 0.5], "splits"),
     ("ulow-gt-uhigh", "collect.u_low", [0.1, 0.1, 0.1], "u_low"),
     ("empty-models", "install.models", [], "models"),
+    ("unknown-planner", "install.planner", "greedy", "planner"),
+    ("stall-ratio", "install.stall.ratio", 1.5, "ratio"),
+    ("unknown-stall", "install.stall.window", 2, "window"),
     ("name-empty", "name", "", "name"),
     ("dlon-empty", "dlon", "", "dlon"),
 ]
