@@ -14,6 +14,8 @@ from dlonid.control.install import install_dlon
 from dlonid.control.run import load_problem
 from dlonid.control.stall import StallDetector
 from dlonid.errors import ConfigError
+from dlonid.report import tables as T
+from dlonid.report.artifacts import Artifacts, InstallArtifacts
 from dlonid.sim.model import sim_model, terminal_poses
 from dlonid.sim.scene import problem_scene
 
@@ -67,11 +69,16 @@ def test_the_paper_planner_logs_a_stall_but_runs_the_tm_to_n_bar():
     assert run.metrics()["verdict"] == "TM limit"
 
 
-def test_every_terminal_failing_from_one_state_is_an_infeasible_order_verdict():
+@pytest.fixture(scope="module")
+def infeasible():
     # 5 steps per TM: none reaches its goal; each moves the cable by about 13 mm (measured),
     # within a same_state_m of 5 cm
-    run = _run("tiny", planner="stall_aware", N_bar=5, max_tms=12,
-               stall=StallConfig(same_state_m=0.05))
+    return _run("tiny", planner="stall_aware", N_bar=5, max_tms=12,
+                stall=StallConfig(same_state_m=0.05))
+
+
+def test_every_terminal_failing_from_one_state_is_an_infeasible_order_verdict(infeasible):
+    run = infeasible
     m = run.metrics()
     assert not run.finished and m["verdict"] == "infeasible order", run.reason
     assert run.reason.startswith("infeasible order: every graspable terminal (")
@@ -82,6 +89,21 @@ def test_every_terminal_failing_from_one_state_is_an_infeasible_order_verdict():
     # the paper's planner repeats them until the TM limit instead
     paper = _run("tiny", N_bar=5, max_tms=4).metrics()
     assert paper["n_tms"] == 4 and paper["verdict"] == "TM limit"
+
+
+def test_the_report_shows_the_verdict_and_the_planner_columns(infeasible, tmp_path):
+    m = infeasible.metrics()
+    a = Artifacts(tmp_path, None, None, None, None, InstallArtifacts(
+        metrics={"tiny": {"rigid": m}}))
+    table = T.table3(a)
+    head = [c.label for c in table.columns]
+    (row,) = table.rows
+    cells = dict(zip(head, row, strict=True))
+    assert cells["Result"].text == "did not finish"
+    assert cells["verdict"].text == "infeasible order" and "dnf" in cells["verdict"].cls
+    assert cells["verdict"].title.startswith("infeasible order: every graspable terminal")
+    assert cells["planner"].text == "stall_aware"
+    assert (cells["stalls"].text, cells["skips"].text) == ("0", "6")
 
 
 @pytest.fixture(scope="module")
