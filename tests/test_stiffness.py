@@ -20,7 +20,7 @@ from dlonid.stiffness import check_stiff_dlo
 from .conftest import CONFIGS
 
 #: Shipped DLONs that meet the paper's definition (10 s, 2 mm).
-STIFF = ["tree4", "paper3_cal"]
+STIFF = ["tree4", "paper3_cal", "star5"]
 #: Shipped DLONs that settle within 2 mm only in 30 s (relaxation times of about 4 s).
 SLOW = ["paper3", "paper3_cal30"]
 
