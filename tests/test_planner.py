@@ -73,8 +73,9 @@ def test_the_paper_planner_logs_a_stall_but_runs_the_tm_to_n_bar():
 def infeasible():
     # 5 steps per TM: none reaches its goal; each moves the cable by about 13 mm (measured),
     # within a same_state_m of 5 cm
+    # within a same_state_m of 5 cm; one give-up rules a terminal out
     return _run("tiny", planner="stall_aware", N_bar=5, max_tms=12,
-                stall=StallConfig(same_state_m=0.05))
+                stall=StallConfig(same_state_m=0.05, max_give_ups=1))
 
 
 def test_every_terminal_failing_from_one_state_is_an_infeasible_order_verdict(infeasible):
@@ -130,10 +131,15 @@ def test_the_stall_aware_planner_does_not_repeat_a_failed_pair(blocked):
     assert again.terminal != 2 and again.skipped[0][0] == 2
     assert paper.choose(y0, ()).terminal == 2  # stateless: the same choice again
     p.tm_ended(again.terminal, moved, (), "give_up")
-    # another terminal has been manipulated since: terminal 2 is tried again once the state
-    # is a new one, but not from (close to) where it failed
+    # a TM given up (no stall) is tried once more from the same state (max_give_ups = 2) ...
+    near = y0 + [0.005, 0.0, 0.0]  # within same_state_m of where terminal 2 stalled
+    retry = p.choose(near, ())
+    assert retry.terminal == again.terminal and retry.skipped[0][0] == 2
+    p.tm_ended(again.terminal, near, (), "give_up")
+    # ... not a third time; terminal 2 is tried again once the state is a new one (another
+    # terminal has been manipulated since), but not from (close to) where it stalled
     third = ({0, 1, 2} - {2, again.terminal}).pop()
-    assert p.choose(y0 + [0.005, 0.0, 0.0], ()).terminal == third
+    assert p.choose(near, ()).terminal == third
     far = y0.copy()
     far[:, 0] -= 0.05
     assert p.choose(far, ()).terminal == 2

@@ -173,7 +173,11 @@ class StallConfig(Strict):
                                     "near the goal), m")
     same_state_m: PosFloat = Field(0.01, description="stall_aware planner: a start state is "
                                    "the same as a failed TM's when the mated set is and no "
-                                   "terminal is farther than this (planar) from where it was, m")
+                                   "terminal is farther than this (planar) from where it was, or "
+                                   "no other terminal was manipulated since, m")
+    max_give_ups: Annotated[int, Field(ge=1)] = Field(
+        2, description="stall_aware planner: a terminal is passed over after this many TMs "
+        "given up (N_bar steps, no stall) from the same state; one stall suffices")
 
 
 class InstallConfig(Strict):

@@ -4,7 +4,10 @@ same failure twice.
 Every TM that fails (a stall, or N_bar steps without a mate) is remembered as the pair
 (terminal, start state): the measured poses the TM started from and the terminals mated then.
 At the next choice SELECT's order is walked and a terminal is passed over (a ``skip`` event)
-when it failed from the same state: the same mated set, and either no other terminal has been
+when it stalled once, or gave up ``install.stall.max_give_ups`` times, from the same state (a
+TM given up without a stall was still moving: a re-grasp resets the model's alpha and least
+squares, and on ``paper3_blocked`` the composite's second TM of a terminal mated where the first
+had given up). The same state is: the same mated set, and either no other terminal has been
 manipulated since that failure (the cable has only relaxed, pushed back and forth by the
 failed terminal's own TMs) or no terminal is more than ``install.stall.same_state_m`` (planar)
 from where it was. The cable relaxes back after a failed TM, so without this memory the
@@ -52,30 +55,39 @@ class StallAwarePlanner:
     Parameters
     ----------
     stall : the ``install.stall`` section; its ``same_state_m`` (m) is how far (planar) any
-        terminal may be from a failure's start for the state to count as the same.
+        terminal may be from a failure's start for the state to count as the same, and
+        ``max_give_ups`` how many give-ups from one state rule a terminal out.
     """
 
     stop_on_stall = True
 
     def __init__(self, stall: Any) -> None:
         self.same_state_m = float(stall.same_state_m)
+        self.max_give_ups = int(stall.max_give_ups)
 
     def reset(self, geom: Clearance, candidates: Iterable[int]) -> None:
         self.geom_, self.candidates_ = geom, sorted(candidates)
         self.failures_: list[Failure] = []
         self.history_: list[int] = []  # the terminal of every TM so far
 
+    def same_state(self, f: Failure, y: np.ndarray, mated: frozenset[int]) -> bool:
+        """Whether (y, mated) is the state failure ``f`` started from (module docstring)."""
+        if f.mated != mated:
+            return False
+        untouched = all(t == f.terminal for t in self.history_[f.index + 1:])
+        moved = np.hypot(*(np.asarray(y, float)[:, :2] - f.y_start[:, :2]).T).max()
+        return untouched or bool(moved <= self.same_state_m)
+
     def failed_from(self, terminal: int, y: np.ndarray, mated: frozenset[int]
                     ) -> Failure | None:
-        """The remembered failure of ``terminal`` from a state the same as (y, mated)."""
-        for f in reversed(self.failures_):  # the latest first
-            if f.terminal != terminal or f.mated != mated:
-                continue
-            untouched = all(t == terminal for t in self.history_[f.index + 1:])
-            moved = np.hypot(*(np.asarray(y, float)[:, :2] - f.y_start[:, :2]).T).max()
-            if untouched or moved <= self.same_state_m:
-                return f
-        return None
+        """The latest failure that rules ``terminal`` out from (y, mated): a stall from this
+        state, or the ``max_give_ups``-th give-up from it; None if it may be tried."""
+        same = [f for f in self.failures_ if f.terminal == terminal
+                and self.same_state(f, y, mated)]
+        stalls = [f for f in same if f.outcome == "stall"]
+        if stalls:
+            return stalls[-1]
+        return same[-1] if len(same) >= self.max_give_ups else None
 
     def choose(self, y: np.ndarray, mated: Iterable[int]) -> Choice:
         mated_set = frozenset(mated)
