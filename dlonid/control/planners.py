@@ -24,12 +24,14 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
-import numpy as np
-
-from dlonid.control.constraints import Clearance
 from dlonid.errors import ConfigError
+
+if TYPE_CHECKING:  # annotations only: the config validates names here, importing no geometry
+    import numpy as np
+
+    from dlonid.control.constraints import Clearance
 
 #: The modules that register the shipped planners. Adding a planner: write its module (it calls
 #: :func:`register`) and add its path here.
