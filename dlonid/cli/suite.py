@@ -1,0 +1,83 @@
+"""The suite commands: ``dlonid generate`` (a suite's random cases as config files) and
+``dlonid benchmark`` (Install-DLON on every case and model). Each parses, loads the suite and
+its study, calls one stage function and prints its summary."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import click
+
+from dlonid.cli.app import _check_scheduler, cli, jobs_option
+
+log = logging.getLogger("dlonid")
+
+
+def suite_options(f: Any) -> Any:
+    """``--suite`` and ``--workdir`` of the suite commands."""
+    f = click.option("--workdir", type=click.Path(file_okay=False, path_type=Path),
+                     help="The suite's work directory: cases/ and the runs "
+                     "[default: data/benchmark/<suite name>].")(f)
+    return click.option("--suite", "suite_name", required=True, help="Suite config: a "
+                        "shipped NAME (dlonid/configs/suite/: random50, tiny) or a path.")(f)
+
+
+def executor_options(f: Any) -> Any:
+    """``--executor`` / ``--scheduler`` (dlonid.executor)."""
+    f = click.option("--scheduler", metavar="ADDRESS", callback=_check_scheduler,
+                     help="With --executor dask: the scheduler, tcp://HOST:PORT [default: a "
+                     "local cluster of --jobs workers].")(f)
+    return click.option("--executor", type=click.Choice(["local", "dask"]), default="local",
+                        show_default=True, is_eager=True, help="Where the work runs: local "
+                        "processes, or Dask distributed (needs the dask extra).")(f)
+
+
+def load_suite(ref: str) -> tuple[Any, Any]:
+    """The suite config and its study (``study:`` resolved against the suite's folder)."""
+    from dlonid.config import load_model, load_study, resolve_config_path
+    from dlonid.config.suite import SuiteConfig
+
+    path = resolve_config_path(ref, "suite")
+    suite = load_model(path, SuiteConfig)
+    study = load_study(resolve_config_path(suite.study, "study", base=path.parent))
+    return suite, study
+
+
+def suite_workdir(name: str, workdir: Path | None) -> Path:
+    """``--workdir``, else ``data/benchmark/<suite>``, checked to hold outputs."""
+    from dlonid.paths import check_output_dir, safe_child
+
+    wd = workdir if workdir is not None else safe_child(Path("data") / "benchmark", name)
+    return check_output_dir(wd)
+
+
+def _common(ctx: click.Context, suite_name: str, workdir: Path | None) -> dict[str, Any]:
+    return {"quiet": ctx.obj["quiet"], "study_arg": None, "workdir_arg": workdir}
+
+
+@cli.command()
+@suite_options
+@jobs_option
+@executor_options
+@click.pass_context
+def generate(ctx: click.Context, suite_name: str, workdir: Path | None, jobs: int | None,
+             executor: str, scheduler: str | None) -> None:
+    """Draw a suite's random DLONs and problems into WORKDIR/cases/ as config files.
+
+    Case i comes from the seed [suite seed, i] alone, so the same suite config gives the
+    same files byte for byte, whatever --jobs or --executor. Each DLON (3-6 terminals,
+    branches from the junction and part-way along others, material scaled from the base
+    DLON) must keep its branches apart at rest and pass the stiff-DLO check; each problem
+    (the rest shape moved, turned and bent; receptacles beside the goals; optional
+    narrowings and walls) must pass run-install's problem checks. Writes <case>.dlon.yaml,
+    <case>.problem.yaml (view one with `dlonid show --problem FILE`) and the manifest
+    suite.yaml. An interrupted generate continues from WORKDIR/cases/.partial/.
+    """
+    from dlonid.generate.stage import GenerateOptions, run_generate
+
+    suite, study = load_suite(suite_name)
+    log.info("%s", run_generate(study, suite_workdir(suite.name, workdir), GenerateOptions(
+        **_common(ctx, suite_name, workdir), suite=suite, jobs=jobs or 1, executor=executor,
+        scheduler=scheduler)).summary())

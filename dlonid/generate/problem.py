@@ -1,0 +1,170 @@
+"""Random installation problems for a DLON (:class:`dlonid.config.suite.ProblemRanges`).
+
+The goal shape is the DLON's rest shape moved by ``move_m``, turned by ``turn_rad`` and with
+every branch bent by up to ``bend_rad`` (spread evenly over its joints, within 90 % of their
+limits). Every terminal gets a receptacle beside its goal: the cylinder touches neither the
+goal's cube (``receptacle_gap_m`` between them, across the cube's side) nor any other goal's
+clearance ring; of the cube's two sides, the one farther from the goal shape's junction and
+the other goals is taken. Obstacles, in ``obstacle_fraction`` of the cases, are a narrowing
+(one cylinder on each side of the junction's straight start-goal path) or a wall (three in a
+row beside it), each as close to the path as the rule allows:
+
+    every obstacle is at least r_o + r_t + r_eps + ``path_clearance_m`` from every
+    terminal's straight start-goal segment and from every goal,
+
+so each terminal alone has a straight collision-free path to its goal: the obstacles may
+press on the cable, never block a terminal. The workspace is the box around the start
+terminals, the goals and the receptacles plus ``workspace_margin_m``. The caller validates the
+result with the problem checks (:func:`dlonid.sim.scene.check_problem`) and redraws on failure.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from dlonid.config import DlonConfig
+from dlonid.config.suite import ProblemRanges
+from dlonid.control.constraints import cable_lengths
+from dlonid.sim.model import DlonModel, sim_model, terminal_poses
+
+#: Decimal places of every drawn number (the file holds exactly what was validated).
+DIGITS = 4
+#: Goals must be within this fraction of the cable between them (the MPC's reach rows keep
+#: the held terminal within ``mpc.reach_fraction`` of every mated terminal).
+REACH_FRACTION = 0.99
+#: Lateral offsets tried for an obstacle beside the path, m (the first that obeys the rule).
+LATERAL_M = np.arange(0.05, 0.8, 0.01)
+
+
+def _r(v: float) -> float:
+    return round(float(v), DIGITS)
+
+
+def terminal_radius(dlon: DlonConfig) -> float:
+    """The circumscribed radius r_t of the terminal cube, rounded up to a millimetre, m."""
+    return math.ceil(dlon.terminal.size / math.sqrt(2) * 1000) / 1000
+
+
+def bent_q(model: DlonModel, rng: np.random.Generator, bend_rad: float) -> np.ndarray:
+    """(n_joints,) rest angles plus a per-branch bend drawn from ±``bend_rad``, spread evenly
+    over the branch's joints and clipped to 90 % of each joint's limit, rad."""
+    q = model.rest_q.copy()
+    branch_of = [model.links[li].branch for li in model.joint_links]
+    for b in range(model.n_terminals):
+        joints = [j for j, bb in enumerate(branch_of) if bb == b]
+        bend = rng.uniform(-bend_rad, bend_rad) / len(joints)
+        for j in joints:
+            lim = 0.9 * model.links[model.joint_links[j]].limit
+            q[j] = model.rest_q[j] + float(np.clip(bend, -lim, lim))
+    return q
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) distance from point ``p`` (2,) to each segment a[i]-b[i] ((n, 2) each), m."""
+    ab = b - a
+    t = np.clip(((p - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-12), 0.0, 1.0)
+    return np.hypot(*(a + t[:, None] * ab - p).T)
+
+
+def _obstacles(rng: np.random.Generator, ranges: ProblemRanges, start: np.ndarray,
+               goals: np.ndarray, junction: tuple[np.ndarray, np.ndarray], need: float
+               ) -> tuple[str, list[dict[str, float]]]:
+    """A narrowing or a wall beside the junction's path (module docstring's rule)."""
+    j0, j1 = junction
+    e = (j1 - j0) / max(float(np.hypot(*(j1 - j0))), 1e-9)
+    n = np.array([-e[1], e[0]])
+    r = rng.uniform(*ranges.obstacle_r)
+    kind = "narrowing" if rng.random() < 0.5 else "wall"
+    mid = j0 + rng.uniform(0.35, 0.65) * (j1 - j0)
+
+    def ok(c: np.ndarray) -> bool:
+        d = min(_segment_distance(c, start, goals).min(), np.hypot(*(goals - c).T).min())
+        return bool(d >= r + need + ranges.path_clearance_m)
+
+    def nearest(centres: list[np.ndarray], side: float) -> list[np.ndarray] | None:
+        for b in LATERAL_M:
+            moved = [c + side * b * n for c in centres]
+            if all(ok(c) for c in moved):
+                return moved
+        return None
+
+    sides = [1.0, -1.0] if kind == "narrowing" else [float(rng.choice([-1.0, 1.0]))]
+    row = [mid] if kind == "narrowing" else [mid + k * 2.2 * r * e for k in (-1, 0, 1)]
+    out: list[dict[str, float]] = []
+    for side in sides:
+        placed = nearest(row, side)
+        if placed is None:
+            return kind, []
+        out += [{"x": _r(c[0]), "y": _r(c[1]), "r": _r(r)} for c in placed]
+    return kind, out
+
+
+def _receptacle(goal: np.ndarray, others: np.ndarray, junction: np.ndarray,
+                ranges: ProblemRanges, size: float) -> dict[str, Any]:
+    """The receptacle beside ``goal``: on the side of the cube farther from the junction and
+    the other goals; ``offset`` is the goal in the receptacle's frame."""
+    d = ranges.receptacle_r + size / 2 + ranges.receptacle_gap_m
+    c, s = math.cos(goal[2]), math.sin(goal[2])
+    lateral = np.array([-s, c])
+    near = np.vstack([others[:, :2], junction[None, :2]])
+    best = max((1.0, -1.0), key=lambda side: float(
+        np.hypot(*(near - (goal[:2] + side * d * lateral)).T).min()))
+    pose = goal[:2] + best * d * lateral
+    return {"pose": [_r(pose[0]), _r(pose[1]), _r(goal[2])], "r": _r(ranges.receptacle_r),
+            "offset": [0.0, _r(-best * d), 0.0]}
+
+
+def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConfig,
+                 name: str, dlon_ref: str, with_obstacles: bool) -> dict[str, Any] | None:
+    """One random problem as a config mapping, or None when this draw breaks the reach rule
+    or could not place its obstacles (the caller redraws).
+
+    Parameters
+    ----------
+    rng : the case's generator.
+    ranges : what to draw from.
+    dlon : the DLON; ``dlon_ref`` is how the problem file names it.
+    with_obstacles : add a narrowing or a wall.
+    """
+    model = sim_model(dlon)
+    theta0 = rng.uniform(-math.pi, math.pi)
+    start_pose = np.array([0.0, 0.0, _r(theta0)])
+    phi, dist = rng.uniform(-math.pi, math.pi), rng.uniform(*ranges.move_m)
+    goal_pose = np.array([dist * math.cos(phi), dist * math.sin(phi),
+                          theta0 + rng.uniform(*ranges.turn_rad)])
+    goals = terminal_poses(model, goal_pose, bent_q(model, rng, ranges.bend_rad))
+    lengths = cable_lengths(model)
+    gap = np.hypot(*(goals[:, None, :2] - goals[None, :, :2]).transpose(2, 0, 1))
+    if (gap > REACH_FRACTION * lengths + 1e-9).any():
+        return None
+    start = terminal_poses(model, start_pose, model.rest_q)
+    r_t = terminal_radius(dlon)
+    recs = []
+    for t in range(model.n_terminals):
+        others = np.delete(goals, t, axis=0)
+        recs.append({"terminal": t, **_receptacle(goals[t], others, goal_pose, ranges,
+                                                  dlon.terminal.size)})
+    kind, obstacles = "none", list[dict[str, float]]()
+    if with_obstacles:
+        kind, obstacles = _obstacles(rng, ranges, start[:, :2], goals[:, :2],
+                                     (start_pose[:2], goal_pose[:2]), r_t + ranges.r_eps)
+        if not obstacles:
+            return None
+    pts = np.vstack([start[:, :2], goals[:, :2]] + [
+        np.array(rc["pose"][:2]) + np.array([[ranges.receptacle_r] * 2, [-ranges.receptacle_r] * 2])
+        for rc in recs])
+    lo, hi = pts.min(0) - ranges.workspace_margin_m, pts.max(0) + ranges.workspace_margin_m
+    return {
+        "name": name,
+        "description": f"random problem for {dlon.name}: {model.n_terminals} terminals, "
+                       f"obstacles: {kind}",
+        "dlon": dlon_ref, "initial_pose": [float(v) for v in start_pose],
+        "workspace": {"x_min": math.floor(lo[0] * 100) / 100,
+                      "x_max": math.ceil(hi[0] * 100) / 100,
+                      "y_min": math.floor(lo[1] * 100) / 100,
+                      "y_max": math.ceil(hi[1] * 100) / 100},
+        "r_t": r_t, "r_eps": _r(ranges.r_eps), "receptacles": recs, "obstacles": obstacles,
+    }
