@@ -11,6 +11,7 @@ from typing import Any
 import click
 
 from dlonid.cli.app import _check_scheduler, cli, jobs_option
+from dlonid.models import registry
 
 log = logging.getLogger("dlonid")
 
@@ -81,3 +82,30 @@ def generate(ctx: click.Context, suite_name: str, workdir: Path | None, jobs: in
     log.info("%s", run_generate(study, suite_workdir(suite.name, workdir), GenerateOptions(
         **_common(ctx, suite_name, workdir), suite=suite, jobs=jobs or 1, executor=executor,
         scheduler=scheduler)).summary())
+@cli.command()
+@suite_options
+@jobs_option
+@click.option("--model", "models", multiple=True, type=click.Choice(registry.installable()),
+              help="Run only this model (repeatable) [default: the suite's models].")
+@executor_options
+@click.pass_context
+def benchmark(ctx: click.Context, suite_name: str, workdir: Path | None, jobs: int | None,
+              models: tuple[str, ...], executor: str, scheduler: str | None) -> None:
+    """Run Install-DLON on every case x model of a suite; write WORKDIR/results.csv.
+
+    Generates the cases first when WORKDIR/cases/ does not hold them (as `dlonid generate`).
+    Each run uses the suite's study (physics, install, planner and MPC settings, seed) with
+    the case's DLON and problem, exactly as run-install runs a problem, and is written to
+    WORKDIR/runs/<case>.<model>.h5 as it ends: a killed benchmark continues, re-run, without
+    redoing finished runs. Writes runs.csv (one row per run, its outcome class), results.csv
+    (per model: success rate with a 95 % Wilson interval, max c(y) quantiles, TMs, time to
+    install; the same on any executor), timing.csv (wall and solve times, measured) and
+    metrics.json. `dlonid report --study <the suite's study>` adds a benchmark section.
+    """
+    from dlonid.benchmark.stage import BenchmarkOptions, run_benchmark
+
+    suite, study = load_suite(suite_name)
+    log.info("%s", run_benchmark(study, suite_workdir(suite.name, workdir), BenchmarkOptions(
+        **_common(ctx, suite_name, workdir), suite=suite, models=models,
+        jobs=jobs or study.config.install.jobs,
+        executor=executor, scheduler=scheduler)).summary())

@@ -91,12 +91,17 @@ def load_problem(name_or_path: str, base: Path | None = None
 def install_key(study: Study) -> str:
     """Hash of what determines a run's result (the DLON, physics, install settings, seed; not
     jobs, nor which problems and models are run: each run file records its problem)."""
-    inst = study.config.install.model_dump(mode="json")
+    return run_key(study.dlon, study.config.sim, study.config.install, study.config.seed)
+
+
+def run_key(dlon: DlonConfig, sim: SimConfig, install: InstallConfig, seed: int) -> str:
+    """:func:`install_key` of a DLON run with these settings (``dlonid benchmark`` keys each
+    case's runs by its own DLON)."""
+    inst = install.model_dump(mode="json")
     for k in ("jobs", "problems", "models"):
         inst.pop(k)
-    return config_sha256({"dlon": study.dlon.model_dump(mode="json"),
-                          "sim": study.config.sim.model_dump(mode="json"),
-                          "install": inst, "seed": study.config.seed})
+    return config_sha256({"dlon": dlon.model_dump(mode="json"),
+                          "sim": sim.model_dump(mode="json"), "install": inst, "seed": seed})
 
 
 def plan_jobs(study: Study, problems: list[str] | None = None,

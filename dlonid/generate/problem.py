@@ -13,9 +13,11 @@ row beside it), each as close to the path as the rule allows:
     terminal's straight start-goal segment and from every goal,
 
 so each terminal alone has a straight collision-free path to its goal: the obstacles may
-press on the cable, never block a terminal. The workspace is the box around the start
-terminals, the goals and the receptacles plus ``workspace_margin_m``. The caller validates the
-result with the problem checks (:func:`dlonid.sim.scene.check_problem`) and redraws on failure.
+press on the cable, never block a terminal. No terminal starts within r + r_t + r_eps (+5 mm)
+of a receptacle or an obstacle, so c(y) < 0 when the run starts. The workspace is the box
+around the start terminals, the goals and the receptacles plus ``workspace_margin_m``. The
+caller validates the result with the problem checks (:func:`dlonid.sim.scene.check_problem`)
+and redraws on failure.
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ DIGITS = 4
 #: Goals must be within this fraction of the cable between them (the MPC's reach rows keep
 #: the held terminal within ``mpc.reach_fraction`` of every mated terminal).
 REACH_FRACTION = 0.99
+#: Least margin of c(y) at the start: no terminal begins in a clearance ring, m.
+START_MARGIN_M = 0.005
 #: Lateral offsets tried for an obstacle beside the path, m (the first that obeys the rule).
 LATERAL_M = np.arange(0.05, 0.8, 0.01)
 
@@ -117,6 +121,16 @@ def _receptacle(goal: np.ndarray, others: np.ndarray, junction: np.ndarray,
             "offset": [0.0, _r(-best * d), 0.0]}
 
 
+def _start_clear(start: np.ndarray, recs: list[dict[str, Any]],
+                 obstacles: list[dict[str, float]], need: float) -> bool:
+    """Every start terminal keeps the controller's clearance r + r_t + r_eps (plus
+    ``START_MARGIN_M``) from every receptacle and obstacle: c(y) < 0 when the run starts."""
+    circles = [(rc["pose"][0], rc["pose"][1], rc["r"]) for rc in recs]
+    circles += [(o["x"], o["y"], o["r"]) for o in obstacles]
+    return all(float(np.hypot(*(start - (x, y)).T).min()) >= r + need + START_MARGIN_M
+               for x, y, r in circles)
+
+
 def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConfig,
                  name: str, dlon_ref: str, with_obstacles: bool) -> dict[str, Any] | None:
     """One random problem as a config mapping, or None when this draw breaks the reach rule
@@ -153,6 +167,8 @@ def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConf
                                      (start_pose[:2], goal_pose[:2]), r_t + ranges.r_eps)
         if not obstacles:
             return None
+    if not _start_clear(start[:, :2], recs, obstacles, r_t + ranges.r_eps):
+        return None
     pts = np.vstack([start[:, :2], goals[:, :2]] + [
         np.array(rc["pose"][:2]) + np.array([[ranges.receptacle_r] * 2, [-ranges.receptacle_r] * 2])
         for rc in recs])

@@ -13,5 +13,13 @@ dlon:
   base: paper3
   terminals: [3, 6]
   length_m: [0.12, 0.45]
+  # stiffer than paper3 (EI x 1.2-2.5, drag x 0.5-1): at paper3's own EI most 5-6 terminal
+  # trees stay 3-130 mm off their rest shape after 10 s under the same joint friction, so
+  # they fail the stiff-DLO check (docs/notes/2026-12-15-random50.md)
+  bending_stiffness_scale: [1.2, 2.5]
+  drag_scale: [0.5, 1.0]
 problem:
   obstacle_fraction: 0.34
+# the paper's StDLO definition (settle within 2 mm in 10 s), one perturbation per DLON (each
+# check simulates 14 s; the default three make generation three times longer)
+stdlo: {n_perturbations: 1, settle_s: 10.0, hold_s: 2.0}

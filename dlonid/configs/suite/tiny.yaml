@@ -12,7 +12,7 @@ dlon:
   terminals: [3, 3]
   length_m: [0.15, 0.3]
 problem:
-  move_m: [0.05, 0.12]
+  move_m: [0.15, 0.25]
   turn_rad: [-0.2, 0.2]
   bend_rad: 0.4
   obstacle_fraction: 0.5
