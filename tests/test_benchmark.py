@@ -51,7 +51,7 @@ def _bench(suite: Path, wd: Path, *args: str):
 def test_benchmark_local_and_dask_give_the_same_tables(tmp_path):
     pytest.importorskip("distributed")
     suite = _mini_suite(tmp_path / "cfg")
-    a, b = tmp_path / "local", tmp_path / "dask"
+    a, b = tmp_path / "data" / "benchmark" / "mini", tmp_path / "dask"
     res = _bench(suite, a)
     assert res.exit_code == 0, res.output
     res = _bench(suite, b, "--executor", "dask", "--jobs", "2")
@@ -67,6 +67,15 @@ def test_benchmark_local_and_dask_give_the_same_tables(tmp_path):
     assert "max_c_all_p95" in m["rigid"] and m["projected_wall_s"]["1"] > 0
     assert sorted(p.name for p in (a / "runs").glob("*.h5")) == ["c000.rigid.h5",
                                                                   "c001.rigid.h5"]
+    # the report of the suite's study shows it (data/benchmark/ beside its work directory)
+    page = tmp_path / "report" / "index.html"
+    res = CliRunner().invoke(cli, ["-q", "report", "--study", str(suite.parent /
+                                   "mini_study.yaml"), "--workdir", str(tmp_path / "data" /
+                                   "mini"), "-o", str(page), "--no-gifs"])
+    assert res.exit_code == 0, res.output
+    html = page.read_text()
+    assert 'id="benchmark"' in html and "fig-benchmark-mini" in html
+    assert (page.parent / "table-benchmark-mini.csv").is_file()
 
 
 def test_an_interrupted_benchmark_resumes_without_redoing_finished_runs(tmp_path):

@@ -65,12 +65,14 @@ class BenchmarkOptions(StageOptions):
     models : run only these [default: the suite's ``models``].
     jobs : runs at once (solve times are measured under that load; results do not depend on
         it).
+    n_cases : only the suite's first this many cases (None: all); the tables say how many.
     executor, scheduler : where the runs go (:func:`dlonid.executor.open_executor`).
     """
 
     suite: SuiteConfig | None = None
     models: tuple[str, ...] = ()
     jobs: int = 1
+    n_cases: int | None = None
     executor: str = "local"
     scheduler: str | None = None
 
@@ -165,7 +167,7 @@ def run_benchmark(study: Study, workdir: Path, options: BenchmarkOptions) -> Ben
     wd = check_output_dir(Path(workdir))
     models = _models(suite, options.models)
     check_final_paths([wd / name for name in OUTPUTS])
-    cases = _cases(study, wd, suite, options)
+    cases = _cases(study, wd, suite, options)[:options.n_cases]
     jobs = plan(study, wd, cases, models)
     out = wd / "runs"
     check_final_paths([run_file(out, j.key) for _, j in jobs])

@@ -87,10 +87,13 @@ def generate(ctx: click.Context, suite_name: str, workdir: Path | None, jobs: in
 @jobs_option
 @click.option("--model", "models", multiple=True, type=click.Choice(registry.installable()),
               help="Run only this model (repeatable) [default: the suite's models].")
+@click.option("--cases", "n_cases", type=click.IntRange(1), help="Only the suite's first N "
+              "cases (a partial benchmark; the tables count them) [default: all].")
 @executor_options
 @click.pass_context
 def benchmark(ctx: click.Context, suite_name: str, workdir: Path | None, jobs: int | None,
-              models: tuple[str, ...], executor: str, scheduler: str | None) -> None:
+              models: tuple[str, ...], n_cases: int | None, executor: str,
+              scheduler: str | None) -> None:
     """Run Install-DLON on every case x model of a suite; write WORKDIR/results.csv.
 
     Generates the cases first when WORKDIR/cases/ does not hold them (as `dlonid generate`).
@@ -107,5 +110,5 @@ def benchmark(ctx: click.Context, suite_name: str, workdir: Path | None, jobs: i
     suite, study = load_suite(suite_name)
     log.info("%s", run_benchmark(study, suite_workdir(suite.name, workdir), BenchmarkOptions(
         **_common(ctx, suite_name, workdir), suite=suite, models=models,
-        jobs=jobs or study.config.install.jobs,
+        jobs=jobs or study.config.install.jobs, n_cases=n_cases,
         executor=executor, scheduler=scheduler)).summary())

@@ -19,6 +19,7 @@ from dlonid.paths import check_final_paths
 from dlonid.report import cells as C
 from dlonid.report import sindy_tables, tables
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
+from dlonid.report.benchmark import benchmark_section, find_benchmarks
 from dlonid.report.install import install_section
 from dlonid.report.page import Figure, Report, Section, Text, stage_section
 from dlonid.report.page import stage_command as _cmd
@@ -307,8 +308,10 @@ def build_report(workdir: Path, study_name: str, description: str = "",
                 t1.notes.append(f"Rows of {stage}: not run yet: `{_cmd(stage, study_name, wd)}`")
     sections += [t1, trajectory_section(a, study_name, wd), sindy_section(a, study_name, wd),
                  composite_section(a, study_name, wd),
-                 install_section(a, study_name, wd, study_dir, gifs=gifs),
-                 provenance_section(a, current, study_dir, study_name, wd)]
+                 install_section(a, study_name, wd, study_dir, gifs=gifs)]
+    bench = benchmark_section(find_benchmarks(Path(workdir), title or study_name))
+    sections += [bench] if bench is not None else []
+    sections.append(provenance_section(a, current, study_dir, study_name, wd))
     stages = []
     for s in STAGES:
         ran = {"collect": a.collect, "fit-maps": a.maps, "fit-sindy": a.sindy,

@@ -8,7 +8,7 @@ from probes.harness import Probe
 
 #: Group modules, in run order (cheap groups first, signals and concurrency last).
 GROUPS = ("names", "paths", "configs", "sets", "datasets", "artifacts", "geometry", "report",
-          "misc", "calibrate", "signals", "concurrency")
+          "misc", "calibrate", "suite", "signals", "concurrency")
 
 
 def all_probes() -> list[Probe]:
