@@ -105,6 +105,14 @@ STAGES: tuple[Stage, ...] = (
     Stage("report", "report", "index.html",
           "dlonid.report.stage:run_report", "dlonid.report.stage:ReportOptions",
           stamped=False),
+    # the suite commands: their work directory is data/benchmark/<suite>, the study the
+    # suite's (docs/benchmark.md)
+    Stage("generate", "generate", "cases/suite.yaml",
+          "dlonid.generate.stage:run_generate", "dlonid.generate.stage:GenerateOptions",
+          stamped=False),
+    Stage("benchmark", "benchmark", "metrics.json",
+          "dlonid.benchmark.stage:run_benchmark", "dlonid.benchmark.stage:BenchmarkOptions",
+          stamped=False),
 )
 
 

@@ -1,6 +1,6 @@
 """The configuration reference (docs/configuration.md), generated from the config models.
 
-Every key of a study, DLON, problem and calibration file, with its type, bounds, default and
+Every key of a study, DLON, problem, calibration and suite file, with its type, bounds, default and
 the field's description: the descriptions in :mod:`dlonid.config` are the one source, and
 ``dlonid config-reference --out docs/configuration.md`` (or ``python -m
 dlonid.config.reference``) rewrites the page; a test fails when the checked-in page is stale.
@@ -20,6 +20,7 @@ from dlonid.config.calibrate import CalibrateConfig
 from dlonid.config.dlon import DlonConfig
 from dlonid.config.install import ProblemConfig
 from dlonid.config.study import StudyConfig
+from dlonid.config.suite import SuiteConfig
 
 #: The top-level files: (title, model, the shipped folder, what it is).
 FILES: tuple[tuple[str, type[BaseModel], str], ...] = (
@@ -27,6 +28,7 @@ FILES: tuple[tuple[str, type[BaseModel], str], ...] = (
     ("dlon", DlonConfig, "dlon"),
     ("problem", ProblemConfig, "problems"),
     ("calibrate", CalibrateConfig, "calibrate"),
+    ("suite", SuiteConfig, "suite"),
 )
 
 _BOUNDS = (("gt", ">"), ("ge", "≥"), ("lt", "<"), ("le", "≤"))
@@ -38,7 +40,7 @@ HEADER = """\
 descriptions in dlonid/config/; do not edit by hand (tests/test_config_reference.py fails when
 this page is stale). -->
 
-Every key of the four kinds of config file. Unknown keys are errors everywhere, and every
+Every key of the five kinds of config file. Unknown keys are errors everywhere, and every
 error names the file and the key. A config is named either by **name** (`--study paper`: the
 shipped `dlonid/configs/study/paper.yaml`, or `$DLONID_CONFIGS/study/paper.yaml` when that
 variable is set) or by **path** (anything with a `/` or a `.yaml`/`.yml` suffix); a relative
