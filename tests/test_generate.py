@@ -94,7 +94,8 @@ def test_random_dlons_stay_in_the_ranges():
         sides += sum(b.parent is not None for b in dlon.branches)
         for b in dlon.branches:
             assert 0.12 <= b.length <= 0.45
-            assert 0.6 * 0.8 * 0.015 <= b.bending_stiffness <= 1.6 * 1.25 * 0.015
+            lo, hi = suite.dlon.bending_stiffness_scale  # per DLON, times [0.8, 1.25]
+            assert 0.999 * lo * 0.8 * 0.015 <= b.bending_stiffness <= 1.001 * hi * 1.25 * 0.015
         assert np.isfinite(rest_shape_gap(dlon))
     assert sizes == {3, 4, 5, 6} and sides > 0
 
