@@ -92,13 +92,17 @@ def install_key(study: Study) -> str:
     """Hash of what determines a run's result (the DLON, physics, install settings, seed; not
     the result-neutral settings such as jobs, nor which problems and models are run: each run
     file records its problem)."""
-    install = study.config.install
+    return run_key(study.dlon, study.config.sim, study.config.install, study.config.seed)
+
+
+def run_key(dlon: DlonConfig, sim: SimConfig, install: InstallConfig, seed: int) -> str:
+    """:func:`install_key` of a DLON run with these settings (``dlonid benchmark`` keys each
+    case's runs by its own DLON)."""
     inst = install.model_dump(mode="json")
     for k in install.result_neutral_fields() | {"problems", "models"}:
         inst.pop(k)
-    return config_sha256({"dlon": study.dlon.model_dump(mode="json"),
-                          "sim": study.config.sim.model_dump(mode="json"),
-                          "install": inst, "seed": study.config.seed})
+    return config_sha256({"dlon": dlon.model_dump(mode="json"),
+                          "sim": sim.model_dump(mode="json"), "install": inst, "seed": seed})
 
 
 def plan_jobs(study: Study, problems: list[str] | None = None,

@@ -20,6 +20,7 @@ from dlonid.report import cells as C
 from dlonid.report import sindy_tables, tables
 from dlonid.report.artifacts import Artifacts, get, load_artifacts
 from dlonid.report.bench import bench_section
+from dlonid.report.benchmark import benchmark_section, find_benchmarks
 from dlonid.report.install import install_section
 from dlonid.report.page import Figure, Report, Section, Text, stage_section
 from dlonid.report.page import stage_command as _cmd
@@ -338,6 +339,8 @@ def build_report(workdir: Path, study_name: str, description: str = "",
                  install_section(a, study_name, wd, study_dir, gifs=gifs)]
     if bench:
         sections.append(bench_section(bench))
+    suite_runs = benchmark_section(find_benchmarks(Path(workdir), title or study_name))
+    sections += [suite_runs] if suite_runs is not None else []
     sections.append(provenance_section(a, current, study_dir, study_name, wd))
     stages = []
     for s in STAGES:
