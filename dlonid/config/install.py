@@ -146,6 +146,31 @@ class MpcConfig(Strict):
         return self
 
 
+class SensingConfig(Strict):
+    """Latency and marker dropout of the measured terminal poses (docs/methods.md#sensing);
+    the pose noise is ``install.noise``. Off by default."""
+
+    latency_periods: Annotated[int, Field(ge=0, le=30)] = Field(
+        0, description="measurements reach the controller this many control periods after "
+        "they were taken")
+    latency_compensation: Literal["model", "none"] = Field(
+        "model", description="model: predict a late measurement forward over the inputs "
+        "applied since, with the current output model; none: use it as it is")
+    dropout_rate: Annotated[float, Field(ge=0, lt=0.5)] = Field(
+        0.0, description="probability that a terminal's pose is missing in a control period "
+        "(stationary rate of a two-state Markov chain per terminal)")
+    dropout_burst: Annotated[float, Field(ge=1, le=300)] = Field(
+        3.0, description="mean length of a dropout burst, control periods")
+
+
+def _registered_estimator(name: str) -> str:
+    from dlonid.models.estimators import ESTIMATORS
+
+    if name not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {name!r}; registered: {', '.join(ESTIMATORS)}")
+    return name
+
+
 class InstallConfig(Strict):
     """`dlonid run-install`: Install-DLON (paper Algorithm 1) in simulation
     (docs/methods.md#install-dlon, Table
@@ -186,6 +211,20 @@ class InstallConfig(Strict):
         "docs/methods.md#gripper-force")
     noise: NoiseConfig = Field(NoiseConfig(), description="noise on the measured terminal "
                                "poses the controller reads")
+    sensing: SensingConfig = Field(SensingConfig(), description="latency and marker dropout "
+                                   "of the measurements")
+    estimator: Annotated[str, AfterValidator(_registered_estimator)] = Field(
+        "raw", description="how the adaptive models estimate B from the measured samples "
+        "(dlonid/models/estimators.py): raw: the paper's least squares on finite differences; "
+        "rigid_prior: the posterior mean with B_rb as prior mean, weighted by install.noise")
+    estimator_prior_frac: PosFloat = Field(
+        1.0, description="rigid_prior: prior std of the response to a full-scale input, as a "
+        "fraction of the held terminal's full-scale speed")
+    release: Literal["immediate", "settled"] = Field(
+        "immediate", description="immediate: the paper's, mate and release as soon as the "
+        "goal is reached; settled: keep the terminal held at its goal under the TM-MPC until "
+        "no free terminal moves more than settle_tol per period (at most settle_max_s), then "
+        "mate and release, so the cable relaxes under control")
     mpc: MpcConfig = Field(MpcConfig(), description="the TM-MPC")
     jobs: Jobs = Field(1, description="runs in parallel processes (the runs do not depend on "
                        "it; their solve times are measured under that load)",

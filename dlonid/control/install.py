@@ -41,7 +41,9 @@ from dlonid.control.constraints import (
     workspace_excess,
 )
 from dlonid.control.mpc import TmMpc
+from dlonid.control.release import ReleaseGate
 from dlonid.control.select import select
+from dlonid.control.sensing import PoseTracker
 from dlonid.errors import ConfigError, SimulationError
 from dlonid.interrupts import raise_if_interrupted
 from dlonid.models import registry
@@ -267,6 +269,11 @@ class _Loop:
                          cable=cable_lengths(self.model), anchors=self.goals, **mpc_overrides)
         self.sim = DlonSim(self.model, sim_cfg, self.scene)
         self.rng = np.random.default_rng(seed)
+        # latency and dropout (off: the measurement is the controller's pose estimate)
+        self.tracker = PoseTracker(cfg.sensing, self.n_t, self.dt, seed)
+        self.gate = ReleaseGate(cfg.release, cfg.settle_tol,
+                                round(cfg.settle_max_s * cfg.control_rate_hz))
+        self.y_meas = np.zeros((self.n_t, 3))  # the latest capture, recorded
         self.progress = progress
         self.next_report = 1.0
         self.rec = _Recorder(self.n_t)
@@ -278,17 +285,26 @@ class _Loop:
         self.k = 0
 
     # ------------------------------------------------------------------ measurement
-    def observe(self) -> np.ndarray:
+    def observe(self, u: np.ndarray | None = None, model: OutputModel | None = None
+                ) -> np.ndarray:
+        """Measure (with noise) and return the controller's pose estimate (n_t, 3): the
+        measurement itself unless latency or dropout are on (:class:`PoseTracker`). ``u`` is
+        the input applied since the last call (None: the first call of the run), ``model`` the
+        output model in use (None: nothing held)."""
         n = self.cfg.noise
         y = self.sim.observe(self.rng, n.pos_std_m, n.rot_std_rad)
+        self.y_meas = y
         if self.progress is not None and self.sim.time >= self.next_report:
             self.progress(self.sim.time)
             self.next_report = self.sim.time + 1.0
-        return y
+        if u is None:
+            return self.tracker.start(y)
+        return self.tracker.ingest(y, u, model)
 
-    def record(self, y: np.ndarray, held: int | None, tm: int, phase: int) -> int:
-        """Add the sample ``y`` (and, for drawing only, the cable's state) to the recording."""
-        return self.rec.add(self.sim.time, y, self.geom, held, self.mated, tm, phase,
+    def record(self, held: int | None, tm: int, phase: int) -> int:
+        """Add the latest capture (not delayed, every marker; and, for drawing only, the
+        cable's state) to the recording: c(y) is judged on where the terminals are now."""
+        return self.rec.add(self.sim.time, self.y_meas, self.geom, held, self.mated, tm, phase,
                             (self.sim.base_pose(), self.sim.joint_angles()))
 
     def event(self, kind: str, terminal: int = -1, detail: str = "") -> None:
@@ -302,7 +318,7 @@ class _Loop:
             self.sim.reset(base_pose=np.array(self.problem.initial_pose))
             try:
                 y = self.observe()
-                self.k = self.record(y, None, -1, PHASE_IDLE)
+                self.k = self.record(None, -1, PHASE_IDLE)
                 while True:
                     if all(t in self.mated for t in self.candidates):
                         finished, reason = True, "installed"
@@ -345,15 +361,21 @@ class _Loop:
         self.event("grasp", t_h)
         self.dyn.reset(held=t_h, mated=sorted(self.mated))  # alpha_0 = 1, empty LS buffers
         self.mpc.start(goal)
-        y_prev, u_prev = y, np.zeros(3)
+        self.gate.reset()
         for step in range(cfg.N_bar + 1):
-            if step > 0:  # a model that does not learn online ignores the sample
-                # ydot_{k-1} from measured outputs only, paired with the input applied then.
-                self.dyn.update(((y - y_prev) / self.dt).ravel(), u_prev, y_prev.ravel())
+            sample = self.tracker.sample_
+            if step > 0 and sample is not None:  # None: a marker was missing (no difference)
+                # ydot_{k-1} from measured outputs only, paired with the input applied then;
+                # a model that does not learn online ignores the sample.
+                self.dyn.update(*sample)
             for key, v in (("alpha", self.dyn.alpha_), ("phase", PHASE_CONTROL), ("held", t_h),
                            ("tm", tm)):
                 rec.rows[key][self.k] = v
-            if d_beta(y[t_h], goal, cfg.mpc.beta) < cfg.eps_g:
+            # no mate decision on a missing held-terminal pose
+            at_goal = self.tracker.valid[t_h] and d_beta(y[t_h], goal, cfg.mpc.beta) < cfg.eps_g
+            if not at_goal:
+                self.gate.reset()
+            elif self.gate.ready(y, free_mask(self.n_t, t_h, self.mated) & self.tracker.valid):
                 sim.mate(t_h, goal)
                 self.mated.add(t_h)
                 self.event("mate", t_h)
@@ -368,9 +390,8 @@ class _Loop:
             if not st.ok:
                 self.event("fallback", t_h, f"{st.fallback}: {st.status}")
             sim.step(st.u, self.n_sub)
-            y_prev, u_prev = y, st.u
-            y = self.observe()
-            self.k = self.record(y, t_h, tm, PHASE_CONTROL)
+            y = self.observe(st.u, self.dyn)
+            self.k = self.record(t_h, tm, PHASE_CONTROL)
         sim.release()
         self.event("release", t_h)
         return y
@@ -382,11 +403,14 @@ class _Loop:
         while waited < self.cfg.settle_max_s:
             self.sim.step(None, self.n_sub)
             waited += self.dt
-            y_new = self.observe()
-            self.k = self.record(y_new, None, -1, PHASE_IDLE)
-            moved = float(np.abs(y_new[:, :2] - y[:, :2]).max())
+            seen = self.tracker.valid.copy()
+            y_new = self.observe(np.zeros(3), None)
+            self.k = self.record(None, -1, PHASE_IDLE)
+            # on the terminals measured in both samples; settled only with every marker seen
+            both = seen & self.tracker.valid
+            moved = float(np.abs(y_new[both, :2] - y[both, :2]).max(initial=0.0))
             y = y_new
-            if moved < self.cfg.settle_tol:
+            if moved < self.cfg.settle_tol and self.tracker.valid.all():
                 break
         self.event("settled", detail=f"{waited:.2f} s")
         return y

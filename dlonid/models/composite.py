@@ -29,7 +29,7 @@ Two rules for alpha (``alpha_rule``):
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -37,6 +37,9 @@ from dlonid.models.base import OutputModel, known_mask
 from dlonid.models.least_squares import LeastSquaresModel
 from dlonid.models.registry import ModelContext, ModelSpec, register
 from dlonid.models.rigid import B_rb, B_rb_casadi
+
+if TYPE_CHECKING:
+    from dlonid.models.estimators import Estimator
 
 Form = Literal["convex", "residual"]
 FORMS = ("convex", "residual")
@@ -73,6 +76,8 @@ class CompositeModel(OutputModel):
     N_e, rcond, lam, known_rows : of the least-squares part (see :class:`LeastSquaresModel`).
     form : ``"convex"`` (the paper's) or ``"residual"``.
     alpha_rule : ``"decay"`` (the paper's) or ``"guarded"`` (convex form only; see above).
+    estimator : how the least-squares part is estimated (:mod:`dlonid.models.estimators`;
+        None: the paper's). Its prior mean is B_rb(y) for the convex form, 0 for the residual.
 
     Attributes
     ----------
@@ -85,7 +90,7 @@ class CompositeModel(OutputModel):
     def __init__(self, n_terminals: int, held: int, mated: Iterable[int] = (),
                  gamma: float = 0.9, N_e: int = 30, rcond: float = 1e-3, lam: float = 0.0,
                  known_rows: bool = True, form: Form = "convex",
-                 alpha_rule: AlphaRule = "decay") -> None:
+                 alpha_rule: AlphaRule = "decay", estimator: Estimator | None = None) -> None:
         if not 0 < gamma <= 1:
             raise ValueError(f"gamma must lie in (0, 1], got {gamma}")
         if form not in FORMS:
@@ -99,9 +104,16 @@ class CompositeModel(OutputModel):
         self.form = form
         # The residual form learns ydot - B_rb u, whose known rows are zero (not the identity).
         self.ls = LeastSquaresModel(n_terminals, held, self.mated, N_e=N_e, rcond=rcond,
-                                    lam=lam, known_rows=known_rows and form == "convex")
+                                    lam=lam, known_rows=known_rows and form == "convex",
+                                    estimator=estimator, prior=self._prior)
         self._zero_known = known_rows and form == "residual"
         self._restart()
+
+    def _prior(self, y: np.ndarray) -> np.ndarray:
+        """Prior mean of the least-squares part: B_rb(y) (convex), 0 (residual)."""
+        if self.form == "residual":
+            return np.zeros((3 * self.n_terminals, 3))
+        return B_rb(y, self.held, self.mated, self.n_terminals)
 
     def _restart(self) -> None:
         self.alpha_ = self.alpha_decay_ = 1.0
@@ -196,10 +208,12 @@ def _spec(name: str, label: str, colour: str, description: str, table_label: str
     res = kw.get("form") == "residual"
 
     def build(ctx: ModelContext) -> CompositeModel:
+        from dlonid.models.estimators import make_estimator
+
         c = ctx.install
         return CompositeModel(ctx.n_terminals, ctx.held, gamma=c.gamma_residual if res
                               else c.gamma, N_e=ctx.N_e, rcond=c.ls_rcond, lam=c.ls_lam,
-                              known_rows=True, **kw)
+                              known_rows=True, estimator=make_estimator(c), **kw)
 
     return register(ModelSpec(name, label, build, needs=frozenset({"N_e", "install"}),
                               colour=colour, description=description,

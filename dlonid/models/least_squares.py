@@ -27,13 +27,16 @@ shrinks every direction toward zero. With no samples at all both give B_ls = 0.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from typing import Any
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dlonid.models.base import OutputModel, known_mask, known_rows
 from dlonid.models.registry import ModelContext, ModelSpec, register
+
+if TYPE_CHECKING:
+    from dlonid.models.estimators import Estimator
 
 
 def fit_B_ls(Ydot: np.ndarray, U: np.ndarray, *, rcond: float = 1e-3,
@@ -75,6 +78,10 @@ class LeastSquaresModel(OutputModel):
     lam : ridge weight per sample; 0 (default) selects the minimum-norm solution.
     known_rows : impose what physics fixes (held block = identity, mated rows = 0) on the fitted
         B_ls instead of learning it. The free rows are unaffected either way.
+    estimator : how B_ls is estimated from the buffer (:mod:`dlonid.models.estimators`; None:
+        the paper's :func:`fit_B_ls` with ``rcond``, ``lam``).
+    prior : y (3 n_t,) -> the estimator's prior mean (3 n_t, 3) at the newest sample's output
+        (None: no prior).
 
     Attributes
     ----------
@@ -86,7 +93,9 @@ class LeastSquaresModel(OutputModel):
     alpha_ = 0.0
 
     def __init__(self, n_terminals: int, held: int, mated: Iterable[int] = (), N_e: int = 30,
-                 rcond: float = 1e-3, lam: float = 0.0, known_rows: bool = True) -> None:
+                 rcond: float = 1e-3, lam: float = 0.0, known_rows: bool = True,
+                 estimator: Estimator | None = None,
+                 prior: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         if N_e < 1:
             raise ValueError(f"N_e must be >= 1, got {N_e}")
         if rcond < 0 or lam < 0:
@@ -96,6 +105,8 @@ class LeastSquaresModel(OutputModel):
         self.rcond = float(rcond)
         self.lam = float(lam)
         self.known_rows = bool(known_rows)
+        self.estimator = estimator
+        self.prior = prior
         self._clear()
 
     def _clear(self) -> None:
@@ -104,6 +115,7 @@ class LeastSquaresModel(OutputModel):
         self._U = np.zeros((self.N_e, 3))
         self._head = 0  # next slot to write
         self.n_samples_ = 0
+        self._y_last: np.ndarray | None = None  # the newest sample's output (for the prior)
         self._B: np.ndarray | None = None
 
     def reset(self, held: int | None = None,
@@ -126,6 +138,8 @@ class LeastSquaresModel(OutputModel):
         self._U[self._head] = u
         self._head = (self._head + 1) % self.N_e
         self.n_samples_ = min(self.n_samples_ + 1, self.N_e)
+        if y is not None:
+            self._y_last = np.asarray(y, float)
         self._B = None
         return self
 
@@ -146,7 +160,12 @@ class LeastSquaresModel(OutputModel):
     @property
     def B_ls_(self) -> np.ndarray:
         if self._B is None:
-            B = fit_B_ls(*self.samples(), rcond=self.rcond, lam=self.lam)
+            if self.estimator is None:
+                B = fit_B_ls(*self.samples(), rcond=self.rcond, lam=self.lam)
+            else:
+                prior = (None if self.prior is None or self._y_last is None
+                         else self.prior(self._y_last))
+                B = self.estimator.fit(*self.samples(), prior)
             if self.known_rows:
                 mask = known_mask(self.n_terminals, self.held, self.mated)
                 B[mask] = known_rows(self.n_terminals, self.held, self.mated)[mask]
@@ -175,8 +194,13 @@ class LeastSquaresModel(OutputModel):
 
 def _build(ctx: ModelContext) -> LeastSquaresModel:
     c = ctx.install
-    return LeastSquaresModel(ctx.n_terminals, ctx.held, N_e=ctx.N_e, rcond=c.ls_rcond,
-                             lam=c.ls_lam, known_rows=True)
+    from dlonid.models.estimators import make_estimator
+    from dlonid.models.rigid import B_rb
+
+    model = LeastSquaresModel(ctx.n_terminals, ctx.held, N_e=ctx.N_e, rcond=c.ls_rcond,
+                              lam=c.ls_lam, known_rows=True, estimator=make_estimator(c))
+    model.prior = lambda y: B_rb(y, model.held, model.mated, model.n_terminals)
+    return model
 
 
 register(ModelSpec(

@@ -1,0 +1,207 @@
+"""Realistic sensing for run-install: latency and marker dropout on the measured terminal
+poses, and what the controller does with a late or missing measurement
+(docs/methods.md#sensing).
+
+A measurement passes through three stages, in the order a marker tracker produces it:
+
+1. **noise** — Gaussian pose noise, drawn by :meth:`DlonSim.observe` from the run's own rng
+   (``install.noise``; unchanged, so a run with the other stages off is the same run as before);
+2. **dropout** (:class:`GilbertDropout`) — each terminal's marker is lost in bursts: a two-state
+   Markov chain per terminal (Gilbert model) with stationary probability ``rate`` of being
+   missing and mean burst length ``burst`` control periods;
+3. **latency** (:class:`Latency`) — the measurement reaches the controller ``periods`` control
+   periods after it was taken.
+
+The stages are a small registry (:data:`SENSOR_MODELS`, name -> builder from the config); a
+stage whose setting is off is not built, so it draws no random numbers.
+
+:class:`PoseTracker` turns what arrives into what the controller reads (the same for every
+model):
+
+- a terminal whose pose is missing gets the model's one-step prediction from the controller's
+  previous pose estimate and the input applied since (``y + dt B(y) u``; with nothing held,
+  u = 0: its last valid pose). The MPC, SELECT and the settle test read this estimate, never a
+  NaN;
+- with latency and ``compensation = "model"`` (default) the delayed measurement is predicted
+  forward over the inputs applied since it was taken (a Smith predictor with the current
+  model); ``"none"`` gives the stale measurement to the controller as it is;
+- the model's online sample ydot = (y_k - y_{k-1}) / dt is formed from two *measured* captures
+  paired with the input applied between them; a sample where either capture misses a terminal
+  is skipped (its difference is undefined), so the model never learns from a prediction;
+- :attr:`PoseTracker.valid` says which terminals were measured in the current estimate: the
+  loop takes no mate decision on a missing held-terminal pose.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from dlonid.config.install import SensingConfig
+    from dlonid.models.base import OutputModel
+
+#: salt of the sensing rng stream: ``default_rng([seed, SENSING_STREAM])`` is independent of the
+#: noise stream ``default_rng(seed)``, which keeps its draws whether or not dropout is on
+SENSING_STREAM = 0x5E45
+
+
+@dataclass
+class GilbertDropout:
+    """Marker dropout in bursts: per terminal a good/bad Markov chain, stepped once per period.
+
+    Parameters
+    ----------
+    n_terminals : markers tracked.
+    rate : stationary probability that a terminal's pose is missing, in [0, 1).
+    burst : mean length of a missing burst, control periods (>= 1).
+    rng : the sensing stream.
+
+    The transition probabilities follow: leaving a burst p_exit = 1 / burst, entering one
+    p_enter = rate p_exit / (1 - rate), so that p_enter / (p_enter + p_exit) = rate. The chains
+    start in their stationary distribution.
+    """
+
+    n_terminals: int
+    rate: float
+    burst: float
+    rng: np.random.Generator
+    missing_: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.rate < 1 or self.burst < 1:
+            raise ValueError(f"dropout needs 0 <= rate < 1 and burst >= 1, got {self.rate}, "
+                             f"{self.burst}")
+        self.missing_ = self.rng.random(self.n_terminals) < self.rate
+
+    @property
+    def p_exit(self) -> float:
+        return 1.0 / self.burst
+
+    @property
+    def p_enter(self) -> float:
+        return self.rate * self.p_exit / (1.0 - self.rate)
+
+    def apply(self, y: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step every chain once; (y (n_t, 3), valid (n_t,)) -> the same with lost markers."""
+        r = self.rng.random(self.n_terminals)
+        self.missing_ = np.where(self.missing_, r >= self.p_exit, r < self.p_enter)
+        return y, valid & ~self.missing_
+
+
+@dataclass
+class Latency:
+    """Measurements arrive ``periods`` control periods late (the first one is repeated until
+    the pipeline is full: the DLON is at rest at the start)."""
+
+    periods: int
+    queue_: deque = field(init=False)
+
+    def __post_init__(self) -> None:
+        if self.periods < 0:
+            raise ValueError(f"latency must be >= 0 periods, got {self.periods}")
+        self.queue_ = deque(maxlen=self.periods + 1)
+
+    def apply(self, y: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if not self.queue_:
+            self.queue_.extend([(y, valid)] * self.periods)
+        self.queue_.append((y, valid))
+        return self.queue_[0]
+
+
+Stage = GilbertDropout | Latency
+#: sensing stages in the order they act; each builder returns None when its setting is off
+SENSOR_MODELS: dict[str, Callable[[SensingConfig, int, np.random.Generator], Stage | None]] = {
+    "dropout": lambda c, n, rng: (GilbertDropout(n, c.dropout_rate, c.dropout_burst, rng)
+                                  if c.dropout_rate > 0 else None),
+    "latency": lambda c, n, rng: Latency(c.latency_periods) if c.latency_periods else None,
+}
+
+
+def build_stages(cfg: SensingConfig, n_terminals: int, seed: int) -> list[Stage]:
+    """The enabled sensing stages after the noise, in order, on their own rng stream."""
+    rng = np.random.default_rng([seed, SENSING_STREAM])
+    stages = (build(cfg, n_terminals, rng) for build in SENSOR_MODELS.values())
+    return [s for s in stages if s is not None]
+
+
+class PoseTracker:
+    """What the controller reads, from what the sensor delivers (see the module docstring).
+
+    Parameters
+    ----------
+    cfg : the sensing settings.
+    n_terminals : terminals of the DLON.
+    dt : control period, s.
+    seed : the run seed (the sensing stream is derived from it).
+
+    Attributes
+    ----------
+    y_ : (n_t, 3) the controller's current pose estimate (finite).
+    valid : (n_t,) bool, terminals whose pose in ``y_`` comes from a measurement.
+    sample_ : (ydot (3 n_t,), u (3,), y (3 n_t,)) or None: the model's online sample from the
+        last two measured captures, None when it is undefined.
+    """
+
+    def __init__(self, cfg: SensingConfig, n_terminals: int, dt: float, seed: int) -> None:
+        self.cfg, self.n_t, self.dt, self.seed = cfg, n_terminals, dt, seed
+        self.stages: list[Stage] = []
+        self.active = cfg.latency_periods > 0 or cfg.dropout_rate > 0
+        self.y_ = np.zeros((n_terminals, 3))
+        self.valid = np.ones(n_terminals, bool)
+        self.sample_: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None  # last delivered capture
+        self._u: deque = deque(maxlen=cfg.latency_periods + 1)  # inputs, newest last
+
+    def start(self, y: np.ndarray) -> np.ndarray:
+        """The first measurement of a run (all markers seen): builds the stages."""
+        self.stages = build_stages(self.cfg, self.n_t, self.seed)
+        self._u.extend([np.zeros(3)] * (self.cfg.latency_periods + 1))
+        valid = np.ones(self.n_t, bool)
+        for s in self.stages:
+            if isinstance(s, Latency):
+                s.apply(y, valid)
+        self._prev = (y, valid)
+        self.y_, self.valid = y, valid
+        return y
+
+    def ingest(self, y: np.ndarray, u: np.ndarray, model: OutputModel | None) -> np.ndarray:
+        """One control period: ``y`` (n_t, 3) the measurement taken now (with noise), ``u``
+        the input applied over the period that just ended (zeros when nothing was held),
+        ``model`` the current output model (None: nothing held, poses predicted constant).
+        Returns the new estimate ``y_``."""
+        self._u.append(np.asarray(u, float))
+        if not self.active:  # the paper's loop: the measurement is the estimate
+            self.sample_ = None if self._prev is None else (
+                ((y - self._prev[0]) / self.dt).ravel(), self._u[-1], self._prev[0].ravel())
+            self._prev = (y, self.valid)
+            self.y_ = y
+            return y
+        meas, valid = y, np.ones(self.n_t, bool)
+        for s in self.stages:
+            meas, valid = s.apply(meas, valid)
+        # the input applied between the previous delivered capture and this one
+        L = self.cfg.latency_periods
+        u_cap = self._u[-1 - L]
+        prev_y, prev_valid = self._prev if self._prev is not None else (meas, valid)
+        self.sample_ = (((meas - prev_y) / self.dt).ravel(), u_cap, prev_y.ravel()) if (
+            valid.all() and prev_valid.all()) else None
+        self._prev = (meas, valid)
+        # missing terminals: one model step from the previous estimate
+        pred = self._step(self.y_, self._u[-1], model)
+        fresh = meas
+        if L and self.cfg.latency_compensation == "model":
+            for uj in list(self._u)[-L:]:  # inputs applied since the capture, oldest first
+                fresh = self._step(fresh, uj, model)
+        self.y_ = np.where(valid[:, None], fresh, pred)
+        self.valid = valid
+        return self.y_
+
+    def _step(self, y: np.ndarray, u: np.ndarray, model: OutputModel | None) -> np.ndarray:
+        if model is None or not np.any(u):
+            return y.copy()
+        return model.step(y.ravel(), u, self.dt).reshape(self.n_t, 3)

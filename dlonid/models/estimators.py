@@ -1,0 +1,125 @@
+"""The estimation slot between the measured samples and an adaptive model's least squares
+(docs/methods.md#estimators): how B is estimated from the buffered (ydot, u) samples.
+
+- ``raw`` (the paper's): the minimum-norm least squares on raw finite differences
+  (:func:`~dlonid.models.least_squares.fit_B_ls`).
+- ``rigid_prior`` (ours): the posterior mean of a Bayesian linear regression whose prior mean
+  is the rigid body B_rb (a principled replacement for leaning on B_rb through the gamma^k
+  schedule alone). Row i of B (one output component) has
+
+      b_i = argmin  sum_n (ydot_ni - u_n . b)^2 / s_i^2  +  || D (b - b_rb,i) ||^2 / tau_i^2
+
+  where s_i^2 = 2 sigma_i^2 / dt^2 is the variance of a finite difference of poses measured
+  with noise std sigma_i (install.noise), tau_i the prior std of the response to a full-scale
+  input (``prior_frac`` times the held terminal's full-scale speed, m/s or rad/s) and D =
+  diag(u_scale) expresses B in full-scale input units, so one tau fits columns in m/s and
+  rad/s. The solution is (U^T U + k_i D^2) b_i = U^T ydot_i + k_i D^2 b_rb,i, k_i = s_i^2 /
+  tau_i^2: where u excited a direction well the data win; where it did not (few samples, a
+  constant u) the estimate stays at B_rb instead of the minimum-norm zero, and the weight of
+  the prior grows with the noise. Without noise k_i = 0 and it *is* ``raw``.
+
+Total least squares (errors in variables) was considered and left out: it assumes noise in u
+as well, but u is the commanded input, known exactly; the noise is in ydot only.
+
+An estimator is built once per model from the install section (:func:`make_estimator`); the
+registry :data:`ESTIMATORS` maps a name to its builder and is what ``install.estimator``
+validates against.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from dlonid.config import InstallConfig
+
+
+class Estimator(ABC):
+    """Estimates B (3 n_t, 3) from buffered samples and a prior mean."""
+
+    @abstractmethod
+    def fit(self, Ydot: np.ndarray, U: np.ndarray, prior: np.ndarray | None) -> np.ndarray:
+        """Ydot (N, 3 n_t), U (N, 3), prior (3 n_t, 3) or None -> B (3 n_t, 3)."""
+
+
+@dataclass(frozen=True)
+class RawDifferences(Estimator):
+    """The paper's least squares on the raw finite differences (the prior is not used)."""
+
+    rcond: float = 1e-3
+    lam: float = 0.0
+
+    def fit(self, Ydot: np.ndarray, U: np.ndarray, prior: np.ndarray | None) -> np.ndarray:
+        from dlonid.models.least_squares import fit_B_ls
+
+        return fit_B_ls(Ydot, U, rcond=self.rcond, lam=self.lam)
+
+
+@dataclass(frozen=True)
+class RigidPrior(Estimator):
+    """Posterior mean with prior mean ``prior`` (B_rb); see the module docstring.
+
+    Parameters
+    ----------
+    pos_std, rot_std : measurement noise std of positions (m) and angles (rad).
+    dt : control period, s.
+    u_scale : (3,) full-scale input [m/s, m/s, rad/s].
+    prior_frac : prior std of a response to a full-scale input, as a fraction of the held
+        terminal's full-scale speed.
+    rcond : the minimum-norm cut-off used when there is no noise (then it is ``raw``).
+    """
+
+    pos_std: float
+    rot_std: float
+    dt: float
+    u_scale: tuple[float, float, float]
+    prior_frac: float = 1.0
+    rcond: float = 1e-3
+
+    def fit(self, Ydot: np.ndarray, U: np.ndarray, prior: np.ndarray | None) -> np.ndarray:
+        from dlonid.models.least_squares import fit_B_ls
+
+        Ydot, U = np.asarray(Ydot, float), np.asarray(U, float)
+        d = Ydot.shape[1]
+        if prior is None or (self.pos_std == 0 and self.rot_std == 0):
+            return fit_B_ls(Ydot, U, rcond=self.rcond)
+        D2 = np.diag(np.square(self.u_scale))
+        lin, rot = max(self.u_scale[:2]), self.u_scale[2]
+        B = np.empty((d, 3))
+        G, R = U.T @ U, U.T @ Ydot  # (3, 3), (3, d)
+        for comp, sigma, tau in ((0, self.pos_std, lin), (1, self.pos_std, lin),
+                                 (2, self.rot_std, rot)):
+            rows = np.arange(comp, d, 3)
+            k = 2 * sigma ** 2 / self.dt ** 2 / (self.prior_frac * tau) ** 2
+            if k == 0:
+                B[rows] = fit_B_ls(Ydot[:, rows], U, rcond=self.rcond)
+                continue
+            B[rows] = np.linalg.solve(G + k * D2, R[:, rows] + k * D2 @ prior[rows].T).T
+        return B
+
+
+def _raw(c: InstallConfig) -> Estimator:
+    return RawDifferences(c.ls_rcond, c.ls_lam)
+
+
+def _rigid_prior(c: InstallConfig) -> Estimator:
+    u = tuple(max(abs(lo), abs(hi)) for lo, hi in zip(c.mpc.u_low, c.mpc.u_high, strict=True))
+    return RigidPrior(c.noise.pos_std_m, c.noise.rot_std_rad, 1.0 / c.control_rate_hz,
+                      (u[0], u[1], u[2]), c.estimator_prior_frac, c.ls_rcond)
+
+
+#: name -> builder from the install section; ``raw`` is the paper's
+ESTIMATORS: dict[str, Callable[[InstallConfig], Estimator]] = {
+    "raw": _raw,
+    "rigid_prior": _rigid_prior,
+}
+
+
+def make_estimator(c: InstallConfig) -> Estimator:
+    """The estimator ``c.estimator`` names, built from the install section."""
+    return ESTIMATORS[c.estimator](c)
