@@ -220,11 +220,17 @@ class InstallConfig(Strict):
     estimator_prior_frac: PosFloat = Field(
         1.0, description="rigid_prior: prior std of the response to a full-scale input, as a "
         "fraction of the held terminal's full-scale speed")
-    release: Literal["immediate", "settled"] = Field(
+    release: Literal["immediate", "settled", "predicted"] = Field(
         "immediate", description="immediate: the paper's, mate and release as soon as the "
         "goal is reached; settled: keep the terminal held at its goal under the TM-MPC until "
-        "no free terminal moves more than settle_tol per period (at most settle_max_s), then "
-        "mate and release, so the cable relaxes under control")
+        "no free terminal moves more than settle_tol per period (at most release_max_s), then "
+        "mate and release, so the cable relaxes under control; predicted: release at once "
+        "when the predicted rest of the relaxation (velocity times release_tau_s) keeps every "
+        "free terminal clear by mpc.clearance_margin, else hold as settled does")
+    release_tau_s: PosFloat = Field(
+        4.0, description="predicted release: the cable's relaxation time constant assumed, s")
+    release_max_s: PosFloat = Field(
+        8.0, description="settled / predicted release: longest hold at the goal, s")
     mpc: MpcConfig = Field(MpcConfig(), description="the TM-MPC")
     jobs: Jobs = Field(1, description="runs in parallel processes (the runs do not depend on "
                        "it; their solve times are measured under that load)",

@@ -272,7 +272,8 @@ class _Loop:
         # latency and dropout (off: the measurement is the controller's pose estimate)
         self.tracker = PoseTracker(cfg.sensing, self.n_t, self.dt, seed)
         self.gate = ReleaseGate(cfg.release, cfg.settle_tol,
-                                round(cfg.settle_max_s * cfg.control_rate_hz))
+                                round(cfg.release_max_s * cfg.control_rate_hz), self.dt,
+                                cfg.release_tau_s, cfg.mpc.clearance_margin)
         self.y_meas = np.zeros((self.n_t, 3))  # the latest capture, recorded
         self.progress = progress
         self.next_report = 1.0
@@ -361,7 +362,7 @@ class _Loop:
         self.event("grasp", t_h)
         self.dyn.reset(held=t_h, mated=sorted(self.mated))  # alpha_0 = 1, empty LS buffers
         self.mpc.start(goal)
-        self.gate.reset()
+        self.gate.start()
         for step in range(cfg.N_bar + 1):
             sample = self.tracker.sample_
             if step > 0 and sample is not None:  # None: a marker was missing (no difference)
@@ -373,12 +374,16 @@ class _Loop:
                 rec.rows[key][self.k] = v
             # no mate decision on a missing held-terminal pose
             at_goal = self.tracker.valid[t_h] and d_beta(y[t_h], goal, cfg.mpc.beta) < cfg.eps_g
+            self.gate.observe(y, self.tracker.valid)
             if not at_goal:
                 self.gate.reset()
-            elif self.gate.ready(y, free_mask(self.n_t, t_h, self.mated) & self.tracker.valid):
+            elif self.gate.ready(y, free_mask(self.n_t, t_h, self.mated) & self.tracker.valid,
+                                 lambda yr: np.maximum(terminal_clearance(self.geom, yr, t_h),
+                                                       workspace_excess(self.geom, yr))):
                 sim.mate(t_h, goal)
                 self.mated.add(t_h)
-                self.event("mate", t_h)
+                self.event("mate", t_h, f"{self.gate.dwell_} periods held at the goal"
+                           if cfg.release != "immediate" else "")
                 break
             if step == cfg.N_bar:
                 self.event("give_up", t_h, f"goal not reached in N_bar = {cfg.N_bar} steps")

@@ -145,6 +145,7 @@ class PoseTracker:
     valid : (n_t,) bool, terminals whose pose in ``y_`` comes from a measurement.
     sample_ : (ydot (3 n_t,), u (3,), y (3 n_t,)) or None: the model's online sample from the
         last two measured captures, None when it is undefined.
+    n_periods_, n_incomplete_ : periods ingested, and those with a marker missing.
     """
 
     def __init__(self, cfg: SensingConfig, n_terminals: int, dt: float, seed: int) -> None:
@@ -156,6 +157,7 @@ class PoseTracker:
         self.sample_: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._prev: tuple[np.ndarray, np.ndarray] | None = None  # last delivered capture
         self._u: deque = deque(maxlen=cfg.latency_periods + 1)  # inputs, newest last
+        self.n_periods_ = self.n_incomplete_ = 0
 
     def start(self, y: np.ndarray) -> np.ndarray:
         """The first measurement of a run (all markers seen): builds the stages."""
@@ -175,6 +177,7 @@ class PoseTracker:
         ``model`` the current output model (None: nothing held, poses predicted constant).
         Returns the new estimate ``y_``."""
         self._u.append(np.asarray(u, float))
+        self.n_periods_ += 1
         if not self.active:  # the paper's loop: the measurement is the estimate
             self.sample_ = None if self._prev is None else (
                 ((y - self._prev[0]) / self.dt).ravel(), self._u[-1], self._prev[0].ravel())
@@ -199,6 +202,7 @@ class PoseTracker:
                 fresh = self._step(fresh, uj, model)
         self.y_ = np.where(valid[:, None], fresh, pred)
         self.valid = valid
+        self.n_incomplete_ += int(not valid.all())
         return self.y_
 
     def _step(self, y: np.ndarray, u: np.ndarray, model: OutputModel | None) -> np.ndarray:
