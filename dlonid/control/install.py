@@ -9,7 +9,10 @@ drag damps it): the loop waits, reading only measurements, until no terminal mov
 
 The controller reads only measured terminal poses (``DlonSim.observe``), never the simulator's
 state. The LS buffers get ydot_{k-1} = (y_k - y_{k-1}) / dt, a backward difference of measured
-outputs, paired with the input u_{k-1} applied over that period.
+outputs, paired with the input u_{k-1} applied over that period. Latency and marker dropout
+(``install.sensing``) pass through :class:`~dlonid.control.sensing.PoseTracker` (what the
+controller does with a late or missing pose is said there); when a TM at its goal may end is
+:class:`~dlonid.control.release.ReleaseGate`'s (``install.release``).
 
 A run that cannot finish (no graspable terminal left, or the TM limit ``max_tms`` reached) ends
 cleanly with ``finished = False`` and its reason. Terminals without a receptacle are not

@@ -32,6 +32,10 @@ BAD = [
     ("null-section", "maps=null", "maps"),
     ("yaml-tag", "seed=!!python/object/apply:os.getpid []", "seed"),
     ("bad-model", "install.models=[rigid, nosuch]", "install.models"),
+    ("bad-dropout", "install.sensing.dropout_rate=2", "dropout_rate"),
+    ("bad-latency", "install.sensing.latency_periods=-1", "latency_periods"),
+    ("bad-estimator", "install.estimator=kalman9", "install.estimator"),
+    ("bad-release", "install.release=later", "install.release"),
 ]
 
 
