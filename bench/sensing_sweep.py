@@ -26,6 +26,9 @@ CONDITIONS: dict[str, dict] = {
     "noisy": {"noise": {"pos_std_m": 5e-4, "rot_std_rad": 5e-3}},
     "hostile": {"noise": {"pos_std_m": 5e-4, "rot_std_rad": 5e-3},
                 "sensing": {"latency_periods": 1, "dropout_rate": 0.02}},
+    "hostile_stale": {"noise": {"pos_std_m": 5e-4, "rot_std_rad": 5e-3},
+                      "sensing": {"latency_periods": 1, "dropout_rate": 0.02,
+                                  "latency_compensation": "none"}},
 }
 KEYS = ("finished", "max_c_all", "max_c_between", "n_tms", "time_s", "max_release_drift_m",
         "solver_failures")
