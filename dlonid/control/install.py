@@ -10,7 +10,10 @@ drag damps it): the loop waits, reading only measurements, until no terminal mov
 
 The controller reads only measured terminal poses (``DlonSim.observe``), never the simulator's
 state. The LS buffers get ydot_{k-1} = (y_k - y_{k-1}) / dt, a backward difference of measured
-outputs, paired with the input u_{k-1} applied over that period.
+outputs, paired with the input u_{k-1} applied over that period. Latency and marker dropout
+(``install.sensing``) pass through :class:`~dlonid.control.sensing.PoseTracker` (what the
+controller does with a late or missing pose is said there); when a TM at its goal may end is
+:class:`~dlonid.control.release.ReleaseGate`'s (``install.release``).
 
 Every TM is watched by a stall detector (:mod:`dlonid.control.stall`: the held terminal not
 following the commanded translation); a stall is a ``stall`` event, and a planner with
@@ -39,9 +42,18 @@ import numpy as np
 
 from dlonid.config import DlonConfig, InstallConfig, ProblemConfig, SimConfig
 from dlonid.control import planners
-from dlonid.control.constraints import Clearance, cable_lengths, d_beta
+from dlonid.control.constraints import (
+    Clearance,
+    cable_lengths,
+    d_beta,
+    free_mask,
+    terminal_clearance,
+    workspace_excess,
+)
 from dlonid.control.mpc import TmMpc
 from dlonid.control.recording import Event, InstallRun, Recorder
+from dlonid.control.release import ReleaseGate
+from dlonid.control.sensing import PoseTracker
 from dlonid.control.stall import StallDetector
 from dlonid.errors import ConfigError, SimulationError
 from dlonid.interrupts import raise_if_interrupted
@@ -135,6 +147,12 @@ class _Loop:
         self.stall = StallDetector(max(1, round(st.window_s * cfg.control_rate_hz)), self.dt,
                                    st.ratio, st.min_command_m)
         self.rng = np.random.default_rng(seed)
+        # latency and dropout (off: the measurement is the controller's pose estimate)
+        self.tracker = PoseTracker(cfg.sensing, self.n_t, self.dt, seed)
+        self.gate = ReleaseGate(cfg.release, cfg.settle_tol,
+                                round(cfg.release_max_s * cfg.control_rate_hz), self.dt,
+                                cfg.release_tau_s, cfg.mpc.clearance_margin)
+        self.y_meas = np.zeros((self.n_t, 3))  # the latest capture, recorded
         self.progress = progress
         self.next_report = 1.0
         self.rec = Recorder(self.n_t)
@@ -146,17 +164,26 @@ class _Loop:
         self.k = 0
 
     # ------------------------------------------------------------------ measurement
-    def observe(self) -> np.ndarray:
+    def observe(self, u: np.ndarray | None = None, model: OutputModel | None = None
+                ) -> np.ndarray:
+        """Measure (with noise) and return the controller's pose estimate (n_t, 3): the
+        measurement itself unless latency or dropout are on (:class:`PoseTracker`). ``u`` is
+        the input applied since the last call (None: the first call of the run), ``model`` the
+        output model in use (None: nothing held)."""
         n = self.cfg.noise
         y = self.sim.observe(self.rng, n.pos_std_m, n.rot_std_rad)
+        self.y_meas = y
         if self.progress is not None and self.sim.time >= self.next_report:
             self.progress(self.sim.time)
             self.next_report = self.sim.time + 1.0
-        return y
+        if u is None:
+            return self.tracker.start(y)
+        return self.tracker.ingest(y, u, model)
 
-    def record(self, y: np.ndarray, held: int | None, tm: int, phase: int) -> int:
-        """Add the sample ``y`` (and, for drawing only, the cable's state) to the recording."""
-        return self.rec.add(self.sim.time, y, self.geom, held, self.mated, tm, phase,
+    def record(self, held: int | None, tm: int, phase: int) -> int:
+        """Add the latest capture (not delayed, every marker; and, for drawing only, the
+        cable's state) to the recording: c(y) is judged on where the terminals are now."""
+        return self.rec.add(self.sim.time, self.y_meas, self.geom, held, self.mated, tm, phase,
                             (self.sim.base_pose(), self.sim.joint_angles()))
 
     def event(self, kind: str, terminal: int = -1, detail: str = "") -> None:
@@ -170,7 +197,7 @@ class _Loop:
             self.sim.reset(base_pose=np.array(self.problem.initial_pose))
             try:
                 y = self.observe()
-                self.k = self.record(y, None, -1, PHASE_IDLE)
+                self.k = self.record(None, -1, PHASE_IDLE)
                 while True:
                     if all(t in self.mated for t in self.candidates):
                         finished, reason = True, "installed"
@@ -223,21 +250,34 @@ class _Loop:
         self.event("grasp", t_h)
         self.dyn.reset(held=t_h, mated=sorted(self.mated))  # alpha_0 = 1, empty LS buffers
         self.mpc.start(goal)
-        y_prev, u_prev = y, np.zeros(3)
+        self.gate.start()
         self.stall.reset(y[t_h])
         outcome, check, stalled = "give_up", None, False
+        u_prev = np.zeros(3)
         for step in range(cfg.N_bar + 1):
-            if step > 0:  # a model that does not learn online ignores the sample
-                # ydot_{k-1} from measured outputs only, paired with the input applied then.
-                self.dyn.update(((y - y_prev) / self.dt).ravel(), u_prev, y_prev.ravel())
+            sample = self.tracker.sample_
+            if step > 0:
+                if sample is not None:  # None: a marker was missing (no difference)
+                    # ydot_{k-1} from measured outputs only, paired with the input applied
+                    # then; a model that does not learn online ignores the sample.
+                    self.dyn.update(*sample)
+                # a missing held pose is the tracker's prediction; the window's ends decide
                 check = self.stall.update(u_prev, y[t_h])
             for key, v in (("alpha", self.dyn.alpha_), ("phase", PHASE_CONTROL), ("held", t_h),
                            ("tm", tm)):
                 rec.rows[key][self.k] = v
-            if d_beta(y[t_h], goal, cfg.mpc.beta) < cfg.eps_g:
+            # no mate decision on a missing held-terminal pose
+            at_goal = self.tracker.valid[t_h] and d_beta(y[t_h], goal, cfg.mpc.beta) < cfg.eps_g
+            self.gate.observe(y, self.tracker.valid)
+            if not at_goal:
+                self.gate.reset()
+            elif self.gate.ready(y, free_mask(self.n_t, t_h, self.mated) & self.tracker.valid,
+                                 lambda yr: np.maximum(terminal_clearance(self.geom, yr, t_h),
+                                                       workspace_excess(self.geom, yr))):
                 sim.mate(t_h, goal)
                 self.mated.add(t_h)
-                self.event("mate", t_h)
+                self.event("mate", t_h, f"{self.gate.dwell_} periods held at the goal"
+                           if cfg.release != "immediate" else "")
                 outcome = "mate"
                 break
             if check is not None and not stalled:  # logged once per TM
@@ -259,9 +299,9 @@ class _Loop:
             if not st.ok:
                 self.event("fallback", t_h, f"{st.fallback}: {st.status}")
             sim.step(st.u, self.n_sub)
-            y_prev, u_prev = y, st.u
-            y = self.observe()
-            self.k = self.record(y, t_h, tm, PHASE_CONTROL)
+            u_prev = st.u
+            y = self.observe(st.u, self.dyn)
+            self.k = self.record(t_h, tm, PHASE_CONTROL)
         sim.release()
         self.event("release", t_h)
         return y, outcome
@@ -273,11 +313,14 @@ class _Loop:
         while waited < self.cfg.settle_max_s:
             self.sim.step(None, self.n_sub)
             waited += self.dt
-            y_new = self.observe()
-            self.k = self.record(y_new, None, -1, PHASE_IDLE)
-            moved = float(np.abs(y_new[:, :2] - y[:, :2]).max())
+            seen = self.tracker.valid.copy()
+            y_new = self.observe(np.zeros(3), None)
+            self.k = self.record(None, -1, PHASE_IDLE)
+            # on the terminals measured in both samples; settled only with every marker seen
+            both = seen & self.tracker.valid
+            moved = float(np.abs(y_new[both, :2] - y[both, :2]).max(initial=0.0))
             y = y_new
-            if moved < self.cfg.settle_tol:
+            if moved < self.cfg.settle_tol and self.tracker.valid.all():
                 break
         self.event("settled", detail=f"{waited:.2f} s")
         return y

@@ -34,6 +34,10 @@ BAD = [
     ("bad-model", "install.models=[rigid, nosuch]", "install.models"),
     ("bad-backend", "install.mpc.backend=acados", "install.mpc.backend"),
     ("negative-slots", "install.mpc.circle_slots=-1", "install.mpc.circle_slots"),
+    ("bad-dropout", "install.sensing.dropout_rate=2", "dropout_rate"),
+    ("bad-latency", "install.sensing.latency_periods=-1", "latency_periods"),
+    ("bad-estimator", "install.estimator=kalman9", "install.estimator"),
+    ("bad-release", "install.release=later", "install.release"),
 ]
 
 
