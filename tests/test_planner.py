@@ -24,9 +24,15 @@ from .conftest import ROOT
 PROBLEMS = ROOT / "dlonid" / "configs" / "problems"
 
 
-def _run(name: str, model: str = "rigid", **cfg):
+# The simulator as it was before 2026-12-15 (joint friction by velocity motors, the mate at the
+# gripper's force, no pivot lag limit): main's runs of that date are reproduced bit for bit.
+SIM_BEFORE = SimConfig(joint_friction="motors", mate_force_factor=1.0, hold_max_lag_m=0.0,
+                       hold_max_lag_rad=0.0)
+
+
+def _run(name: str, model: str = "rigid", sim: SimConfig | None = None, **cfg):
     problem, dlon, _ = load_problem(str(PROBLEMS / f"{name}.yaml"))
-    return install_dlon(problem, dlon, SimConfig(), InstallConfig(**cfg), model)
+    return install_dlon(problem, dlon, sim or SimConfig(), InstallConfig(**cfg), model)
 
 
 def _kinds(run) -> list[tuple[str, int]]:
@@ -36,8 +42,9 @@ def _kinds(run) -> list[tuple[str, int]]:
 
 def test_the_paper_planner_gives_mains_table3_on_the_smoke_problem():
     # Recorded on main at dbfd9ca (before planners existed) with the smoke study's install
-    # settings: `dlonid run-install --study smoke`, tiny.rigid (docs/notes/2026-12-15-planner.md).
-    m = _run("tiny", N_bar=600, max_tms=6).metrics()
+    # settings: `dlonid run-install --study smoke`, tiny.rigid (docs/notes/2026-12-15-planner.md),
+    # with that day's simulator.
+    m = _run("tiny", sim=SIM_BEFORE, N_bar=600, max_tms=6).metrics()
     got = {k: m[k] for k in ("finished", "max_c_between", "final_c", "max_c_all", "n_tms",
                              "n_mated", "time_s", "n_solves", "max_release_drift_m")}
     assert got == {"finished": True, "max_c_between": -0.077298, "final_c": -0.266715,

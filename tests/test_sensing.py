@@ -143,7 +143,9 @@ def _digest(run) -> str:
     return h.hexdigest()[:16]
 
 
-# Digests of the same runs on main before sensing existed (debff33, this machine's wheels).
+# Digests of the same runs on main before sensing existed (debff33, this machine's wheels),
+# with that day's simulator (joint friction by motors, the mate at the gripper's force, no
+# pivot lag limit: the settings that reproduce it bit for bit).
 # (composite, noiseless: 6a646c167f22bcbd on main too; the noisy run covers the same path.)
 MAIN_DIGESTS = {("composite", 5e-4): "a1d5f8e27b261e8c"}
 
@@ -151,7 +153,9 @@ MAIN_DIGESTS = {("composite", 5e-4): "a1d5f8e27b261e8c"}
 @pytest.mark.parametrize(("model", "noise"), list(MAIN_DIGESTS))
 def test_sensing_off_is_byte_identical_to_the_loop_before_it(tiny, model, noise):
     cfg = _cfg(noise={"pos_std_m": noise, "rot_std_rad": 10 * noise})
-    run = install_dlon(*tiny, SimConfig(), cfg, model, seed=3)
+    sim = SimConfig(joint_friction="motors", mate_force_factor=1.0, hold_max_lag_m=0.0,
+                    hold_max_lag_rad=0.0)
+    run = install_dlon(*tiny, sim, cfg, model, seed=3)
     assert _digest(run) == MAIN_DIGESTS[model, noise]
 
 

@@ -35,6 +35,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dlonid.models.lstsq import fit_B_ls
+
 if TYPE_CHECKING:
     from dlonid.config import InstallConfig
 
@@ -55,8 +57,6 @@ class RawDifferences(Estimator):
     lam: float = 0.0
 
     def fit(self, Ydot: np.ndarray, U: np.ndarray, prior: np.ndarray | None) -> np.ndarray:
-        from dlonid.models.least_squares import fit_B_ls
-
         return fit_B_ls(Ydot, U, rcond=self.rcond, lam=self.lam)
 
 
@@ -82,8 +82,6 @@ class RigidPrior(Estimator):
     rcond: float = 1e-3
 
     def fit(self, Ydot: np.ndarray, U: np.ndarray, prior: np.ndarray | None) -> np.ndarray:
-        from dlonid.models.least_squares import fit_B_ls
-
         Ydot, U = np.asarray(Ydot, float), np.asarray(U, float)
         d = Ydot.shape[1]
         if prior is None or (self.pos_std == 0 and self.rot_std == 0):
