@@ -10,7 +10,7 @@ from typing import Any
 
 import click
 
-from dlonid.cli.app import _check_scheduler, cli, jobs_option
+from dlonid.cli.app import cli, executor_options, jobs_option
 from dlonid.models import registry
 
 log = logging.getLogger("dlonid")
@@ -23,16 +23,6 @@ def suite_options(f: Any) -> Any:
                      "[default: data/benchmark/<suite name>].")(f)
     return click.option("--suite", "suite_name", required=True, help="Suite config: a "
                         "shipped NAME (dlonid/configs/suite/: random50, tiny) or a path.")(f)
-
-
-def executor_options(f: Any) -> Any:
-    """``--executor`` / ``--scheduler`` (dlonid.executor)."""
-    f = click.option("--scheduler", metavar="ADDRESS", callback=_check_scheduler,
-                     help="With --executor dask: the scheduler, tcp://HOST:PORT [default: a "
-                     "local cluster of --jobs workers].")(f)
-    return click.option("--executor", type=click.Choice(["local", "dask"]), default="local",
-                        show_default=True, is_eager=True, help="Where the work runs: local "
-                        "processes, or Dask distributed (needs the dask extra).")(f)
 
 
 def load_suite(ref: str) -> tuple[Any, Any]:
