@@ -14,6 +14,8 @@ S = ["--study", "probe", "--workdir", "work"]
 #: name -> (stages whose outputs it starts from, the command).
 RECIPES: dict[str, tuple[tuple[str, ...], list[str]]] = {
     "collect": ((), ["collect", *S]),
+    # long enough (several seconds) that a second run starts while it still holds its lock
+    "collect_long": ((), ["collect", *S, "--n-trajectories", "40"]),
     "maps": (("collect",), ["fit-maps", *S]),
     "sindy": (("collect",), ["fit-sindy", *S]),
     "composite": (("collect", "sindy"), ["eval-composite", *S]),
@@ -22,7 +24,8 @@ RECIPES: dict[str, tuple[tuple[str, ...], list[str]]] = {
                ["report", *S, "--out", "work/report/index.html"]),
 }
 #: What each reference leaves in work/ that a probe may copy.
-OUTPUTS = {"collect": ["dataset.h5", "collect.json"], "maps": ["maps"], "sindy": ["sindy"],
+OUTPUTS = {"collect": ["dataset.h5", "collect.json"],
+           "collect_long": ["dataset.h5", "collect.json"], "maps": ["maps"], "sindy": ["sindy"],
            "composite": ["composite"], "install": ["install"], "report": ["report"]}
 
 

@@ -128,8 +128,10 @@ def _reports(sb: Sandbox) -> Result:
 def probes() -> list[Probe]:
     """The concurrency group."""
     return [
-        same_stage("collect", ["collect", *S], (),
-                   lambda: file_count("work/.collect-partial/traj_*.npz", 1), "collect", ""),
+        # 40 trajectories: the probe study's 6 are done before a second process has started
+        same_stage("collect", ["collect", *S, "--n-trajectories", "40"], (),
+                   lambda: file_count("work/.collect-partial/traj_*.npz", 1), "collect_long",
+                   ""),
         same_stage("fit-maps", ["fit-maps", *S], ("collect",),
                    lambda: stderr_has(r"trials per network"), "maps", "maps"),
         same_stage("fit-sindy", ["fit-sindy", *S], ("collect",),
