@@ -21,12 +21,12 @@ the package (parameters in the constructor, state set by ``reset`` and ending in
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
 from dlonid.errors import ConfigError
+from dlonid.registry import Registry
 
 if TYPE_CHECKING:  # annotations only: the config validates names here, importing no geometry
     import numpy as np
@@ -83,26 +83,13 @@ class PlannerSpec:
     description: str = ""
 
 
-_REGISTRY: dict[str, PlannerSpec] = {}
-
-
-def register(spec: PlannerSpec) -> PlannerSpec:
-    """Add ``spec`` (a planner module calls this once, at import); returns it.
-
-    Raises
-    ------
-    ValueError : another planner of that name is registered.
-    """
-    if spec.name in _REGISTRY and _REGISTRY[spec.name] is not spec:
-        raise ValueError(f"planner {spec.name!r} is already registered")
-    _REGISTRY[spec.name] = spec
-    return spec
+_REGISTRY: Registry[PlannerSpec] = Registry("planner", PLANNER_MODULES)
+#: Add a PlannerSpec (a planner module calls this once, at import); ValueError for a taken name.
+register = _REGISTRY.register
 
 
 def _loaded() -> dict[str, PlannerSpec]:
-    for module in PLANNER_MODULES:  # importing a module registers its planner
-        importlib.import_module(module)
-    return dict(_REGISTRY)
+    return _REGISTRY.loaded()
 
 
 def names() -> tuple[str, ...]:

@@ -20,13 +20,13 @@ baseline) is an open-loop baseline of Table II only: :func:`installable` leaves 
 from __future__ import annotations
 
 import hashlib
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from dlonid.errors import ConfigError, MissingArtifactError
+from dlonid.registry import Registry
 
 if TYPE_CHECKING:  # for the annotations only: the registry imports no config at run time
     from dlonid.config import InstallConfig
@@ -160,34 +160,13 @@ class ModelSpec:
         return Artifact(value, h.hexdigest())
 
 
-_REGISTRY: dict[str, ModelSpec] = {}
-
-
-def register(spec: ModelSpec) -> ModelSpec:
-    """Add ``spec`` to the registry (a model module calls this once, at import); returns it.
-
-    Raises
-    ------
-    ValueError : another model of that name is registered.
-    """
-    if spec.name in _REGISTRY and _REGISTRY[spec.name] is not spec:
-        raise ValueError(f"model {spec.name!r} is already registered")
-    _REGISTRY[spec.name] = spec
-    return spec
+_REGISTRY: Registry[ModelSpec] = Registry("model", MODEL_MODULES)
+#: Add a ModelSpec (a model module calls this once, at import); ValueError for a taken name.
+register = _REGISTRY.register
 
 
 def _loaded() -> dict[str, ModelSpec]:
-    """The registry in :data:`MODEL_MODULES` order (then registration order), whatever order
-    the modules happened to be imported in."""
-    for module in MODEL_MODULES:  # imported on first use: importing it registers its models
-        importlib.import_module(module)
-
-    def rank(item: tuple[int, ModelSpec]) -> tuple[int, int]:
-        mod = getattr(item[1].build, "__module__", "")
-        return (MODEL_MODULES.index(mod) if mod in MODEL_MODULES else len(MODEL_MODULES),
-                item[0])
-
-    return {s.name: s for _, s in sorted(enumerate(_REGISTRY.values()), key=rank)}
+    return _REGISTRY.loaded()
 
 
 def names() -> tuple[str, ...]:

@@ -202,6 +202,13 @@ def load_composite(workdir: Path, command: str) -> CompositeArtifacts | None:
                               error_vs_time=_optional_csv(d / "error_vs_time.csv", command))
 
 
+def json_dict(v: Any) -> dict[str, Any] | None:
+    """An HDF5 attribute that holds a JSON object (a dict as written, or its JSON text) as a
+    dict, else None."""
+    v = _attr(v)
+    return v if isinstance(v, dict) else None
+
+
 def _attr(v: Any) -> Any:
     if isinstance(v, bytes):
         v = v.decode()

@@ -18,7 +18,7 @@ from dlonid.atomic import write_bytes, write_csv
 from dlonid.paths import check_final_paths
 from dlonid.report import cells as C
 from dlonid.report import sindy_tables, tables
-from dlonid.report.artifacts import Artifacts, get, load_artifacts
+from dlonid.report.artifacts import Artifacts, get, json_dict, load_artifacts
 from dlonid.report.bench import bench_section
 from dlonid.report.benchmark import benchmark_section, find_benchmarks
 from dlonid.report.install import install_section
@@ -198,15 +198,7 @@ def imported_line(attrs: dict[str, Any]) -> str | None:
     from which file, or None for a simulated one."""
     if not attrs.get("imported"):
         return None
-    counts = attrs.get("import_counts")
-    if isinstance(counts, str):
-        import json
-
-        try:
-            counts = json.loads(counts)
-        except json.JSONDecodeError:
-            counts = None
-    c = counts if isinstance(counts, dict) else {}
+    c = json_dict(attrs.get("import_counts")) or {}
     return (f"Measured data, not simulated: imported by dlonid import from "
             f"{attrs.get('source', '?')} (SHA-256 {attrs.get('source_sha256', '?')}); "
             f"{c.get('rows', '?')} rows, {c.get('nan_rows', '?')} with missing poses, "
@@ -247,8 +239,6 @@ def _part_sha(resolved: dict[str, Any], name: str, study_dir: Path | None) -> st
 
 def provenance_section(a: Artifacts, current: dict[str, Any] | None, study_dir: Path | None,
                        study: str, wd: str | None) -> Section:
-    import json
-
     sec = Section("provenance", "Provenance")
     if a.collect is not None and (line := imported_line(a.collect.attrs)) is not None:
         sec.intro.append(line)
@@ -271,13 +261,7 @@ def provenance_section(a: Artifacts, current: dict[str, Any] | None, study_dir: 
             match = C.MISSING
         else:
             match = "yes" if part == _part_sha(current, s.name, study_dir) else "no: re-run it"
-        pv = p.get("package_versions")
-        if isinstance(pv, str):
-            try:
-                pv = json.loads(pv)
-            except json.JSONDecodeError:
-                pv = None
-        if isinstance(pv, dict):
+        if (pv := json_dict(p.get("package_versions"))) is not None:
             versions[s.name] = pv
         sha = str(p.get("config_sha256", ""))
         rows.append([
