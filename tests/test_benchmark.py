@@ -124,6 +124,8 @@ def test_wilson_interval_and_outcomes():
     assert classify({"finished": True, "max_c_all": 0.001}, []) == "success"
     assert classify({"finished": True, "max_c_all": 0.006}, []) == "violation"
     assert classify({"finished": False, "reason": "simulation failed: x"}, []) == "divergence"
+    assert classify({"finished": False, "reason": "infeasible order: terminals 1, 2 failed"},
+                    [1, 2, 1, 2]) == "infeasible order"
     stuck = {"finished": False, "reason": "TM limit (12) reached"}
     assert classify(stuck, [0, 1, 1, 1]) == "stuck in a local minimum"
     assert classify(stuck, [1, 0, 1]) == "TM limit"

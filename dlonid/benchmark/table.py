@@ -7,6 +7,8 @@ Outcome of a run (:func:`classify`), first match wins:
 * ``violation``: installed, but c(y) rose above ``VIOLATION_M`` at some step;
 * ``divergence``: the simulation failed (PyBullet diverged);
 * ``no graspable terminal``: SELECT found no terminal it could grasp;
+* ``infeasible order``: the stall-aware planner ruled out every graspable terminal
+  (:mod:`dlonid.control.stall_aware`);
 * ``stuck in a local minimum``: the TM limit was reached and the last ``STUCK_REPEATS`` TMs
   were all given up on the same terminal (the planner repeats one failing TM);
 * ``TM limit``: the TM limit was reached otherwise.
@@ -22,13 +24,15 @@ from typing import Any
 
 import numpy as np
 
+from dlonid.control.stall_aware import INFEASIBLE
+
 #: c(y) above this, m, at any step is a violation (issue #13: "no violation over +5 mm").
 VIOLATION_M = 0.005
 #: Given-up TMs in a row on one terminal that make a TM-limit run "stuck".
 STUCK_REPEATS = 3
 #: The 97.5 % standard normal quantile: a two-sided 95 % interval.
 Z95 = 1.959963984540054
-OUTCOMES = ("success", "violation", "divergence", "no graspable terminal",
+OUTCOMES = ("success", "violation", "divergence", "no graspable terminal", "infeasible order",
             "stuck in a local minimum", "TM limit")
 
 
@@ -55,6 +59,8 @@ def classify(metrics: dict[str, Any], give_ups: list[int]) -> str:
         return "divergence"
     if reason.startswith("no graspable terminal"):
         return "no graspable terminal"
+    if reason.startswith(INFEASIBLE):
+        return "infeasible order"
     last = give_ups[-STUCK_REPEATS:]
     if len(last) == STUCK_REPEATS and len(set(last)) == 1:
         return "stuck in a local minimum"
