@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from dlonid.cli import cli
 from dlonid.config import MpcConfig
-from dlonid.control.backends import GaussNewtonStep
+from dlonid.control.casadi_backends import GaussNewtonStep
 from dlonid.control.mpc import TmMpc, TmMpcProblem
 from dlonid.models import CompositeModel, RigidBodyModel
 

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from dlonid.cli import cli
 from dlonid.config import InstallConfig, MpcConfig, StudyConfig
-from dlonid.control.backends import BACKENDS, get_backend
+from dlonid.control.backends import backends, get_backend
 from dlonid.control.install import make_model
 from dlonid.control.mpc import TmMpc
 from dlonid.errors import ConfigError
@@ -154,7 +154,7 @@ def test_a_spec_that_needs_an_artifact_must_say_how_to_load_it():
 
 
 def test_backends_are_a_registry():
-    assert set(BACKENDS) >= {"rti", "fatrop", "ipopt"}
+    assert tuple(backends()) == ("rti", "rti_hpipm", "fatrop", "ipopt")
     assert get_backend("rti").real_time and not get_backend("fatrop").real_time
     with pytest.raises(ConfigError, match="registered: rti, rti_hpipm, fatrop, ipopt"):
         get_backend("acados")
@@ -200,3 +200,13 @@ def test_every_row_eval_composite_writes_is_a_registered_model_or_variant(smoke_
         assert set(rows) <= set(known), set(rows) - set(known)
         assert "sindy" in rows and f"composite_{'decay' if schedule == 'fixed' else 'fixed'}" \
             in rows
+
+
+def test_the_config_validates_backends_against_the_registry():
+    """``mpc.backend`` is checked against the registry (no Literal to keep in step with it)."""
+    from pydantic import ValidationError
+
+    for name in backends():
+        assert MpcConfig(backend=name).backend == name
+    with pytest.raises(ValidationError, match="unknown MPC backend 'acados'; registered: rti"):
+        MpcConfig(backend="acados")

@@ -96,6 +96,18 @@ def _registered_model(name: str) -> str:
 InstallModel = Annotated[str, AfterValidator(_registered_model)]
 
 
+def _registered_backend(name: str) -> str:
+    from dlonid.control.backends import names  # the registry lists them
+
+    if name not in names():
+        raise ValueError(f"unknown MPC backend {name!r}; registered: {', '.join(names())}")
+    return name
+
+
+#: A TM-MPC backend of the registry (dlonid/control/backends.py).
+BackendName = Annotated[str, AfterValidator(_registered_backend)]
+
+
 class MpcConfig(Strict):
     """TM-MPC (paper eq. TM-MPC, docs/methods.md#install-dlon): horizon, weights, input box U, soft
     constraints and
@@ -109,7 +121,7 @@ class MpcConfig(Strict):
     beta: NonNegFloat = Field(0.05, description="rotational weight of d_beta, m^2")
     u_low: Vec3 = Field((-0.05, -0.05, -0.3), description="box U, lower [vx, vy, wz]")
     u_high: Vec3 = Field((0.05, 0.05, 0.3), description="box U, upper [vx, vy, wz]")
-    backend: Literal["rti", "rti_hpipm", "fatrop", "ipopt"] = Field(
+    backend: BackendName = Field(
         "rti", description="rti: sqpmethod, one Gauss-Newton SQP iteration per step (real "
         "time); rti_hpipm: the same step with its QP solved by HPIPM's Riccati interior "
         "point (faster: docs/methods.md#the-tm-mpc); fatrop: converged interior point "
