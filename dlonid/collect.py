@@ -50,6 +50,7 @@ from dlonid.locks import exclusive
 from dlonid.paths import check_final_paths, check_output_dir
 from dlonid.progress import progress as progress_lines
 from dlonid.provenance import provenance
+from dlonid.regime import protocol_summary
 from dlonid.sim.model import sim_model
 from dlonid.sim.simulator import DlonSim
 from dlonid.stages import StageOptions
@@ -168,10 +169,15 @@ def process_recording(y: np.ndarray, x: np.ndarray, trim_s: float, collect: Coll
     """
     y_f, ydot = smooth_and_differentiate(y, collect.filter, sim_rate_hz)
     x_f = sosfiltfilt(_sos(collect.filter, sim_rate_hz), x, axis=0)
+    idx = _stored_index(trim_s, collect, sim_rate_hz)
+    return y_f[idx], ydot[idx], x_f[idx]
+
+
+def _stored_index(trim_s: float, collect: CollectConfig, sim_rate_hz: int) -> np.ndarray:
+    """Indices (at the simulation rate) of the stored samples after a trim of ``trim_s``."""
     step = decimation(sim_rate_hz, collect.sample_rate_hz)
     start = int(round(trim_s * sim_rate_hz))
-    idx = start + step * np.arange(n_stored_steps(collect))
-    return y_f[idx], ydot[idx], x_f[idx]
+    return start + step * np.arange(n_stored_steps(collect))
 
 
 def simulate_trajectory(job: CollectJob, index: int) -> dict[str, np.ndarray]:
@@ -192,23 +198,64 @@ def simulate_trajectory(job: CollectJob, index: int) -> dict[str, np.ndarray]:
     trim = float(rng.uniform(*c.trim_s))
     model = sim_model(job.dlon, s)
     n_sim = int(round(c.duration_s * s.rate_hz))
+    base, u_steps = protocol_draws(c, seed, u, n_sim, s.rate_hz)
     h = c.held_terminal
     ys = np.empty((n_sim + 1, model.n_terminals, 3))
     qs = np.empty((n_sim + 1, model.n_joints))
     with DlonSim(model, s) as sim:
-        sim.reset(base_pose=np.array(c.initial_pose), hold=h)
+        sim.reset(base_pose=base, hold=h)
         ys[0], qs[0] = sim.observe(), sim.joint_angles()
         for k in range(1, n_sim + 1):
-            sim.step(u)
+            sim.step(u_steps[k - 1])
             ys[k], qs[k] = sim.observe(), sim.joint_angles()
     # x is the true state; y is what a camera would measure (optional Gaussian noise).
     x = np.concatenate([ys[:, h, :], qs], axis=1)
     std = np.array([c.noise.pos_std_m, c.noise.pos_std_m, c.noise.rot_std_rad])
     y = (ys + rng.normal(size=ys.shape) * std).reshape(n_sim + 1, -1)
     y_s, ydot_s, x_s = process_recording(y, x, trim, c, s.rate_hz)
+    out_u: np.ndarray = u
+    if c.u_segment_s > 0:
+        # sample k's input is the one acting from k on; filtered like y, so that the held
+        # terminal's filtered rate equals it across a switch (the filter is linear)
+        u_rec = np.concatenate([u_steps, u_steps[-1:]], axis=0)
+        out_u = sosfiltfilt(_sos(c.filter, s.rate_hz), u_rec, axis=0)[
+            _stored_index(trim, c, s.rate_hz)]
     # the scalars as 0-d arrays, as a resumed trajectory's .npz gives them back
-    return {"y": y_s, "ydot": ydot_s, "x": x_s, "u": u, "trim_s": np.array(trim, np.float64),
-            "traj_seed": np.array(seed, np.uint64)}
+    return {"y": y_s, "ydot": ydot_s, "x": x_s, "u": out_u,
+            "trim_s": np.array(trim, np.float64), "traj_seed": np.array(seed, np.uint64)}
+
+
+def protocol_draws(c: CollectConfig, traj_seed: int, u0: np.ndarray, n_sim: int,
+                   sim_rate_hz: int) -> tuple[np.ndarray, np.ndarray]:
+    """The initial junction pose and the per-step inputs of one trajectory.
+
+    With ``initial_pose_spread`` = 0 and ``u_segment_s`` = 0 (the paper's protocol) this is
+    ``initial_pose`` and ``u0`` on every step, and nothing is drawn. Otherwise the draws come
+    from a stream of their own (child of the trajectory's seed), so the trajectory's u_0, trim
+    and noise are the same as under the paper's protocol.
+
+    Parameters
+    ----------
+    c : the collect config.
+    traj_seed : :func:`trajectory_seed` of this trajectory.
+    u0 : (3,) the first segment's input [v_x, v_y, ω_z] (m/s, rad/s).
+    n_sim : simulation steps of the trajectory.
+
+    Returns
+    -------
+    base : (3,) junction pose [x, y, θ] (m, rad) at the start.
+    u_steps : (n_sim, 3) the input applied in each simulation step.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence([traj_seed, 0x9207]))
+    spread = np.asarray(c.initial_pose_spread, dtype=float)
+    base = np.asarray(c.initial_pose, dtype=float) + rng.uniform(-1, 1, 3) * spread
+    if c.u_segment_s <= 0:
+        return base, np.broadcast_to(u0, (n_sim, 3))
+    per = max(1, int(round(c.u_segment_s * sim_rate_hz)))
+    n_seg = -(-n_sim // per)
+    segs = rng.uniform(np.array(c.u_low), np.array(c.u_high), (n_seg, 3))
+    segs[0] = u0
+    return base, np.repeat(segs, per, axis=0)[:n_sim]
 
 
 def _worker_run(job: CollectJob, index: int) -> tuple[int, dict[str, np.ndarray]]:
@@ -319,6 +366,7 @@ class CollectResult:
     jobs: int
     wall_s: float
     path: Path | None = None  # where write() put the dataset
+    stiff_dlo: dict | None = None  # StDloResult.summary() of the study's DLON, or None
 
     def write(self, workdir: Path) -> Path:
         """``WORKDIR/dataset.h5`` (the artifact) and ``WORKDIR/collect.json``."""
@@ -331,6 +379,7 @@ class CollectResult:
                                                              for s in range(3)],
             "wall_time_s": round(self.wall_s, 2), "jobs": self.jobs,
             "config_sha256": ds.attrs["config_sha256"], "seed": self.seed,
+            "protocol": protocol_summary(ds.attrs), "stiff_dlo": self.stiff_dlo,
         })
         return path
 
@@ -338,6 +387,18 @@ class CollectResult:
         ds = self.dataset
         return (f"wrote {self.path}: {ds.n_trajectories} trajectories x {ds.n_steps} samples "
                 f"at {ds.sample_rate_hz:g} Hz ({self.wall_s:.1f} s)")
+
+
+def stiff_dlo_summary(study: Study) -> dict:
+    """The stiff-DLO check (:func:`dlonid.stiffness.check_stiff_dlo`, the paper's definition
+    and its defaults) of the study's DLON held at collect's held terminal, seeded by the
+    study's seed: a few seconds of simulation, run here so that the report, which shows it,
+    stays fast and simulates nothing."""
+    from dlonid.stiffness import check_stiff_dlo
+
+    cfg = study.config
+    res = check_stiff_dlo(study.dlon, cfg.sim, held=cfg.collect.held_terminal, seed=cfg.seed)
+    return res.summary()
 
 
 def run_collect(study: Study, workdir: Path, options: CollectOptions) -> CollectResult:
@@ -360,7 +421,9 @@ def run_collect(study: Study, workdir: Path, options: CollectOptions) -> Collect
             ds = collect(study, store, jobs=cfg.collect.jobs, progress=update,
                          attrs=provenance(study.resolved(), cfg.seed, study=cfg.name),
                          executor=options.executor, scheduler=options.scheduler)
-        result = CollectResult(ds, cfg.seed, cfg.collect.jobs, time.monotonic() - t0)
+        stiff = stiff_dlo_summary(study)
+        result = CollectResult(ds, cfg.seed, cfg.collect.jobs, time.monotonic() - t0,
+                               stiff_dlo=stiff)
         result.write(out)
         store.remove()  # after the dataset is in place: an interruption keeps the store
     return result

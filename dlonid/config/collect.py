@@ -17,6 +17,9 @@ from dlonid.config.base import (
     Strict,
 )
 
+#: A half-width of the initial-pose box: m or rad, within the bounds of a pose coordinate.
+Spread = Annotated[float, Field(ge=0, le=1e3, allow_inf_nan=False)]
+
 
 class FilterConfig(Strict):
     cutoff_hz: PosFloat = Field(5.0, description="cut-off of the zero-phase Butterworth "
@@ -43,6 +46,16 @@ class CollectConfig(Strict):
     held_terminal: Annotated[int, Field(ge=0)] = Field(0, description="index of the terminal "
                                                        "held and driven")
     initial_pose: Pose = Field((0.0, 0.0, 0.0), description="junction pose [x, y, theta]")
+    initial_pose_spread: tuple[Spread, Spread, Spread] = Field(
+        (0.1, 0.1, math.pi), description="per-trajectory initial junction pose drawn "
+        "uniformly from initial_pose +- these half-widths [m, m, rad], seeded per trajectory; "
+        "[0, 0, 0]: every trajectory starts at initial_pose (the paper's protocol). A spread "
+        "makes the rigid-body terms of fit-sindy's library identifiable "
+        "(docs/methods.md#identifiable-protocol)")
+    u_segment_s: NonNegFloat = Field(
+        0.0, description="u is piecewise constant in segments of this length, s, each drawn "
+        "uniformly from U (seeded per trajectory); 0: one constant u per trajectory (the "
+        "paper's protocol)")
     u_low: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = Field(
         (-0.05, -0.05, -0.15), description="input box U, lower [vx m/s, vy m/s, wz rad/s]")
     u_high: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = Field(
@@ -71,6 +84,10 @@ class CollectConfig(Strict):
             raise ValueError("trim_s must be [min, max] with min <= max")
         if not math.isclose(sum(self.splits), 1.0, abs_tol=1e-9):
             raise ValueError("splits must sum to 1")
+        if 0 < self.u_segment_s < 1.0 / self.filter.cutoff_hz:
+            raise ValueError("u_segment_s must be 0 (constant u) or at least one period of "
+                             "the filter's cut-off (1 / filter.cutoff_hz s): shorter "
+                             "segments are smoothed away before differentiation")
         if self.stored_duration_s * self.sample_rate_hz < 3:
             raise ValueError(
                 "duration_s - trim_s max - end_margin_s leaves fewer than 3 stored samples"

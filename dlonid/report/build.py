@@ -24,6 +24,7 @@ from dlonid.report.benchmark import benchmark_section, find_benchmarks
 from dlonid.report.install import install_section
 from dlonid.report.page import Figure, Report, Section, Text, stage_section
 from dlonid.report.page import stage_command as _cmd
+from dlonid.report.regime import regime_section
 from dlonid.stamps import STAGES, config_part, normalise_resolved, recorded_config
 
 log = logging.getLogger("dlonid")
@@ -319,6 +320,7 @@ def build_report(workdir: Path, study_name: str, description: str = "",
             if art is None:
                 t1.notes.append(f"Rows of {stage}: not run yet: `{_cmd(stage, study_name, wd)}`")
     sections += [t1, trajectory_section(a, study_name, wd), sindy_section(a, study_name, wd),
+                 regime_section(a, study_name, wd),
                  composite_section(a, study_name, wd),
                  install_section(a, study_name, wd, study_dir, gifs=gifs)]
     if bench:

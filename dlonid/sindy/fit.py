@@ -135,7 +135,7 @@ def study_key(ds: Dataset, cfg: SindyConfig, seed: int) -> str:
     for a in (ds.y, ds.ydot, ds.u, ds.split):
         h.update(np.ascontiguousarray(a).tobytes())
     h.update(repr(ds.dt).encode())
-    settings = cfg.model_dump(mode="json", exclude={"n_trials", "rollout_s",
+    settings = cfg.model_dump(mode="json", exclude={"n_trials", "rollout_s", "c_estimate",
                                                     "rollout_trajectory"})
     # "sampler": how trials are drawn (v2: a TPE sampler seeded per trial index); trials drawn
     # another way are not resumed as if comparable.
@@ -312,7 +312,7 @@ def fit_sindy(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None = No
     # tuning shortcut
     Xi_cached = problem.fit(_optimizer(cfg, lam, T))
     rigid = extract_rigid_body(model.Xi, model.powers, ds.n_terminals, ds.held_terminal, ds.y,
-                               ds.u, ds.ydot)
+                               ds.u, ds.ydot, headline=cfg.c_estimate)
     roll, arrays = rollout(model, ds, cfg)
     metrics = _metrics(ds, cfg, seed, model, rigid, problem, roll, tuning, Xi_cached,
                        {"compress": round(compress_s, 3), "final_fit": round(fit_s, 3),
@@ -379,6 +379,7 @@ def _metrics(ds: Dataset, cfg: SindyConfig, seed: int, model: SindyModel,
         "at_paper_params": _at_paper_params(ds, cfg, problem, powers),
         "rigid_body": {
             "C": np.asarray(rigid.C, dtype=float).tolist(), "C_estimates": c_est,
+            "C_headline": cfg.c_estimate,
             "r2_trans": rigid.r2_trans, "r2_rot": rigid.r2_rot,
             "r2_per_output": np.asarray(rigid.r2, dtype=float).tolist(),
             "r2_scaled_trans": rigid.r2_scaled_trans, "r2_scaled_rot": rigid.r2_scaled_rot,

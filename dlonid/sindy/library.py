@@ -71,3 +71,39 @@ def theta(z: np.ndarray, powers: np.ndarray) -> np.ndarray:
         combo = np.repeat(np.arange(row.size), row)
         out[..., i] = z[..., combo].prod(-1)
     return out
+
+
+def recentre_matrix(powers: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """T with Θ(z) = Θ(z − c) T: the library's features re-expanded about the point c.
+
+    Each feature ∏ z_j^p_j = ∏ ((z_j − c_j) + c_j)^p_j is expanded binomially into features
+    of z − c of the same or lower degree, all of which a full polynomial library holds. So a
+    model Θ(z) Ξ equals Θ(z − c) (T Ξ): the same function, with its coefficients read as a
+    Taylor expansion about c (for a constant offset, e.g. a stiff DLON's relative angle
+    θ_t − θ_h ≈ φ_t, the coefficient of ω_z then carries what the fit put on θ_t ω_z).
+
+    Parameters
+    ----------
+    powers : (n_features, n_inputs) exponent rows of a full polynomial library (bias
+        included).
+    centre : (n_inputs,) the point c (units of z).
+
+    Returns
+    -------
+    (n_features, n_features) T; row k, column i: the coefficient of feature k of z − c in
+    feature i of z.
+    """
+    from itertools import product
+    from math import comb
+
+    powers = np.asarray(powers, dtype=np.int64)
+    c = np.asarray(centre, dtype=float)
+    T = np.zeros((powers.shape[0], powers.shape[0]))
+    for i, row in enumerate(powers):
+        for q in product(*(range(e + 1) for e in row)):
+            k = feature_index(powers, dict(enumerate(q)))
+            if k is None:
+                raise ValueError("recentre_matrix needs a full polynomial library")
+            T[k, i] += float(np.prod([comb(int(e), int(qj)) * c[j] ** int(e - qj)
+                                      for j, (e, qj) in enumerate(zip(row, q, strict=True))]))
+    return T

@@ -20,8 +20,15 @@ Three estimates of the diagonal C, one value per output i (docs/methods.md#rigid
 * ``pattern``: least squares of the row's rigid-body coefficients onto the pattern,
   C_i = P_iᵀ ξ_i / P_iᵀ P_i (the headline ``rigid_body.C``).
 
+* ``centred``: the ``pattern`` estimate of the same model re-expanded about the data's mean
+  pose, Θ(z) Ξ = Θ(z − z̄) (T Ξ) with z̄ = [mean y, 0] (:func:`~dlonid.sindy.library.
+  recentre_matrix`; u is not shifted, f_rb has no offset in it): C_i = P̃_iᵀ ξ̃_i / P̃_iᵀ P̃_i
+  with P̃ = T P, ξ̃ = T ξ. A substitute that differs from a rigid-body feature by a constant
+  offset (θ_t ω_z for ω_z, with θ_t ≈ θ_h + φ_t on a stiff DLON) hands its share back to the
+  rigid-body feature in this basis; the function is the same, only its coordinates change.
+
 Their spread says how much of the residual lands on the rigid-body features themselves. A
-fourth, ``projection``, is read off the model's rates rather than its coefficients: least
+fifth, ``projection``, is read off the model's rates rather than its coefficients: least
 squares of f_s,i onto f_rb,i over the data, C_i = Σ f_s,i f_rb,i / Σ f_rb,i². On a collinear
 library (absolute angles of a stiff DLON make (θ_h − θ_t)·v_x ≈ const·v_x) a sparse fit may
 carry the rigid-body motion on substitute features; the coefficient estimates then fall while
@@ -36,9 +43,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from dlonid.models.base import free_terminals
-from dlonid.sindy.library import feature_index, theta
+from dlonid.sindy.library import feature_index, recentre_matrix, theta
 
-ESTIMATES = ("input", "bilinear", "pattern", "projection")
+ESTIMATES = ("input", "bilinear", "pattern", "centred", "projection")
 
 
 def rigid_body_rates(y: np.ndarray, u: np.ndarray, held: int) -> np.ndarray:
@@ -151,7 +158,8 @@ class RigidBodyTerm:
     Attributes
     ----------
     P : (n_features, 3 n_t) ideal rigid-body coefficients.
-    C : (3 n_t,) the headline estimate of diag(C) (``pattern``).
+    C : (3 n_t,) the headline estimate of diag(C) (``headline`` of
+        :func:`extract_rigid_body`: ``pattern`` or ``centred``).
     C_estimates : estimate name → (3 n_t,) array (NaN where undefined).
     Xi_res : (n_features, 3 n_t) residual coefficients Ξ − P diag(C).
     r2 : (3 n_t,) R² of f_rb (C = I, the paper's) against ẏ over the whole dataset.
@@ -177,7 +185,8 @@ class RigidBodyTerm:
 
 
 def extract_rigid_body(Xi: np.ndarray, powers: np.ndarray, n_terminals: int, held: int,
-                       y: np.ndarray, u: np.ndarray, ydot: np.ndarray) -> RigidBodyTerm:
+                       y: np.ndarray, u: np.ndarray, ydot: np.ndarray,
+                       headline: str = "pattern") -> RigidBodyTerm:
     """Read the rigid-body term off Ξ and score f_rb against the data.
 
     Parameters
@@ -187,7 +196,11 @@ def extract_rigid_body(Xi: np.ndarray, powers: np.ndarray, n_terminals: int, hel
     n_terminals, held : the DLON's terminal count and the held terminal h.
     y, u, ydot : (..., 3 n_t), (..., 3), (..., 3 n_t) the data the R² is computed on (the
         whole dataset in the stage).
+    headline : the estimate that is ``C`` (and defines ``Xi_res``): ``pattern`` (read off Ξ
+        as fitted) or ``centred`` (off Ξ re-expanded about the data's mean pose).
     """
+    if headline not in ("pattern", "centred"):
+        raise ValueError(f"headline must be 'pattern' or 'centred', not {headline!r}")
     Xi = np.asarray(Xi, dtype=float)
     P = rigid_body_pattern(powers, n_terminals, held)
     m = 3 * n_terminals
@@ -201,6 +214,11 @@ def extract_rigid_body(Xi: np.ndarray, powers: np.ndarray, n_terminals: int, hel
             c_bilinear[i] = 0.5 * (Xi[pair[0], i] - Xi[pair[1], i])
         p = P[:, i]
         c_pattern[i] = float(p @ Xi[:, i] / (p @ p))
+    centre = np.concatenate([np.asarray(y, float).reshape(-1, m).mean(axis=0), np.zeros(3)])
+    T = recentre_matrix(powers, centre)
+    Xi_c, P_c = T @ Xi, T @ P
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c_centred = (P_c * Xi_c).sum(axis=0) / (P_c * P_c).sum(axis=0)
     f_rb = rigid_body_rates(y, u, held)
     f_s = theta(np.concatenate([y, u], axis=-1), powers) @ Xi
     fr, fs = f_rb.reshape(-1, m), f_s.reshape(-1, m)
@@ -210,9 +228,11 @@ def extract_rigid_body(Xi: np.ndarray, powers: np.ndarray, n_terminals: int, hel
     r2_scaled = r2_per_output(ydot, f_rb * c_projection)
     trans, rot = average_r2(r2, n_terminals, held)
     s_trans, s_rot = average_r2(r2_scaled, n_terminals, held)
-    return RigidBodyTerm(P=P, C=c_pattern,
+    c_head = c_pattern if headline == "pattern" else c_centred
+    return RigidBodyTerm(P=P, C=c_head,
                          C_estimates={"input": c_input, "bilinear": c_bilinear,
-                                      "pattern": c_pattern, "projection": c_projection},
-                         Xi_res=Xi - P * c_pattern, r2=r2, r2_scaled=r2_scaled,
+                                      "pattern": c_pattern, "centred": c_centred,
+                                      "projection": c_projection},
+                         Xi_res=Xi - P * c_head, r2=r2, r2_scaled=r2_scaled,
                          r2_trans=trans, r2_rot=rot, r2_scaled_trans=s_trans,
                          r2_scaled_rot=s_rot)

@@ -61,8 +61,9 @@ def synthetic_dataset(n_terminals: int = 3, held: int = 1, C: np.ndarray | None 
                       Xi_res: np.ndarray | None = None, *, degree: int = 2,
                       n_trajectories: int = 80, n_steps: int = 60, sample_rate_hz: float = 30.0,
                       u_high: tuple[float, float, float] = (0.05, 0.05, 0.3), substeps: int = 2,
+                      same_start: bool = False, u_segments: int = 1,
                       seed: int = 0) -> tuple[Dataset, SyntheticTruth]:
-    """Simulate ẏ = Θ(y, u) Ξ_true with Ξ_true = P diag(C) + Ξ_res, constant u per trajectory.
+    """Simulate ẏ = Θ(y, u) Ξ_true with Ξ_true = P diag(C) + Ξ_res, piecewise-constant u.
 
     Parameters
     ----------
@@ -74,6 +75,10 @@ def synthetic_dataset(n_terminals: int = 3, held: int = 1, C: np.ndarray | None 
     n_trajectories, n_steps, sample_rate_hz : dataset size and rate; RK4 with ``substeps``
         steps per sample integrates between samples.
     u_high : half-widths of the uniform input box [v_x, v_y, ω_z] (m/s, rad/s).
+    same_start : every trajectory starts from the first one's initial poses (the paper's
+        protocol: one initial pose), instead of each from its own.
+    u_segments : u is constant on this many equal segments of each trajectory (1: one u per
+        trajectory, the paper's protocol).
     seed : every random draw (initial poses, inputs, split).
 
     Returns
@@ -92,7 +97,8 @@ def synthetic_dataset(n_terminals: int = 3, held: int = 1, C: np.ndarray | None 
 
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x51D7]))
     n = n_trajectories
-    u = rng.uniform(-1, 1, (n, 3)) * np.asarray(u_high)
+    u_all = rng.uniform(-1, 1, (n, max(1, u_segments), 3)) * np.asarray(u_high)
+    seg = np.minimum(np.arange(n_steps) * max(1, u_segments) // n_steps, u_all.shape[1] - 1)
     y0 = np.zeros((n, n_terminals, 3))
     y0[:, held, :2] = rng.uniform(-0.2, 0.2, (n, 2))
     y0[:, held, 2] = rng.uniform(-0.5, 0.5, n)
@@ -102,8 +108,10 @@ def synthetic_dataset(n_terminals: int = 3, held: int = 1, C: np.ndarray | None 
         y0[:, t, 0] = y0[:, held, 0] + r * np.cos(ang)
         y0[:, t, 1] = y0[:, held, 1] + r * np.sin(ang)
         y0[:, t, 2] = y0[:, held, 2] + 0.3 * rank + rng.uniform(-0.2, 0.2, n)
+    if same_start:
+        y0[:] = y0[0]
 
-    def f(yk: np.ndarray) -> np.ndarray:
+    def f(yk: np.ndarray, u: np.ndarray) -> np.ndarray:
         return theta(np.concatenate([yk, u], axis=-1), powers) @ Xi
 
     dt = 1.0 / sample_rate_hz
@@ -111,15 +119,15 @@ def synthetic_dataset(n_terminals: int = 3, held: int = 1, C: np.ndarray | None 
     y = np.empty((n, n_steps, m))
     y[:, 0] = y0.reshape(n, m)
     for k in range(n_steps - 1):
-        yk = y[:, k]
+        yk, uk = y[:, k], u_all[:, seg[k]]  # u held over the step from sample k (ZOH)
         for _ in range(substeps):
-            k1 = f(yk)
-            k2 = f(yk + 0.5 * h * k1)
-            k3 = f(yk + 0.5 * h * k2)
-            k4 = f(yk + h * k3)
+            k1 = f(yk, uk)
+            k2 = f(yk + 0.5 * h * k1, uk)
+            k3 = f(yk + 0.5 * h * k2, uk)
+            k4 = f(yk + h * k3, uk)
             yk = yk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         y[:, k + 1] = yk
-    uu = np.repeat(u[:, None, :], n_steps, axis=1)
+    uu = u_all[:, seg]
     ydot = theta(np.concatenate([y, uu], axis=-1), powers) @ Xi
     ds = Dataset(y=y, ydot=ydot, u=uu, t=np.arange(n_steps) * dt,
                  split=assign_splits(n, (0.7, 0.15, 0.15), seed), n_terminals=n_terminals,

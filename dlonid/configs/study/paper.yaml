@@ -14,6 +14,10 @@ collect:
   sample_rate_hz: 30         # F_c
   held_terminal: 0
   initial_pose: [0.0, 0.0, 0.0]       # junction pose at the start, m m rad
+  # the paper's protocol (the reference): one initial pose, one constant u per trajectory;
+  # study paper_identifiable is this study with the default spread (docs/methods.md#identifiable-protocol)
+  initial_pose_spread: [0.0, 0.0, 0.0]
+  u_segment_s: 0.0
   u_low: [-0.05, -0.05, -0.15]         # admissible box U: vx, vy (m/s), wz (rad/s)
   u_high: [0.05, 0.05, 0.15]
   trim_s: [1.0, 4.0]

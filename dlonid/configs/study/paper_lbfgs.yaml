@@ -16,6 +16,8 @@ collect:
   sample_rate_hz: 30         # F_c
   held_terminal: 0
   initial_pose: [0.0, 0.0, 0.0]       # junction pose at the start, m m rad
+  initial_pose_spread: [0.0, 0.0, 0.0]   # the paper's protocol, as the paper study
+  u_segment_s: 0.0
   u_low: [-0.05, -0.05, -0.15]         # admissible box U: vx, vy (m/s), wz (rad/s)
   u_high: [0.05, 0.05, 0.15]
   trim_s: [1.0, 4.0]

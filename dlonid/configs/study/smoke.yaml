@@ -10,6 +10,8 @@ collect:
   duration_s: 6.0
   sample_rate_hz: 30
   held_terminal: 0
+  initial_pose_spread: [0.0, 0.0, 0.0]   # the paper's protocol, as the paper study
+  u_segment_s: 0.0
   u_low: [-0.05, -0.05, -0.15]
   u_high: [0.05, 0.05, 0.15]
   trim_s: [0.5, 1.5]
