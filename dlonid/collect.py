@@ -49,8 +49,8 @@ from dlonid.executor import describe, open_executor
 from dlonid.locks import exclusive
 from dlonid.paths import check_final_paths, check_output_dir
 from dlonid.progress import progress as progress_lines
+from dlonid.protocol import protocol_draws, protocol_summary
 from dlonid.provenance import provenance
-from dlonid.regime import protocol_summary
 from dlonid.sim.model import sim_model
 from dlonid.sim.simulator import DlonSim
 from dlonid.stages import StageOptions
@@ -223,39 +223,6 @@ def simulate_trajectory(job: CollectJob, index: int) -> dict[str, np.ndarray]:
     # the scalars as 0-d arrays, as a resumed trajectory's .npz gives them back
     return {"y": y_s, "ydot": ydot_s, "x": x_s, "u": out_u,
             "trim_s": np.array(trim, np.float64), "traj_seed": np.array(seed, np.uint64)}
-
-
-def protocol_draws(c: CollectConfig, traj_seed: int, u0: np.ndarray, n_sim: int,
-                   sim_rate_hz: int) -> tuple[np.ndarray, np.ndarray]:
-    """The initial junction pose and the per-step inputs of one trajectory.
-
-    With ``initial_pose_spread`` = 0 and ``u_segment_s`` = 0 (the paper's protocol) this is
-    ``initial_pose`` and ``u0`` on every step, and nothing is drawn. Otherwise the draws come
-    from a stream of their own (child of the trajectory's seed), so the trajectory's u_0, trim
-    and noise are the same as under the paper's protocol.
-
-    Parameters
-    ----------
-    c : the collect config.
-    traj_seed : :func:`trajectory_seed` of this trajectory.
-    u0 : (3,) the first segment's input [v_x, v_y, ω_z] (m/s, rad/s).
-    n_sim : simulation steps of the trajectory.
-
-    Returns
-    -------
-    base : (3,) junction pose [x, y, θ] (m, rad) at the start.
-    u_steps : (n_sim, 3) the input applied in each simulation step.
-    """
-    rng = np.random.default_rng(np.random.SeedSequence([traj_seed, 0x9207]))
-    spread = np.asarray(c.initial_pose_spread, dtype=float)
-    base = np.asarray(c.initial_pose, dtype=float) + rng.uniform(-1, 1, 3) * spread
-    if c.u_segment_s <= 0:
-        return base, np.broadcast_to(u0, (n_sim, 3))
-    per = max(1, int(round(c.u_segment_s * sim_rate_hz)))
-    n_seg = -(-n_sim // per)
-    segs = rng.uniform(np.array(c.u_low), np.array(c.u_high), (n_seg, 3))
-    segs[0] = u0
-    return base, np.repeat(segs, per, axis=0)[:n_sim]
 
 
 def _worker_run(job: CollectJob, index: int) -> tuple[int, dict[str, np.ndarray]]:

@@ -17,7 +17,6 @@ joint) or (trajectory, free terminal) pairs.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,25 +92,6 @@ def rigid_deflection(y: np.ndarray, held: int) -> tuple[np.ndarray, np.ndarray]:
     return d.max(axis=1), a.max(axis=1)
 
 
-def protocol_summary(attrs: dict) -> dict:
-    """The collection protocol of a dataset, from the study config its attributes record
-    (``attrs["config"]``, a dict or its JSON): the initial-pose spread [m, m, rad], the u
-    segment length (s) and whether they are the paper's (one initial pose, one constant u per
-    trajectory). A dataset recorded before these settings existed had the paper's protocol."""
-    cfg = attrs.get("config")
-    if isinstance(cfg, str):
-        try:
-            cfg = json.loads(cfg)
-        except ValueError:
-            cfg = None
-    c = cfg.get("collect") if isinstance(cfg, dict) else None
-    c = c if isinstance(c, dict) else {}
-    spread = [float(v) for v in c.get("initial_pose_spread", (0.0, 0.0, 0.0))]
-    seg = float(c.get("u_segment_s", 0.0))
-    return {"initial_pose_spread": spread, "u_segment_s": seg,
-            "paper": not any(spread) and seg == 0}
-
-
 def regime_stats(ds: Dataset) -> RegimeStats:
     """The regime statistics of ``ds`` (any schema-v1 dataset; joints only when it has x)."""
     h = ds.held_terminal
@@ -128,4 +108,4 @@ def regime_stats(ds: Dataset) -> RegimeStats:
                        n_trajectories=ds.n_trajectories, n_joints=n_joints)
 
 
-__all__ = ["RegimeStats", "protocol_summary", "regime_stats", "rigid_deflection"]
+__all__ = ["RegimeStats", "regime_stats", "rigid_deflection"]

@@ -13,9 +13,10 @@ import yaml
 from click.testing import CliRunner
 
 from dlonid.cli import cli
-from dlonid.collect import CollectJob, protocol_draws, simulate_trajectory, trajectory_seed
+from dlonid.collect import CollectJob, simulate_trajectory, trajectory_seed
 from dlonid.config import CollectConfig, SimConfig, SindyConfig, load_study
 from dlonid.dataset import read_dataset
+from dlonid.protocol import protocol_draws
 from dlonid.sindy.fit import fit_sindy, library_inputs
 from dlonid.sindy.library import feature_index, polynomial_powers, recentre_matrix, theta
 from dlonid.sindy.rigid import extract_rigid_body, free_terminals

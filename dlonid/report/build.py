@@ -24,7 +24,7 @@ from dlonid.report.benchmark import benchmark_section, find_benchmarks
 from dlonid.report.install import install_section
 from dlonid.report.page import Figure, Report, Section, Text, stage_section
 from dlonid.report.page import stage_command as _cmd
-from dlonid.report.regime import regime_section
+from dlonid.report.regime import protocol_line, regime_section
 from dlonid.stamps import STAGES, config_part, normalise_resolved, recorded_config
 
 log = logging.getLogger("dlonid")
@@ -121,6 +121,8 @@ def sindy_section(a: Artifacts, study: str, wd: str | None) -> Section:
                         a.sindy is not None, ["fit-sindy"], study, wd)
     if a.sindy is None:
         return sec
+    if (line := protocol_line(a)) is not None:
+        sec.intro.append(line + " The gains C: below and in the regime section.")
     sec.blocks += [sindy_tables.sindy_summary(a.sindy), sindy_tables.sindy_c_estimates(a.sindy)]
     if a.sindy.features:
         sec.blocks.append(sindy_tables.sindy_coefficients(a.sindy))

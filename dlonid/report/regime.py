@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 
 from dlonid import paper as _paper
-from dlonid.regime import protocol_summary, regime_stats
+from dlonid.protocol import protocol_summary
+from dlonid.regime import regime_stats
 from dlonid.report.artifacts import Artifacts, get, json_dict
 from dlonid.report.cells import (
     MISSING,
@@ -42,6 +43,14 @@ def protocol_text(p: dict[str, Any]) -> str:
     u = ("one constant u per trajectory" if seg == 0 else
          f"u piecewise constant in {seg:g} s segments")
     return f"{start}, {u}" + (" (the paper's protocol)" if p["paper"] else "")
+
+
+def protocol_line(a: Artifacts) -> str | None:
+    """The sentence naming the protocol that collected the dataset, or None without one."""
+    if a.collect is None:
+        return None
+    proto = json_dict(a.collect.summary.get("protocol")) or protocol_summary(a.collect.attrs)
+    return f"Collection protocol: {protocol_text(proto)}."
 
 
 def _stat_row(label: str, st: dict[str, float], fmt: Any) -> list[Cell]:
@@ -154,8 +163,7 @@ def regime_section(a: Artifacts, study: str, wd: str | None) -> Section:
                         a.collect is not None, ["collect"], study, wd)
     if a.collect is None:
         return sec
-    proto = json_dict(a.collect.summary.get("protocol")) or protocol_summary(a.collect.attrs)
-    sec.intro.append(f"Collection protocol: {protocol_text(proto)}.")
+    sec.intro.append(protocol_line(a) or "")
     sec.blocks.append(regime_table(a))
     if (t := c_comparison(a)) is not None:
         sec.blocks.append(t)
@@ -170,4 +178,5 @@ def regime_section(a: Artifacts, study: str, wd: str | None) -> Section:
     return sec
 
 
-__all__ = ["c_comparison", "protocol_text", "regime_section", "regime_table", "stiff_table"]
+__all__ = ["c_comparison", "protocol_line", "protocol_text", "regime_section", "regime_table",
+           "stiff_table"]
