@@ -26,8 +26,10 @@ from dlonid.report.artifacts import load_artifacts
 
 STUDY = {
     "name": "rtiny", "seed": 2, "dlon": "paper3",
+    # the paper's protocol: with 8 short trajectories from spread start poses the tuned SINDy
+    # model is the constant one, which would leave the report checks little to check
     "collect": {"n_trajectories": 8, "duration_s": 6.0, "trim_s": [0.5, 1.5],
-                "end_margin_s": 0.5, "jobs": 1},
+                "end_margin_s": 0.5, "jobs": 1, "initial_pose_spread": [0.0, 0.0, 0.0]},
     "maps": {"n_trials": 1, "max_epochs": 6, "patience": 3, "n_startup_trials": 1,
              "pruner_startup_trials": 1, "pruner_warmup_epochs": 2},
     "sindy": {"n_trials": 2},

@@ -427,7 +427,7 @@ def _swap_html_cells(html: str, table: str, a: tuple[int, int], b: tuple[int, in
     ("table-2", (0, 1), (2, 1)),    # rigid's and composite's translational errors
     ("table-3", (0, 2), (0, 4)),    # max c between TMs and final c
     ("table-sindy", (3, 1), (4, 1)),  # one-step translational and rotational errors
-    ("table-sindy-c", (0, 5), (3, 5)),  # two projection C estimates (held, free)
+    ("table-sindy-c", (3, 5), (4, 5)),  # two projection C estimates
 ])
 def test_a_page_with_two_ours_cells_swapped_fails_the_check(pipeline, page, tmp_path,  # noqa: F811
                                                             table, a, b):

@@ -133,6 +133,5 @@ def test_pipeline_report_compares_coefficient_and_projection_C(tmp_path_factory,
         assert float(r["C_centred"]) == pytest.approx(est["centred"][i])
         assert float(r["C_projection"]) == pytest.approx(est["projection"][i])
         assert float(r["difference"]) == pytest.approx(est["centred"][i] - est["projection"][i])
-    # the tiny pipeline's study leaves the protocol at its defaults: not the paper's
     html = out.read_text(encoding="utf-8")
-    assert "initial junction pose drawn per trajectory" in html
+    assert "one initial junction pose, one constant u per trajectory" in html
