@@ -49,6 +49,13 @@ STUDY_VALUES = [
     ("sim-mate-factor", "sim.mate_force_factor", 0.5, "mate_force_factor"),
     ("sim-lag-neg", "sim.hold_max_lag_m", -0.01, "hold_max_lag_m"),
     ("sim-lag-nan", "sim.hold_max_lag_rad", float("nan"), "hold_max_lag_rad"),
+    ("spread-neg", "collect.initial_pose_spread", [0.1, -0.1, 0.0], "initial_pose_spread"),
+    ("spread-nan", "collect.initial_pose_spread", [0.1, 0.1, float("nan")],
+     "initial_pose_spread"),
+    ("spread-huge", "collect.initial_pose_spread", [1e9, 0.0, 0.0], "initial_pose_spread"),
+    ("segment-neg", "collect.u_segment_s", -1.0, "u_segment_s"),
+    ("segment-short", "collect.u_segment_s", 0.01, "u_segment_s"),
+    ("c-estimate", "sindy.c_estimate", "bilinear", "c_estimate"),
 ]
 #: absurd sizes that must be refused by collect before it allocates or simulates anything.
 ABSURD = [
