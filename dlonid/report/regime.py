@@ -49,6 +49,8 @@ def protocol_line(a: Artifacts) -> str | None:
     """The sentence naming the protocol that collected the dataset, or None without one."""
     if a.collect is None:
         return None
+    if a.collect.attrs.get("imported"):
+        return "Collection protocol: none (measured data, imported by dlonid import)."
     proto = json_dict(a.collect.summary.get("protocol")) or protocol_summary(a.collect.attrs)
     return f"Collection protocol: {protocol_text(proto)}."
 
