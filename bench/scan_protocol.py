@@ -87,6 +87,8 @@ def run(study_name: str, name: str, n: int, seed: int, cache: Path,
             "C_coef": coef[free].round(3).tolist(), "C_proj": proj[free].round(3).tolist(),
             "max_abs_diff": float(np.nanmax(np.abs(coef[free] - proj[free]))),
             "C_centred": cen[free].round(3).tolist(),
+            "C_per_terminal": np.array(rb["C_estimates"]["per_terminal"], dtype=float)[free]
+            .round(3).tolist(),
             "max_abs_diff_centred": float(np.nanmax(np.abs(cen[free] - proj[free]))),
             "C_centred_held": cen[3 * rb["held_terminal"]: 3 * rb["held_terminal"] + 3]
             .round(3).tolist(),

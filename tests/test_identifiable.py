@@ -65,10 +65,51 @@ def test_identifiable_protocol_coefficient_C_equals_projection(kw):
     free = [i for i in range(9) if i // 3 in free_terminals(3, 1)]
     proj = r.rigid.C_estimates["projection"][free]
     assert np.allclose(proj, truth.C[free], rtol=1e-3)
-    for name in ("pattern", "centred"):
+    for name in ("pattern", "centred", "per_terminal"):
         assert np.max(np.abs(r.rigid.C_estimates[name][free] - proj)) < 1e-3, name
-    assert r.metrics["rigid_body"]["C_headline"] == "centred"
-    assert r.metrics["rigid_body"]["C"] == r.metrics["rigid_body"]["C_estimates"]["centred"]
+    rb = r.metrics["rigid_body"]
+    assert rb["C_headline"] == "per_terminal"
+    assert rb["C"] == rb["C_estimates"]["per_terminal"]
+
+
+def test_per_terminal_estimate_reads_through_another_terminals_substitute():
+    """Rigid motion (C = 1, no residual) of three terminals from one start with u in three
+    segments (so the held pose does not alias v and ω): p_2 − p_h is a fixed linear map of
+    p_1 − p_h, so a Ξ that carries x2's (y_h − y_2) ω_z on terminal 1's features is the same
+    function; 'pattern' and 'centred' read far from 1, 'per_terminal' (a refit that cannot use
+    terminal 1's features for terminal 2) reads 1."""
+    from dlonid.sindy.optimizer import make_optimizer
+    from dlonid.sindy.per_terminal import fit_per_terminal, terminal_features
+
+    powers = polynomial_powers(12, 2)
+    ds, truth = synthetic_dataset(3, 0, np.ones(9), np.zeros((powers.shape[0], 9)),
+                                  same_start=True, u_segments=3, n_trajectories=12, seed=4)
+    # offsets of terminals 1 and 2 from the held one (rigid: the same map on every sample)
+    d1 = ds.y[..., 3:5] - ds.y[..., 0:2]
+    d2 = ds.y[..., 6:8] - ds.y[..., 0:2]
+    A = np.linalg.lstsq(d1.reshape(-1, 2), d2.reshape(-1, 2), rcond=None)[0]  # d2 = d1 A
+    assert np.allclose(d1 @ A, d2, atol=1e-9)
+    Xi = truth.Xi.copy()
+    wz = 11
+    # x2' = vx − (y2 − y0) wz; (y2 − y0) = A[0,1] (x1 − x0) + A[1,1] (y1 − y0)
+    for e in ({1: 1, wz: 1}, {7: 1, wz: 1}):
+        Xi[feature_index(powers, e), 6] = 0.0
+    for col, coef in ((3, -A[0, 1]), (0, A[0, 1]), (4, -A[1, 1]), (1, A[1, 1])):
+        Xi[feature_index(powers, {col: 1, wz: 1}), 6] += coef
+    z = library_inputs(ds)
+    assert np.allclose(theta(z, powers) @ Xi, theta(z, powers) @ truth.Xi, atol=1e-9)
+    Xi_t = fit_per_terminal(ds.subset("train"), powers,
+                            lambda: make_optimizer("stlasso", 1e-7, 1e-3))
+    assert not np.any(Xi_t[np.setdiff1d(np.arange(powers.shape[0]),
+                                        terminal_features(powers, 3, 0, 2)), 6:9])
+    rb = extract_rigid_body(Xi, powers, 3, 0, ds.y, ds.u, ds.ydot, headline="per_terminal",
+                            Xi_terminal=Xi_t)
+    # pattern: (1 [v_x] + A[1,1] [y_h ω_z] − 0 [y_2 ω_z]) / 3
+    assert rb.C_estimates["pattern"][6] == pytest.approx((1 + A[1, 1]) / 3, abs=1e-9)
+    assert abs(rb.C_estimates["pattern"][6] - 1) > 0.1
+    assert abs(rb.C_estimates["centred"][6] - 1) > 0.1
+    assert rb.C_estimates["per_terminal"][6] == pytest.approx(1.0, abs=1e-3)
+    assert rb.C_estimates["projection"][6] == pytest.approx(1.0, abs=1e-6)
 
 
 def test_centred_estimate_reads_through_a_constant_offset_substitute():

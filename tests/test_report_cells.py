@@ -275,7 +275,7 @@ def _check_sindy(tables, out: Path, art) -> None:
     at = s["at_paper_params"]
     assert html[10][1][0] == (f"{at['n_terms']} / {T.sci(at['one_step']['trans_err_m'])} / "
                               f"{T.sci(at['one_step']['rot_err_rad'])}")
-    # C estimates: one row per output, five estimates and the R² of f_rb
+    # C estimates: one row per output, six estimates and the R² of f_rb
     rb = s["rigid_body"]
     html_c = tables["table-sindy-c"]
     rows_c = read_csv_rows(out / "table-sindy-c.csv")
@@ -284,11 +284,12 @@ def _check_sindy(tables, out: Path, art) -> None:
     for i, o in enumerate(outputs):
         held = i // 3 == rb["held_terminal"]
         assert html_c[i][0][0] == (f"{o} (held)" if held else o)
-        for j, k in enumerate(("input", "bilinear", "pattern", "centred", "projection")):
+        for j, k in enumerate(("input", "bilinear", "pattern", "centred", "per_terminal",
+                               "projection")):
             v = rb["C_estimates"][k][i]
             assert html_c[i][1 + j][0] == T.fixed(v), f"C {k} of {o}"
             assert _num_eq(rows_c[i][f"C_{k}"], v), f"table-sindy-c.csv C {k} of {o}"
-        assert html_c[i][6][0] == T.fixed(rb["r2_per_output"][i]), f"R² of {o}"
+        assert html_c[i][7][0] == T.fixed(rb["r2_per_output"][i]), f"R² of {o}"
         assert _num_eq(rows_c[i]["r2_f_rb"], rb["r2_per_output"][i])
     # Xi: every non-zero coefficient of coefficients.csv, in its row and column
     html_x = {r[0][0]: r for r in tables["table-sindy-coefficients"]}
@@ -386,7 +387,7 @@ def test_every_cell_of_the_smoke_report_matches_its_artifact(smoke_report):
     last = len(page_tables(html)["table-2"]) - 1  # the persistence baseline's row
     assert page_tables(html)["table-2"][last][0][0] == LABELS_T2["persistence"]
     for table, a, b in (("table-2", (0, 1), (1, 1)), ("table-2", (last, 1), (0, 1)),
-                        ("table-2", (last, 0), (0, 0)), ("table-sindy-c", (2, 1), (2, 5)),
+                        ("table-2", (last, 0), (0, 0)), ("table-sindy-c", (2, 1), (2, 6)),
                         ("table-3", (0, 7), (0, 4))):
         if bad.exists():
             shutil.rmtree(bad)
@@ -427,7 +428,7 @@ def _swap_html_cells(html: str, table: str, a: tuple[int, int], b: tuple[int, in
     ("table-2", (0, 1), (2, 1)),    # rigid's and composite's translational errors
     ("table-3", (0, 2), (0, 4)),    # max c between TMs and final c
     ("table-sindy", (3, 1), (4, 1)),  # one-step translational and rotational errors
-    ("table-sindy-c", (3, 5), (4, 5)),  # two projection C estimates
+    ("table-sindy-c", (3, 6), (4, 6)),  # two projection C estimates
 ])
 def test_a_page_with_two_ours_cells_swapped_fails_the_check(pipeline, page, tmp_path,  # noqa: F811
                                                             table, a, b):

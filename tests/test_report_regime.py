@@ -129,9 +129,11 @@ def test_pipeline_report_compares_coefficient_and_projection_C(tmp_path_factory,
                                               for c in ("x", "y", "theta")]
     want = [i for i, _ in enumerate(outputs) if i // 3 in free]
     assert [r["output"] for r in rows] == [outputs[i] for i in want]
+    head = metrics["rigid_body"]["C_headline"]
+    assert head == "per_terminal"
     for r, i in zip(rows, want, strict=True):
-        assert float(r["C_centred"]) == pytest.approx(est["centred"][i])
-        assert float(r["C_projection"]) == pytest.approx(est["projection"][i])
-        assert float(r["difference"]) == pytest.approx(est["centred"][i] - est["projection"][i])
+        for k in ("pattern", "centred", "per_terminal", "projection"):
+            assert float(r[f"C_{k}"]) == pytest.approx(est[k][i]), k
+        assert float(r["difference"]) == pytest.approx(est[head][i] - est["projection"][i])
     html = out.read_text(encoding="utf-8")
     assert "one initial junction pose, one constant u per trajectory" in html

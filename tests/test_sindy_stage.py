@@ -90,7 +90,8 @@ def test_degree_three_finds_the_same_model():
 
 def test_degree_one_runs_without_bilinear_features():
     ds, truth = synthetic_dataset(3, 1, np.full(9, 0.8), seed=8)
-    r1 = fit_sindy(ds, _cfg("stlsq", degree=1, threshold_range=(1e-4, 1e-3)), seed=0)
+    r1 = fit_sindy(ds, _cfg("stlsq", degree=1, threshold_range=(1e-4, 1e-3),
+                            c_estimate="pattern"), seed=0)  # pattern = input at degree 1
     m = r1.metrics["rigid_body"]
     assert m["bilinear_features_in_library"] is False
     assert all(v is None for v in m["C_estimates"]["bilinear"])

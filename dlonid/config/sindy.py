@@ -33,12 +33,13 @@ class SindyConfig(Strict):
     unbias: bool = Field(False, description="refit each final support by least squares")
     lasso_max_steps: Annotated[int, Field(ge=1)] = Field(2000, description="stlasso: cap on "
                                                          "feature-sign steps per Lasso solve")
-    c_estimate: Literal["pattern", "centred"] = Field(
-        "centred", description="the headline rigid-body gain C read off the coefficients: "
-        "pattern (least squares of the fitted coefficients onto the rigid-body pattern) or "
-        "centred (the same, with the model re-expanded about the data's mean pose; robust to "
-        "substitutes that differ from a rigid-body feature by a constant offset); both are "
-        "reported (docs/methods.md#rigid-body-extraction)")
+    c_estimate: Literal["pattern", "centred", "per_terminal"] = Field(
+        "per_terminal", description="the headline rigid-body gain C read off coefficients: "
+        "pattern (least squares of the fitted coefficients onto the rigid-body pattern, the "
+        "paper-style reading), centred (the same with the model re-expanded about the data's "
+        "mean pose) or per_terminal (the centred reading of a refit at the same lambda, T in "
+        "which each terminal's rows see only its own and the held terminal's features); all "
+        "are reported (docs/methods.md#rigid-body-extraction)")
     rollout_s: PosFloat = Field(11.0, description="open-loop rollout length for the figure, s "
                                 "(clipped to the trajectory length)")
     rollout_trajectory: Annotated[int, Field(ge=0)] = Field(

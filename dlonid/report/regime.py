@@ -106,6 +106,7 @@ def c_comparison(a: Artifacts) -> Table | None:
     cols = [Column("output", "output"),
             Column("C: coefficients as fitted (pattern)", "C_pattern"),
             Column("C: coefficients about the mean pose (centred)", "C_centred"),
+            Column("C: per-terminal library (per_terminal)", "C_per_terminal"),
             Column("C: projection", "C_projection"),
             Column(f"{head} − projection", "difference")]
     rows = []
@@ -117,10 +118,12 @@ def c_comparison(a: Artifacts) -> Table | None:
         rows.append([text(o, cls="mono"),
                      cell(value("pattern", i), fixed, cls="best" if head == "pattern" else ""),
                      cell(value("centred", i), fixed, cls="best" if head == "centred" else ""),
+                     cell(value("per_terminal", i), fixed,
+                          cls="best" if head == "per_terminal" else ""),
                      cell(pr, fixed),
                      cell(diff, fixed, cls="dnf" if diff is not None and abs(diff) > 0.1
                           else "")])
-    worst = [abs(float(r[4].value)) for r in rows if r[4].value != ""]
+    worst = [abs(float(r[5].value)) for r in rows if r[5].value != ""]
     notes = [f"The rigid-body gains of the free terminals (paper eq. sindy_rb_residual) read "
              f"off Ξ, the headline ({head}) marked, beside the projection of the model's rates "
              "onto f_rb. Under the paper's protocol (one initial pose, constant u) "

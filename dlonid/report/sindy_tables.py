@@ -97,12 +97,15 @@ def sindy_c_estimates(s: SindyArtifacts) -> Table:
     held = get(m, "rigid_body.held_terminal")
     # fit-sindy's metrics before the centred estimate had the pattern one as headline
     head = get(m, "rigid_body.C_headline") or "pattern"
-    mark = {k: " (headline)" if k == head else "" for k in ("pattern", "centred")}
+    mark = {k: " (headline)" if k == head else "" for k in ("pattern", "centred",
+                                                               "per_terminal")}
     cols = [Column("output", "output"), Column("C: input coefficient", "C_input"),
             Column("C: bilinear pair", "C_bilinear"),
             Column(f"C: pattern least squares{mark['pattern']}", "C_pattern"),
             Column(f"C: pattern, model centred on the mean pose{mark['centred']}",
                    "C_centred"),
+            Column(f"C: per-terminal library, centred{mark['per_terminal']}",
+                   "C_per_terminal"),
             Column("C: projection of f_s on f_rb", "C_projection"),
             Column("R² of f_rb", "r2_f_rb")]
     rows = []
@@ -110,17 +113,19 @@ def sindy_c_estimates(s: SindyArtifacts) -> Table:
         t = i // 3
         label = f"{o} (held)" if held is not None and t == held else o
         row = [text(label, cls="mono")]
-        for k in ("input", "bilinear", "pattern", "centred", "projection"):
+        for k in ("input", "bilinear", "pattern", "centred", "per_terminal", "projection"):
             vals = est.get(k) or []
             row.append(cell(vals[i] if i < len(vals) else None, fixed,
                             cls="best" if k == head else ""))
         row.append(cell(r2[i] if i < len(r2) else None, fixed))
         rows.append(row)
-    notes = ["f_s = C f_rb + f_res with diagonal C > 0 (paper eq. sindy_rb_residual). Four "
+    notes = ["f_s = C f_rb + f_res with diagonal C > 0 (paper eq. sindy_rb_residual). Five "
              "estimates from Ξ (input: the v_x / v_y / ω_z coefficient; bilinear: half the "
              "difference of the ω_z products; pattern: least squares of the row's rigid-body "
              "coefficients onto their ideal values; centred: the same with the model "
-             "re-expanded about the data's mean pose) and, for comparison, the projection of "
+             "re-expanded about the data's mean pose; per-terminal: centred, of a refit in "
+             "which each terminal's rows see only its own and the held terminal's features) "
+             "and, for comparison, the projection of "
              "the model's rates onto f_rb over the data. '—': undefined (no bilinear pair, "
              "or a model fitted before the estimate existed)."]
     return Table("table-sindy-c", "Rigid-body gains C (one per output)", cols, rows, notes)

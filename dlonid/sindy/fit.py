@@ -43,6 +43,7 @@ from dlonid.locks import exclusive
 from dlonid.sindy.library import polynomial_powers, theta
 from dlonid.sindy.model import SindyModel
 from dlonid.sindy.optimizer import CompressedProblem, make_optimizer
+from dlonid.sindy.per_terminal import fit_per_terminal
 from dlonid.sindy.rigid import (
     RigidBodyTerm,
     average_r2,
@@ -311,8 +312,10 @@ def fit_sindy(ds: Dataset, cfg: SindyConfig, seed: int, storage: str | None = No
     # the compressed problem's coefficients, compared with pysindy's as a check of the
     # tuning shortcut
     Xi_cached = problem.fit(_optimizer(cfg, lam, T))
+    Xi_terminal = fit_per_terminal(ds.subset("train"), model.powers,
+                                   lambda: _optimizer(cfg, lam, T))
     rigid = extract_rigid_body(model.Xi, model.powers, ds.n_terminals, ds.held_terminal, ds.y,
-                               ds.u, ds.ydot, headline=cfg.c_estimate)
+                               ds.u, ds.ydot, headline=cfg.c_estimate, Xi_terminal=Xi_terminal)
     roll, arrays = rollout(model, ds, cfg)
     metrics = _metrics(ds, cfg, seed, model, rigid, problem, roll, tuning, Xi_cached,
                        {"compress": round(compress_s, 3), "final_fit": round(fit_s, 3),

@@ -27,8 +27,12 @@ Three estimates of the diagonal C, one value per output i (docs/methods.md#rigid
   offset (θ_t ω_z for ω_z, with θ_t ≈ θ_h + φ_t on a stiff DLON) hands its share back to the
   rigid-body feature in this basis; the function is the same, only its coordinates change.
 
+* ``per_terminal``: the ``centred`` reading of a refit in which each terminal's rows see only
+  the features of [ρ_t, ρ_h, u] (:mod:`dlonid.sindy.per_terminal`): on a near-rigid DLON one
+  free terminal's rigid-body features are otherwise carried by another's.
+
 Their spread says how much of the residual lands on the rigid-body features themselves. A
-fifth, ``projection``, is read off the model's rates rather than its coefficients: least
+sixth, ``projection``, is read off the model's rates rather than its coefficients: least
 squares of f_s,i onto f_rb,i over the data, C_i = Σ f_s,i f_rb,i / Σ f_rb,i². On a collinear
 library (absolute angles of a stiff DLON make (θ_h − θ_t)·v_x ≈ const·v_x) a sparse fit may
 carry the rigid-body motion on substitute features; the coefficient estimates then fall while
@@ -45,7 +49,7 @@ import numpy as np
 from dlonid.models.base import free_terminals
 from dlonid.sindy.library import feature_index, recentre_matrix, theta
 
-ESTIMATES = ("input", "bilinear", "pattern", "centred", "projection")
+ESTIMATES = ("input", "bilinear", "pattern", "centred", "per_terminal", "projection")
 
 
 def rigid_body_rates(y: np.ndarray, u: np.ndarray, held: int) -> np.ndarray:
@@ -186,7 +190,8 @@ class RigidBodyTerm:
 
 def extract_rigid_body(Xi: np.ndarray, powers: np.ndarray, n_terminals: int, held: int,
                        y: np.ndarray, u: np.ndarray, ydot: np.ndarray,
-                       headline: str = "pattern") -> RigidBodyTerm:
+                       headline: str = "pattern",
+                       Xi_terminal: np.ndarray | None = None) -> RigidBodyTerm:
     """Read the rigid-body term off Ξ and score f_rb against the data.
 
     Parameters
@@ -197,10 +202,16 @@ def extract_rigid_body(Xi: np.ndarray, powers: np.ndarray, n_terminals: int, hel
     y, u, ydot : (..., 3 n_t), (..., 3), (..., 3 n_t) the data the R² is computed on (the
         whole dataset in the stage).
     headline : the estimate that is ``C`` (and defines ``Xi_res``): ``pattern`` (read off Ξ
-        as fitted) or ``centred`` (off Ξ re-expanded about the data's mean pose).
+        as fitted), ``centred`` (off Ξ re-expanded about the data's mean pose) or
+        ``per_terminal`` (the centred reading of ``Xi_terminal``).
+    Xi_terminal : (n_features, 3 n_t) the per-terminal library's coefficients
+        (:func:`dlonid.sindy.per_terminal.fit_per_terminal`), or None (its estimate NaN).
     """
-    if headline not in ("pattern", "centred"):
-        raise ValueError(f"headline must be 'pattern' or 'centred', not {headline!r}")
+    if headline not in ("pattern", "centred", "per_terminal"):
+        raise ValueError(f"headline must be 'pattern', 'centred' or 'per_terminal', not "
+                         f"{headline!r}")
+    if headline == "per_terminal" and Xi_terminal is None:
+        raise ValueError("the per_terminal headline needs Xi_terminal")
     Xi = np.asarray(Xi, dtype=float)
     P = rigid_body_pattern(powers, n_terminals, held)
     m = 3 * n_terminals
@@ -217,8 +228,12 @@ def extract_rigid_body(Xi: np.ndarray, powers: np.ndarray, n_terminals: int, hel
     centre = np.concatenate([np.asarray(y, float).reshape(-1, m).mean(axis=0), np.zeros(3)])
     T = recentre_matrix(powers, centre)
     Xi_c, P_c = T @ Xi, T @ P
+    c_terminal = np.full(m, np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
         c_centred = (P_c * Xi_c).sum(axis=0) / (P_c * P_c).sum(axis=0)
+        if Xi_terminal is not None:
+            c_terminal = (P_c * (T @ np.asarray(Xi_terminal, float))).sum(axis=0) \
+                / (P_c * P_c).sum(axis=0)
     f_rb = rigid_body_rates(y, u, held)
     f_s = theta(np.concatenate([y, u], axis=-1), powers) @ Xi
     fr, fs = f_rb.reshape(-1, m), f_s.reshape(-1, m)
@@ -228,10 +243,11 @@ def extract_rigid_body(Xi: np.ndarray, powers: np.ndarray, n_terminals: int, hel
     r2_scaled = r2_per_output(ydot, f_rb * c_projection)
     trans, rot = average_r2(r2, n_terminals, held)
     s_trans, s_rot = average_r2(r2_scaled, n_terminals, held)
-    c_head = c_pattern if headline == "pattern" else c_centred
+    c_head = {"pattern": c_pattern, "centred": c_centred, "per_terminal": c_terminal}[headline]
     return RigidBodyTerm(P=P, C=c_head,
                          C_estimates={"input": c_input, "bilinear": c_bilinear,
                                       "pattern": c_pattern, "centred": c_centred,
+                                      "per_terminal": c_terminal,
                                       "projection": c_projection},
                          Xi_res=Xi - P * c_head, r2=r2, r2_scaled=r2_scaled,
                          r2_trans=trans, r2_rot=rot, r2_scaled_trans=s_trans,
