@@ -90,6 +90,8 @@ def run(study_name: str, name: str, n: int, seed: int, cache: Path,
             "C_per_terminal": np.array(rb["C_estimates"]["per_terminal"], dtype=float)[free]
             .round(3).tolist(),
             "max_abs_diff_centred": float(np.nanmax(np.abs(cen[free] - proj[free]))),
+            "C_per_terminal_held": np.array(rb["C_estimates"]["per_terminal"], dtype=float)[
+                3 * rb["held_terminal"]: 3 * rb["held_terminal"] + 3].round(3).tolist(),
             "C_centred_held": cen[3 * rb["held_terminal"]: 3 * rb["held_terminal"] + 3]
             .round(3).tolist(),
             "C_coef_held": coef[3 * rb["held_terminal"]: 3 * rb["held_terminal"] + 3]
