@@ -24,6 +24,7 @@ from dlonid.report.benchmark import benchmark_section, find_benchmarks
 from dlonid.report.install import install_section
 from dlonid.report.page import Figure, Report, Section, Text, stage_section
 from dlonid.report.page import stage_command as _cmd
+from dlonid.report.regime import protocol_line, regime_section
 from dlonid.stamps import STAGES, config_part, normalise_resolved, recorded_config
 
 log = logging.getLogger("dlonid")
@@ -120,6 +121,8 @@ def sindy_section(a: Artifacts, study: str, wd: str | None) -> Section:
                         a.sindy is not None, ["fit-sindy"], study, wd)
     if a.sindy is None:
         return sec
+    if (line := protocol_line(a)) is not None:
+        sec.intro.append(line + " The gains C: below and in the regime section.")
     sec.blocks += [sindy_tables.sindy_summary(a.sindy), sindy_tables.sindy_c_estimates(a.sindy)]
     if a.sindy.features:
         sec.blocks.append(sindy_tables.sindy_coefficients(a.sindy))
@@ -319,6 +322,7 @@ def build_report(workdir: Path, study_name: str, description: str = "",
             if art is None:
                 t1.notes.append(f"Rows of {stage}: not run yet: `{_cmd(stage, study_name, wd)}`")
     sections += [t1, trajectory_section(a, study_name, wd), sindy_section(a, study_name, wd),
+                 regime_section(a, study_name, wd),
                  composite_section(a, study_name, wd),
                  install_section(a, study_name, wd, study_dir, gifs=gifs)]
     if bench:
