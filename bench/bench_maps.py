@@ -12,10 +12,19 @@
 4. The whole paper-study fit: with --full, `fit_maps` with the paper study's budget in a
    temporary folder; otherwise the wall time recorded by the last real run in
    data/STUDY/maps/metrics.json, if there is one.
+5. With --compare: the study's fit against the baseline variant in the same run
+   (BASELINE: the paper study's maps section before issue #15, AdamW with the plateau schedule
+   and the median pruner, 20 trials per network of <= 150 epochs), both on --dataset with seed
+   0, one after the other in this process: CPU seconds (the comparison on a loaded machine),
+   wall seconds, the five Table I errors, their ratios (new / baseline; targets: CPU <= 0.4,
+   every error <= 1), and the cost against trials (a least-squares line through each
+   variant's cumulative trial CPU seconds). Written to bench/results/maps.json for the bench
+   page (`dlonid report --bench`, bench/page.py).
 
 --study names the study whose maps section parts 2-4 use (default paper, AdamW; paper_lbfgs is
 the L-BFGS one). Run:
 OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_maps.py [--full] [--scaling 2 4 8] [--json P]
+OPENBLAS_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/bench_maps.py --compare --only-compare
 """
 
 from __future__ import annotations
@@ -70,8 +79,18 @@ def main() -> None:
     ap.add_argument("--scaling", type=int, nargs="*", default=[],
                     help="trials per network to grow the fit to in part 3 (e.g. 2 4 8)")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--compare", action="store_true",
+                    help="part 5: the study's fit against BASELINE in the same run")
+    ap.add_argument("--only-compare", action="store_true", help="skip parts 1-4")
+    ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results")
     args = ap.parse_args()
     ds = read_dataset(args.dataset)
+    if args.compare:
+        from _maps_compare import compare  # bench/ is on sys.path when run as a script
+
+        compare(ds, args.study, args.results, " ".join(["bench/bench_maps.py", *sys.argv[1:]]))
+        if args.only_compare:
+            return
     data = prepare(ds)
     out: dict = {"dataset": str(args.dataset), "train_samples": len(data.rows(0)[0])}
 

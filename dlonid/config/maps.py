@@ -54,6 +54,16 @@ class MapsConfig(Strict):
     train_stride: Annotated[int, Field(ge=1, le=10000)] = Field(
         1, description="train on every train_stride-th sample of each training trajectory "
         "(consecutive samples at F_c are nearly duplicates); validation and test use all")
+    schedule: Literal["plateau", "cosine"] = Field(
+        "plateau", description="AdamW learning-rate schedule: 'plateau' (halve after "
+        "lr_patience epochs without improvement) or 'cosine' (one warm-up epoch, then a half "
+        "cosine to 0 at max_epochs, per mini-batch; docs/methods.md#output-maps)")
+    pruner: Literal["median", "halving"] = Field(
+        "median", description="trial pruner: 'median' (prune below the median of complete "
+        "trials after pruner_warmup_epochs) or 'halving' (successive halving: rungs after "
+        "pruner_warmup_epochs * pruner_reduction^r epochs, the best 1/pruner_reduction go on)")
+    pruner_reduction: Annotated[int, Field(ge=2, le=100)] = Field(
+        3, description="successive halving's reduction factor eta (pruner: halving)")
     timeout_s: PosFloat | None = Field(None, description="wall-time budget of the whole stage, "
                                        "s: no trial starts after it (None: trials only)")
     max_epochs: Annotated[int, Field(ge=1)] = Field(300, description="epochs per trial at "

@@ -45,7 +45,8 @@ _STUDY_KEYS = ("max_epochs", "patience", "lr_patience", "n_startup_trials",
                "pruner_startup_trials", "pruner_warmup_epochs", "search")
 #: Trial settings added later: in the key only when not at their defaults, so a study of a
 #: config that does not use them keeps the name (and the stored trials) it had before.
-_LATER_KEYS = ("solver", "lbfgs_iters", "lbfgs_history", "train_stride")
+_LATER_KEYS = ("solver", "lbfgs_iters", "lbfgs_history", "train_stride", "schedule", "pruner",
+               "pruner_reduction")
 
 
 @dataclass(frozen=True)

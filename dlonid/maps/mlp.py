@@ -16,7 +16,6 @@ and the network computes ``y = y_mean + y_std * net((x - x_mean) / x_std)`` with
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -127,6 +126,24 @@ class MapNet(nn.Module):
 
 #: The trainers :class:`MLPRegressor` offers (``solver``).
 SOLVERS = ("adamw", "lbfgs")
+#: AdamW's learning-rate schedules (``schedule``).
+SCHEDULES = ("plateau", "cosine")
+
+
+def cosine_lr(lr: float, steps_per_epoch: int, epochs: int) -> Callable[[int], float]:
+    """Learning rate at mini-batch step ``t`` (0-based): a linear warm-up from ``lr / steps``
+    to ``lr`` over the first epoch (large learning rates on a fresh network overshoot), then
+    ``lr * (1 + cos(pi * s)) / 2`` with ``s`` in [0, 1) the fraction of the remaining steps
+    done, so it reaches ~0 at the last step of epoch ``epochs``."""
+    warm = steps_per_epoch if epochs > 1 else 0
+    rest = max(steps_per_epoch * epochs - warm, 1)
+
+    def at(t: int) -> float:
+        if t < warm:
+            return lr * (t + 1) / warm
+        return 0.5 * lr * (1.0 + math.cos(math.pi * min(t - warm, rest) / rest))
+
+    return at
 
 
 class MLPRegressor:
@@ -137,8 +154,11 @@ class MLPRegressor:
     Two solvers:
 
     * ``'adamw'`` (the paper's kind of training): AdamW on shuffled mini-batches of
-      ``batch_size``; an epoch is one pass over the training set; the learning rate is halved
-      when validation stalls for ``lr_patience`` epochs.
+      ``batch_size``; an epoch is one pass over the training set. ``schedule`` sets the
+      learning rate: ``'plateau'`` halves it when validation stalls for ``lr_patience``
+      epochs; ``'cosine'`` warms it up linearly over the first epoch, then decays it along a
+      half cosine to 0 at ``max_epochs`` (updated every mini-batch), so a fixed, shorter
+      epoch budget reaches a low loss (the last epochs take small steps).
     * ``'lbfgs'``: full-batch L-BFGS with a strong-Wolfe line search (second-order, no
       learning rate or batch to tune; for these small networks it reaches a far lower loss per
       second than mini-batches); an epoch is ``lbfgs_iters`` L-BFGS iterations. ``lr``,
@@ -150,7 +170,8 @@ class MLPRegressor:
     hidden : hidden-layer widths.
     activation : ``'tanh'``, ``'silu'`` or ``'relu'``.
     solver : ``'adamw'`` or ``'lbfgs'`` (above).
-    lr : AdamW learning rate; halved when validation stalls for ``lr_patience`` epochs.
+    lr : AdamW (peak) learning rate.
+    schedule : ``'plateau'`` or ``'cosine'`` (AdamW's learning-rate schedule, above).
     weight_decay : AdamW decoupled weight decay (L-BFGS: L2 penalty).
     batch_size : mini-batch size (AdamW).
     max_epochs : epoch limit.
@@ -162,7 +183,8 @@ class MLPRegressor:
     """
 
     def __init__(self, hidden: Sequence[int] = (64, 64), activation: str = "tanh",
-                 solver: str = "adamw", lr: float = 1e-3, weight_decay: float = 0.0,
+                 solver: str = "adamw", lr: float = 1e-3, schedule: str = "plateau",
+                 weight_decay: float = 0.0,
                  batch_size: int = 256, max_epochs: int = 200, patience: int = 20,
                  lr_patience: int = 8, lbfgs_iters: int = 20, lbfgs_history: int = 20,
                  seed: int = 0) -> None:
@@ -170,6 +192,7 @@ class MLPRegressor:
         self.activation = activation
         self.solver = solver
         self.lr = lr
+        self.schedule = schedule
         self.weight_decay = weight_decay
         self.batch_size = batch_size
         self.max_epochs = max_epochs
@@ -194,6 +217,8 @@ class MLPRegressor:
         """
         if self.solver not in SOLVERS:
             raise ValueError(f"solver {self.solver!r}: choose one of {', '.join(SOLVERS)}")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"schedule {self.schedule!r}: choose one of {', '.join(SCHEDULES)}")
         X, Y = np.asarray(X, float), np.asarray(Y, float)
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(self.seed)  # initial weights; the global RNG is restored after
@@ -208,7 +233,7 @@ class MLPRegressor:
             net.train()
             epoch_step()
             net.eval()
-            with torch.no_grad():
+            with torch.inference_mode():  # no autograd bookkeeping (same numbers as no_grad)
                 val = float(nn.functional.mse_loss(net.net(vx), vy))
             if not math.isfinite(val):
                 break  # diverged: keep the best epoch so far
@@ -216,7 +241,7 @@ class MLPRegressor:
             after_epoch(val)
             if val < best:
                 best, best_epoch = val, epoch
-                best_state = copy.deepcopy(net.net.state_dict())
+                best_state = {k: v.detach().clone() for k, v in net.net.state_dict().items()}
             if report is not None:
                 report(epoch, val)
             if epoch - best_epoch >= self.patience:
@@ -232,26 +257,36 @@ class MLPRegressor:
 
     def _adamw(self, net: MapNet, zx: torch.Tensor, zy: torch.Tensor
                ) -> tuple[Callable[[], None], Callable[[float], None]]:
-        """One AdamW epoch over shuffled mini-batches, and the plateau schedule after it."""
+        """One AdamW epoch over shuffled mini-batches, and the schedule's step after it."""
         gen = torch.Generator().manual_seed(self.seed + 1)
         # fused: one kernel per step instead of a Python loop over tensors, 2x faster at these
         # sizes on one CPU thread (elementwise, so deterministic)
         opt = torch.optim.AdamW(net.net.parameters(), lr=self.lr, weight_decay=self.weight_decay,
                                 fused=True)
-        sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5,
-                                                           patience=self.lr_patience)
         n = len(zx)
+        per_epoch = -(-n // self.batch_size)
+        lr_at = (cosine_lr(self.lr, per_epoch, self.max_epochs) if self.schedule == "cosine"
+                 else None)
+        plateau = (torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5,
+                                                              patience=self.lr_patience)
+                   if lr_at is None else None)
+        step = 0
 
         def epoch() -> None:
+            nonlocal step
             perm = torch.randperm(n, generator=gen)
+            group = opt.param_groups[0]
             for i in range(0, n, self.batch_size):
+                if lr_at is not None:
+                    group["lr"] = lr_at(step)
+                    step += 1
                 idx = perm[i:i + self.batch_size]
                 opt.zero_grad(set_to_none=True)
                 loss = nn.functional.mse_loss(net.net(zx[idx]), zy[idx])
                 loss.backward()
                 opt.step()
 
-        return epoch, sched.step
+        return epoch, (plateau.step if plateau is not None else lambda val: None)
 
     def _lbfgs(self, net: MapNet, zx: torch.Tensor, zy: torch.Tensor
                ) -> tuple[Callable[[], None], Callable[[float], None]]:

@@ -72,7 +72,53 @@ class TuneResult:
         return self.n_complete + self.n_pruned
 
 
-def _pruner(cfg: MapsConfig) -> optuna.pruners.MedianPruner:
+class HalvingPruner(optuna.pruners.BasePruner):
+    """Successive halving over epochs: a trial reaching rung r (after ``min_epochs * eta**r``
+    epochs) goes on only if its validation loss there ranks in the best ``1/eta`` of every
+    finished trial's loss at that epoch (at least the best one), so most trials stop after
+    ``min_epochs`` and only the promising ones get the whole budget (Optuna's
+    ``SuccessiveHalvingPruner`` rule). Nothing is pruned until ``n_startup_trials`` trials
+    are complete.
+
+    Unlike Optuna's pruner it keeps no rung values in the storage: it compares the trials'
+    reported losses, COMPLETE and PRUNED ones only, so a trial an interrupt left FAIL (and that
+    is redone with the same seed) does not compete with its own repetition, and a resumed
+    study prunes as the uninterrupted one would.
+    """
+
+    def __init__(self, min_epochs: int, eta: int = 3, n_startup_trials: int = 0) -> None:
+        self.min_epochs = max(int(min_epochs), 1)
+        self.eta = int(eta)
+        self.n_startup_trials = int(n_startup_trials)
+
+    def rung_step(self, step: int) -> int | None:
+        """The rung whose last epoch is ``step`` (0-based), or None if it is none's."""
+        r, end = 0, self.min_epochs
+        while end - 1 < step:
+            r, end = r + 1, end * self.eta
+        return r if end - 1 == step else None
+
+    def prune(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> bool:
+        step = trial.last_step
+        if step is None or self.rung_step(step) is None:
+            return False
+        value = trial.intermediate_values[step]
+        if not np.isfinite(value):
+            return True
+        others = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,
+                                                          TrialState.PRUNED))
+        if sum(t.state == TrialState.COMPLETE for t in others) < self.n_startup_trials:
+            return False
+        competing = sorted([t.intermediate_values[step] for t in others
+                            if step in t.intermediate_values] + [value])
+        keep = max(len(competing) // self.eta, 1)
+        return bool(value > competing[keep - 1])
+
+
+def _pruner(cfg: MapsConfig) -> optuna.pruners.BasePruner:
+    if cfg.pruner == "halving":
+        return HalvingPruner(cfg.pruner_warmup_epochs, cfg.pruner_reduction,
+                             cfg.pruner_startup_trials)
     return optuna.pruners.MedianPruner(n_startup_trials=cfg.pruner_startup_trials,
                                        n_warmup_steps=cfg.pruner_warmup_epochs)
 
@@ -111,7 +157,8 @@ def regressor(params: dict[str, Any], cfg: MapsConfig, train_seed: int) -> MLPRe
     units, and ``activation`` (and ``lr``, ``weight_decay``, ``batch_size``) as they are."""
     p = dict(params)
     hidden = (int(p.pop("width")),) * int(p.pop("n_layers"))
-    return MLPRegressor(hidden=hidden, solver=cfg.solver, max_epochs=cfg.max_epochs,
+    return MLPRegressor(hidden=hidden, solver=cfg.solver, schedule=cfg.schedule,
+                        max_epochs=cfg.max_epochs,
                         patience=cfg.patience, lr_patience=cfg.lr_patience,
                         lbfgs_iters=cfg.lbfgs_iters, lbfgs_history=cfg.lbfgs_history,
                         seed=train_seed, **p)
@@ -163,11 +210,13 @@ def _train(task: TuneTask, study: optuna.Study, trial: optuna.Trial, reg: MLPReg
         if trial.should_prune():
             raise optuna.TrialPruned()
 
-    t0 = time.monotonic()
+    t0, c0 = time.monotonic(), time.process_time()
     try:
         reg.fit(task.X, task.Y, task.X_val, task.Y_val, task.input_names, task.output_names,
                 report=report)
     except optuna.TrialPruned:
+        # CPU seconds (wall time is the load's): what bench/bench_maps.py fits against trials
+        trial.set_user_attr("cpu_s", round(time.process_time() - c0, 3))
         study.tell(trial, state=TrialState.PRUNED)
         log.debug("%s: trial %d pruned (%.1f s)", task.study_name, trial.number,
                   time.monotonic() - t0)
@@ -183,6 +232,7 @@ def _train(task: TuneTask, study: optuna.Study, trial: optuna.Trial, reg: MLPReg
     trial.set_user_attr("n_params", reg.module_.n_params)
     trial.set_user_attr("best_epoch", reg.best_epoch_)
     trial.set_user_attr("n_epochs", reg.n_epochs_)
+    trial.set_user_attr("cpu_s", round(time.process_time() - c0, 3))
     # Saved before `tell`, so every COMPLETE trial has its network on disk.
     save_map(trial_path(task, trial.number), reg.module_,
              meta={"role": task.role, "trial": trial.number, "val_loss": reg.best_val_loss_})
