@@ -81,11 +81,15 @@ def run_variant(ds: Dataset, name: str, cfg: MapsConfig) -> dict[str, Any]:
     return row
 
 
-def compare(ds: Dataset, study: str, results: Path, command: str) -> Path:
-    """Baseline then ``study``'s maps section; writes ``results/maps.json``; returns its path."""
+def compare(ds: Dataset, study: str, results: Path, command: str,
+            max_trials: int | None = None) -> Path:
+    """Baseline then ``study``'s maps section; writes ``results/maps.json``; returns its path.
+    ``max_trials`` caps both variants' trials per network (a check of the script only)."""
     cfg = load_study(study).config.maps
-    base = MapsConfig.model_validate(BASELINE)
-    new = MapsConfig.model_validate({**cfg.model_dump(), "timeout_s": None, "jobs": 1})
+    cap = {} if max_trials is None else {"n_trials": min(max_trials, cfg.n_trials)}
+    base = MapsConfig.model_validate({**BASELINE, **({} if max_trials is None else
+                                                     {"n_trials": max_trials})})
+    new = MapsConfig.model_validate({**cfg.model_dump(), "timeout_s": None, "jobs": 1, **cap})
     print(f"\n5. {study} study's fit against the baseline variant (same run, seed 0)")
     rows = [run_variant(ds, "baseline", base), run_variant(ds, study, new)]
     b, n = rows
@@ -93,7 +97,9 @@ def compare(ds: Dataset, study: str, results: Path, command: str) -> Path:
                     "whole fit, both networks, jobs 1")]
     ratios += [ratio(f"Table I {k} {e}, {study} / baseline", n[f"{k}_{e}"] / b[f"{k}_{e}"], 1.0,
                      "test split, same seed") for k, e in ERRORS]
-    notes = [f"cost against trials (least squares through the cumulative trial CPU seconds): "
+    notes = ([f"CHECK RUN, not the measurement: at most {max_trials} trials per network"]
+             if max_trials is not None else [])
+    notes += [f"cost against trials (least squares through the cumulative trial CPU seconds): "
              f"{r['variant']}: ĥ {r['h_cpu_per_trial']} s/trial (R^2 {r['h_cost_r2']}), "
              f"Ĥ {r['H_cpu_per_trial']} s/trial (R^2 {r['H_cost_r2']})" for r in rows]
     for r in ratios:

@@ -82,13 +82,17 @@ def main() -> None:
     ap.add_argument("--compare", action="store_true",
                     help="part 5: the study's fit against BASELINE in the same run")
     ap.add_argument("--only-compare", action="store_true", help="skip parts 1-4")
+    ap.add_argument("--compare-trials", type=int, default=None,
+                    help="part 5 with at most this many trials per network in both variants "
+                         "(a quick check of the script, not the measurement)")
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results")
     args = ap.parse_args()
     ds = read_dataset(args.dataset)
     if args.compare:
         from _maps_compare import compare  # bench/ is on sys.path when run as a script
 
-        compare(ds, args.study, args.results, " ".join(["bench/bench_maps.py", *sys.argv[1:]]))
+        compare(ds, args.study, args.results, " ".join(["bench/bench_maps.py", *sys.argv[1:]]),
+                max_trials=args.compare_trials)
         if args.only_compare:
             return
     data = prepare(ds)

@@ -157,8 +157,9 @@ class MLPRegressor:
       ``batch_size``; an epoch is one pass over the training set. ``schedule`` sets the
       learning rate: ``'plateau'`` halves it when validation stalls for ``lr_patience``
       epochs; ``'cosine'`` warms it up linearly over the first epoch, then decays it along a
-      half cosine to 0 at ``max_epochs`` (updated every mini-batch), so a fixed, shorter
-      epoch budget reaches a low loss (the last epochs take small steps).
+      half cosine to 0 at ``max_epochs`` (updated every mini-batch): a fixed epoch budget
+      whose last epochs take small steps (on the paper study it lost to the plateau schedule
+      at a shorter budget: docs/notes/2026-12-15-maps-halving.md).
     * ``'lbfgs'``: full-batch L-BFGS with a strong-Wolfe line search (second-order, no
       learning rate or batch to tune; for these small networks it reaches a far lower loss per
       second than mini-batches); an epoch is ``lbfgs_iters`` L-BFGS iterations. ``lr``,
