@@ -113,6 +113,10 @@ STAGES: tuple[Stage, ...] = (
     Stage("benchmark", "benchmark", "metrics.json",
           "dlonid.benchmark.stage:run_benchmark", "dlonid.benchmark.stage:BenchmarkOptions",
           stamped=False),
+    # a sweep of run-install runs under sensing conditions: data/robustness/<sweep>
+    Stage("robustness", "robustness", "metrics.json",
+          "dlonid.robustness.stage:run_robustness",
+          "dlonid.robustness.stage:RobustnessOptions", stamped=False),
 )
 
 

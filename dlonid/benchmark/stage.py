@@ -23,30 +23,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import h5py
-
 from dlonid.atomic import records_frame, write_csv, write_json
+from dlonid.benchmark.runs import Where, give_ups, run_keyed
 from dlonid.benchmark.table import RUN_COLUMNS, project, run_row, summarise, timing_rows
 from dlonid.config import Study
 from dlonid.config.suite import SuiteConfig
-from dlonid.control.install import InstallRun
-from dlonid.control.run import (
-    InstallJob,
-    claiming,
-    finished_runs,
-    load_problem,
-    run_file,
-    run_jobs,
-    run_key,
-    write_run,
-)
+from dlonid.control.run import InstallJob, load_problem, run_file, run_key
 from dlonid.errors import InputError
-from dlonid.executor import describe
 from dlonid.generate.stage import GenerateOptions, base_dlon, run_generate
 from dlonid.generate.suite import read_manifest, suite_sha256
 from dlonid.models import registry
 from dlonid.paths import check_final_paths, check_output_dir, safe_child
-from dlonid.progress import progress
 from dlonid.provenance import provenance
 from dlonid.stages import StageOptions
 
@@ -150,14 +137,6 @@ def plan(study: Study, wd: Path, cases: list[dict[str, Any]], models: list[str]
     return out
 
 
-def _give_ups(path: Path) -> list[int]:
-    """Terminals of the run's given-up TMs, in order (its events)."""
-    with h5py.File(path, "r") as f:
-        kinds = [k.decode() if isinstance(k, bytes) else str(k) for k in f["events/kind"][()]]
-        terms = f["events/terminal"][()].tolist()
-    return [t for k, t in zip(kinds, terms, strict=True) if k == "give_up"]
-
-
 def run_benchmark(study: Study, workdir: Path, options: BenchmarkOptions) -> BenchmarkResult:
     """Generate the cases if needed, run every case x model not finished yet, write the
     tables (module docstring)."""
@@ -171,30 +150,14 @@ def run_benchmark(study: Study, workdir: Path, options: BenchmarkOptions) -> Ben
     jobs = plan(study, wd, cases, models)
     out = wd / "runs"
     check_final_paths([run_file(out, j.key) for _, j in jobs])
-    kept: dict[str, dict] = {}
-    for key in dict.fromkeys(k for k, _ in jobs):
-        kept.update(finished_runs(out, key, [j for k, j in jobs if k == key]))
-    todo = [(k, j) for k, j in jobs if j.key not in kept]
-    keys = {j.key: k for k, j in jobs}
-    log.info("benchmark: suite %s, %d case(s) x %d model(s); keeping %d finished run(s), "
-             "running %d on %s", suite.name, len(cases), len(models), len(kept), len(todo),
-             describe(options.executor, options.jobs, options.scheduler))
+    log.info("benchmark: suite %s, %d case(s) x %d model(s)", suite.name, len(cases),
+             len(models))
     prov = provenance(study.resolved(), study.config.seed, study=study.config.name,
                       suite=suite.model_dump(mode="json"))
-
-    def done(job: InstallJob, run: InstallRun) -> None:
-        write_run(run_file(out, job.key), run, {
-            "provenance": {**prov, "install_config_sha256": keys[job.key]},
-            "problem_config": job.problem.model_dump(), "artifact_sha256": ""})
-        m = run.metrics()
-        log.info("  %-24s %s (%d TMs, max c %s, %.0f s wall)", job.key,
-                 "installed" if run.finished else f"not installed: {run.reason}",
-                 m["n_tms"], m["max_c_all"], run.wall_s)
-
     t0 = time.monotonic()
-    with claiming(out, [j for _, j in todo]), progress("benchmark", quiet=options.quiet) as up:
-        runs = run_jobs([j for _, j in todo], options.jobs, progress=up, on_result=done,
-                        executor=options.executor, scheduler=options.scheduler)
+    kept, runs = run_keyed(out, jobs, prov, Where(options.jobs, options.executor,
+                                                  options.scheduler, options.quiet),
+                           "benchmark")
     metrics_of = {**kept, **{k: r.metrics() for k, r in runs.items()}}
     result = _tables(suite, study, cases, models, metrics_of, out, prov)
     result.n_run, result.n_kept, result.wall_s = len(runs), len(kept), time.monotonic() - t0
@@ -210,7 +173,7 @@ def _tables(suite: SuiteConfig, study: Study, cases: list[dict[str, Any]], model
         for m in models:
             key = f"{c['name']}.{m}"
             met = metrics_of[key]
-            rows.append({k: v for k, v in run_row(c, m, met, _give_ups(run_file(out, key)))
+            rows.append({k: v for k, v in run_row(c, m, met, give_ups(run_file(out, key)))
                          .items() if k in RUN_COLUMNS})
             timed.append((c["name"], m, met))
     results = summarise(rows, models)

@@ -6,7 +6,7 @@ Exit codes: 0 success, 1 a failure while running, 2 bad usage or bad input, 130 
 
 from __future__ import annotations
 
-from dlonid.cli import logs, stages, suite  # noqa: F401  (register their commands on the group)
+from dlonid.cli import logs, robustness, stages, suite  # noqa: F401  (register their commands on the group)
 from dlonid.cli.app import cli, main
 
 __all__ = ["cli", "main"]

@@ -36,11 +36,12 @@ def load_suite(ref: str) -> tuple[Any, Any]:
     return suite, study
 
 
-def suite_workdir(name: str, workdir: Path | None) -> Path:
-    """``--workdir``, else ``data/benchmark/<suite>``, checked to hold outputs."""
+def suite_workdir(name: str, workdir: Path | None, root: str = "benchmark") -> Path:
+    """``--workdir``, else ``data/<root>/<name>`` (``data/benchmark/<suite>``), checked to
+    hold outputs."""
     from dlonid.paths import check_output_dir, safe_child
 
-    wd = workdir if workdir is not None else safe_child(Path("data") / "benchmark", name)
+    wd = workdir if workdir is not None else safe_child(Path("data") / root, name)
     return check_output_dir(wd)
 
 

@@ -1,8 +1,8 @@
 """The configuration reference (docs/configuration.md), generated from the config models.
 
-Every key of a study, DLON, problem, calibration and suite file, with its type, bounds, default and
-the field's description: the descriptions in :mod:`dlonid.config` are the one source, and
-``dlonid config-reference --out docs/configuration.md`` (or ``python -m
+Every key of a study, DLON, problem, calibration, suite and robustness file, with its type,
+bounds, default and the field's description: the descriptions in :mod:`dlonid.config` are
+the one source, and ``dlonid config-reference --out docs/configuration.md`` (or ``python -m
 dlonid.config.reference``) rewrites the page; a test fails when the checked-in page is stale.
 """
 
@@ -20,6 +20,7 @@ from dlonid.config.base import ordered
 from dlonid.config.calibrate import CalibrateConfig
 from dlonid.config.dlon import DlonConfig
 from dlonid.config.install import ProblemConfig
+from dlonid.config.robustness import RobustnessConfig
 from dlonid.config.study import StudyConfig
 from dlonid.config.suite import SuiteConfig
 from dlonid.paths import check_name
@@ -31,6 +32,7 @@ FILES: tuple[tuple[str, type[BaseModel], str], ...] = (
     ("problem", ProblemConfig, "problems"),
     ("calibrate", CalibrateConfig, "calibrate"),
     ("suite", SuiteConfig, "suite"),
+    ("robustness", RobustnessConfig, "robustness"),
 )
 
 _BOUNDS = (("gt", ">"), ("ge", "≥"), ("lt", "<"), ("le", "≤"))
@@ -42,7 +44,7 @@ HEADER = """\
 descriptions in dlonid/config/; do not edit by hand (tests/test_config_reference.py fails when
 this page is stale). -->
 
-Every key of the five kinds of config file. Unknown keys are errors everywhere, and every
+Every key of the six kinds of config file. Unknown keys are errors everywhere, and every
 error names the file and the key. A config is named either by **name** (`--study paper`: the
 shipped `dlonid/configs/study/paper.yaml`, or `$DLONID_CONFIGS/study/paper.yaml` when that
 variable is set) or by **path** (anything with a `/` or a `.yaml`/`.yml` suffix); a relative

@@ -31,8 +31,8 @@ from dlonid.errors import ConfigError
 from dlonid.paths import safe_child
 
 #: The folders of ``<configs>``: one per kind of config file.
-ConfigKind = Literal["study", "dlon", "problems", "calibrate", "suite"]
-KINDS: tuple[str, ...] = ("study", "dlon", "problems", "calibrate", "suite")
+ConfigKind = Literal["study", "dlon", "problems", "calibrate", "suite", "robustness"]
+KINDS: tuple[str, ...] = ("study", "dlon", "problems", "calibrate", "suite", "robustness")
 SUFFIXES = (".yaml", ".yml")
 
 

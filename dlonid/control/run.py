@@ -62,6 +62,9 @@ class InstallJob:
     model: str
     seed: int
     artifact: Artifact | None = None  # what the model's spec loaded from the work directory
+    #: tells apart runs of one problem and model under other settings (``dlonid robustness``:
+    #: the condition and seed); "" for run-install and the benchmark
+    tag: str = ""
 
     @property
     def artifact_sha256(self) -> str:
@@ -70,7 +73,9 @@ class InstallJob:
 
     @property
     def key(self) -> str:
-        return f"{self.problem.name}.{self.model}"
+        """``<problem>.<model>`` (``.<tag>`` when tagged): the run's file name and entry."""
+        base = f"{self.problem.name}.{self.model}"
+        return f"{base}.{self.tag}" if self.tag else base
 
 
 def run_file(out: Path, key: str) -> Path:

@@ -1,0 +1,59 @@
+"""The robustness plots (matplotlib; the data come from :func:`dlonid.robustness.table.curves`):
+success rate against the pose-noise level, with the 95 % Wilson interval, and the worst max
+c(y) and violation rate against it. Each returns PNG bytes without metadata (deterministic)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dlonid.report.figures import _finished, _labelled, plt, png_bytes
+
+
+def _noise_axis(ax, curves: dict[str, dict[str, list[float]]]) -> None:
+    """x in mm, with the angle noise of each level (mrad) as a second line of its tick."""
+    first = next(iter(curves.values()))
+    xs = np.asarray(first["pos_std_m"]) * 1e3
+    ax.set_xticks(xs, [f"{p:g}\n{r * 1e3:g}" for p, r in zip(xs, first["rot_std_rad"],
+                                                             strict=True)], fontsize=7)
+
+
+def success_png(curves: dict[str, dict[str, list[float]]], target_m: float) -> bytes:
+    """Success rate (installed, max c(y) <= target) against the noise, one line per series."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=100)
+    for label, c in curves.items():
+        x = np.asarray(c["pos_std_m"]) * 1e3
+        rate = np.asarray(c["success_rate"])
+        err = np.vstack([rate - np.asarray(c["wilson_low"]),
+                         np.asarray(c["wilson_high"]) - rate])
+        ax.errorbar(x, rate, yerr=err, marker="o", ms=3, capsize=3, lw=1, label=label)
+    ax.set_ylim(-0.05, 1.05)
+    _noise_axis(ax, curves)
+    _labelled(ax, "pose noise std: position, mm / angle, mrad",
+              f"success rate (max c(y) ≤ +{target_m * 1e3:g} mm)")
+    ax.legend(fontsize=6)
+    return png_bytes(_finished(fig, "Success against pose noise (95 % Wilson intervals)"))
+
+
+def violation_png(curves: dict[str, dict[str, list[float]]], target_m: float,
+                  violation_m: float) -> bytes:
+    """The worst max c(y) of each level (left) and the fraction of runs above the violation
+    line (right) against the noise."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.6), dpi=100)
+    for label, c in curves.items():
+        x = np.asarray(c["pos_std_m"]) * 1e3
+        a.plot(x, np.asarray(c["max_c_all_max"]) * 1e3, marker="o", ms=3, lw=1, label=label)
+        b.plot(x, c["violation_rate"], marker="o", ms=3, lw=1, label=label)
+    a.axhline(target_m * 1e3, color="g", lw=0.8, ls="--")
+    a.axhline(violation_m * 1e3, color="r", lw=0.8, ls="--")
+    b.set_ylim(-0.05, 1.05)
+    for ax in (a, b):
+        _noise_axis(ax, curves)
+    _labelled(a, "pose noise std: position, mm / angle, mrad", "worst max c(y), mm")
+    _labelled(b, "pose noise std: position, mm / angle, mrad",
+              f"runs with c(y) > +{violation_m * 1e3:g} mm")
+    a.legend(fontsize=6)
+    return png_bytes(_finished(fig, "Clearance violation against pose noise (dashed: "
+                               "the target, green; the violation line, red)"))
+
+
+__all__ = ["success_png", "violation_png"]
