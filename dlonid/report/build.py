@@ -24,6 +24,7 @@ from dlonid.report.benchmark import benchmark_section, find_benchmarks
 from dlonid.report.install import install_section
 from dlonid.report.page import Figure, Report, Section, Text, stage_section
 from dlonid.report.page import stage_command as _cmd
+from dlonid.report.robustness import find_sweeps, robustness_section
 from dlonid.stamps import STAGES, config_part, normalise_resolved, recorded_config
 
 log = logging.getLogger("dlonid")
@@ -325,6 +326,8 @@ def build_report(workdir: Path, study_name: str, description: str = "",
         sections.append(bench_section(bench))
     suite_runs = benchmark_section(find_benchmarks(Path(workdir), title or study_name))
     sections += [suite_runs] if suite_runs is not None else []
+    sweeps = robustness_section(find_sweeps(Path(workdir), title or study_name))
+    sections += [sweeps] if sweeps is not None else []
     sections.append(provenance_section(a, current, study_dir, study_name, wd))
     stages = []
     for s in STAGES:

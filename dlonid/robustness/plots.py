@@ -1,12 +1,36 @@
 """The robustness plots (matplotlib; the data come from :func:`dlonid.robustness.table.curves`):
 success rate against the pose-noise level, with the 95 % Wilson interval, and the worst max
-c(y) and violation rate against it. Each returns PNG bytes without metadata (deterministic)."""
+c(y) and violation rate against it. Each returns PNG bytes without metadata (deterministic).
+
+A stage module: it draws with matplotlib itself rather than through the report's figure
+helpers (the layering rule, docs/architecture.md#layering); the report embeds these plots.
+"""
 
 from __future__ import annotations
 
-import numpy as np
+import io
 
-from dlonid.report.figures import _finished, _labelled, plt, png_bytes
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def png_bytes(fig, title: str) -> bytes:
+    """``fig`` titled and laid out, as PNG bytes without metadata (deterministic); closed."""
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _labelled(ax, xlabel: str, ylabel: str) -> None:
+    ax.set_xlabel(xlabel, fontsize=8)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.grid(True, lw=0.3, alpha=0.5)
 
 
 def _noise_axis(ax, curves: dict[str, dict[str, list[float]]]) -> None:
@@ -31,7 +55,7 @@ def success_png(curves: dict[str, dict[str, list[float]]], target_m: float) -> b
     _labelled(ax, "pose noise std: position, mm / angle, mrad",
               f"success rate (max c(y) ≤ +{target_m * 1e3:g} mm)")
     ax.legend(fontsize=6)
-    return png_bytes(_finished(fig, "Success against pose noise (95 % Wilson intervals)"))
+    return png_bytes(fig, "Success against pose noise (95 % Wilson intervals)")
 
 
 def violation_png(curves: dict[str, dict[str, list[float]]], target_m: float,
@@ -52,8 +76,8 @@ def violation_png(curves: dict[str, dict[str, list[float]]], target_m: float,
     _labelled(b, "pose noise std: position, mm / angle, mrad",
               f"runs with c(y) > +{violation_m * 1e3:g} mm")
     a.legend(fontsize=6)
-    return png_bytes(_finished(fig, "Clearance violation against pose noise (dashed: "
-                               "the target, green; the violation line, red)"))
+    return png_bytes(fig, "Clearance violation against pose noise (dashed: the target, "
+                     "green; the violation line, red)")
 
 
 __all__ = ["success_png", "violation_png"]

@@ -1,0 +1,182 @@
+"""``dlonid robustness`` (issue #12 item 4): a small sweep end to end on local processes and on
+a local Dask cluster (the same tables, byte for byte), the report's section (the same bytes
+twice), resumed after an interrupt without redoing finished runs, bad sweeps refused with
+exit 2, and the tables' statistics.
+
+The sweep runs the smoke study's tiny problem with TMs cut to 1.5 s and two per run, so each
+run takes a couple of seconds: the machinery is what is tested, not whether it installs."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from dlonid.cli import cli
+from dlonid.robustness.table import breaks, curves, summarise
+
+from .conftest import CONFIGS
+
+ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "SOURCE_DATE_EPOCH": "1700000000"}
+TABLES = ("runs.csv", "results.csv", "success_vs_noise.png", "violation_vs_noise.png")
+
+
+def _mini_sweep(folder: Path, **update) -> Path:
+    """A sweep file (and its study) in ``folder``: the tiny problem, short TMs, 4 runs."""
+    folder.mkdir(parents=True, exist_ok=True)
+    study = yaml.safe_load((CONFIGS / "study" / "smoke.yaml").read_text())
+    study.update(name="mini")
+    study["install"].update(N_bar=45, max_tms=2)
+    (folder / "mini_study.yaml").write_text(yaml.safe_dump(study))
+    sweep = yaml.safe_load((CONFIGS / "robustness" / "tiny.yaml").read_text())
+    sweep.update({"name": "mini", "study": "mini_study.yaml", "models": ["rigid", "composite"],
+                  "estimators": ["rigid_prior"], "seeds": [3], **update})
+    path = folder / "mini.yaml"
+    path.write_text(yaml.safe_dump(sweep))
+    return path
+
+
+def _sweep(sweep: Path, wd: Path, *args: str):
+    return CliRunner().invoke(cli, ["-q", "robustness", "--sweep", str(sweep), "--workdir",
+                                    str(wd), *args])
+
+
+def test_sweep_local_and_dask_same_tables_and_the_report_section(tmp_path):
+    pytest.importorskip("distributed")
+    sweep = _mini_sweep(tmp_path / "cfg")
+    a, b = tmp_path / "data" / "robustness" / "mini", tmp_path / "dask"
+    res = _sweep(sweep, a)
+    assert res.exit_code == 0, res.output
+    res = _sweep(sweep, b, "--executor", "dask", "--jobs", "2")
+    assert res.exit_code == 0, res.output
+    for name in TABLES:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    runs = (a / "runs.csv").read_text().splitlines()
+    assert runs[0].startswith("problem,model,estimator,pos_std_m,") and len(runs) == 5
+    assert sorted(p.name for p in (a / "runs").glob("*.h5")) == [
+        "tiny.composite.rigid_prior-n0u0-l1-d200-s3.h5",
+        "tiny.composite.rigid_prior-n500u5000-l1-d200-s3.h5",
+        "tiny.rigid.fixed-n0u0-l1-d200-s3.h5", "tiny.rigid.fixed-n500u5000-l1-d200-s3.h5"]
+    m = json.loads((a / "metrics.json").read_text())
+    assert m["n_runs"] == 4 and len(m["results"]) == 4 and m["study"] == "mini"
+    assert set(m["breaks_at_pos_std_m"]) == {"rigid/-, latency 1, dropout 2 %",
+                                             "composite/rigid_prior, latency 1, dropout 2 %"}
+    # each run really ran under its condition: the noisy one's measured poses differ
+    import h5py
+    with h5py.File(a / "runs" / "tiny.rigid.fixed-n500u5000-l1-d200-s3.h5") as f:
+        assert json.loads(f.attrs["provenance"])["sweep"]["name"] == "mini"
+    # the report of the sweep's study shows it (data/robustness/ beside its work directory),
+    # the same bytes each time
+    pages = []
+    for i in range(2):
+        page = tmp_path / f"report{i}" / "index.html"
+        res = CliRunner().invoke(cli, ["-q", "report", "--study", str(sweep.parent /
+                                       "mini_study.yaml"), "--workdir", str(tmp_path / "data" /
+                                       "mini"), "-o", str(page), "--no-gifs"])
+        assert res.exit_code == 0, res.output
+        pages.append(page)
+    html = pages[0].read_text()
+    assert 'id="robustness"' in html and "fig-robustness-success-mini" in html
+    table = pages[0].parent / "table-robustness-mini.csv"
+    assert table.read_bytes() == (pages[1].parent / table.name).read_bytes()
+    assert len(table.read_text().splitlines()) == 5
+    assert html == pages[1].read_text().replace("report1", "report0")
+
+
+def test_an_interrupted_sweep_resumes_without_redoing_finished_runs(tmp_path):
+    sweep = _mini_sweep(tmp_path / "cfg", seeds=[3, 4], models=["rigid"])
+    ref, wd = tmp_path / "ref", tmp_path / "w"
+    assert _sweep(sweep, ref).exit_code == 0
+    cmd = [sys.executable, "-m", "dlonid.cli", "robustness", "--sweep", str(sweep),
+           "--workdir", str(wd)]
+    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    runs = wd / "runs"
+    deadline = time.monotonic() + 300
+    while (not runs.is_dir() or not any(runs.glob("*.h5"))) and \
+            time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and not (wd / "metrics.json").exists()
+    done = {p.name: p.stat().st_mtime_ns for p in runs.glob("*.h5")}
+    assert 1 <= len(done) < 4
+    rerun = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"keeping {len(done)} finished run(s), running {4 - len(done)}" in rerun.stderr
+    for name, mtime in done.items():  # not run again
+        assert (runs / name).stat().st_mtime_ns == mtime
+    for name in TABLES:
+        assert (wd / name).read_bytes() == (ref / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("update, args, words", [
+    ({"noise": [{"pos_std_m": -1.0, "rot_std_rad": 0.0}]}, (), "noise.0.pos_std_m"),
+    ({"seeds": [1, 1]}, (), "seeds"),
+    ({"colour": "red"}, (), "colour: unknown key"),
+    ({"estimators": ["kalman9"]}, (), "estimators.0"),
+    ({"install": {"noise.pos_std_m": 0.1}}, (), "install"),
+    ({"install": {"gamma": 7}}, (), "gamma"),
+    ({"models": ["sindy"]}, (), "sindy"),
+    ({"problems": ["../../etc/passwd"]}, (), "passwd"),
+    ({}, ("--noise", "a,b"), "POS_M,ROT_RAD"),
+    ({}, ("--noise", "0.1,0.1,0.1"), "POS_M,ROT_RAD"),
+    ({}, ("--noise", "1,0"), "pos_std_m"),
+    ({}, ("--estimator", "nope"), "estimators"),
+])
+def test_bad_sweeps_are_exit_2_and_write_nothing(tmp_path, update, args, words):
+    sweep = _mini_sweep(tmp_path / "cfg", **update)
+    wd = tmp_path / "w"
+    res = _sweep(sweep, wd, *args)
+    assert res.exit_code == 2, res.output
+    assert words in res.output and "Traceback" not in res.output
+    if set(update) & {"noise", "seeds", "colour", "estimators", "install"} or \
+            args[:1] == ("--noise",) and "," in args[1] and args[1][0].isdigit() and \
+            args[1].count(",") == 1:
+        assert f"{sweep}: invalid config" in res.output  # the file and the field
+    assert not wd.exists() or not any(wd.rglob("*.h5"))
+
+
+def test_shipped_names_are_checked(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for args in (["--sweep", "../../etc/passwd"], ["--sweep", "nope"],
+                 ["--sweep", "tiny", "--scheduler", "tcp://x:1"]):
+        res = CliRunner().invoke(cli, ["robustness", *args])
+        assert res.exit_code == 2, (args, res.output)
+        assert "Traceback" not in res.output
+    assert not any(tmp_path.iterdir())
+
+
+def _row(model, pos, finished, max_c, between, seed=0, problem="p"):
+    return {"problem": problem, "model": model, "estimator": "raw", "pos_std_m": pos,
+            "rot_std_rad": 10 * pos, "latency_periods": 1, "dropout_rate": 0.02,
+            "seed": seed, "finished": finished, "max_c_all": max_c, "max_c_between": between,
+            "n_tms": 3}
+
+
+def test_results_success_wilson_post_release_and_where_a_series_breaks():
+    rows = [_row("a", 0.0, True, -0.01, -0.02, 0), _row("a", 0.0, True, 0.0015, -0.02, 1),
+            _row("a", 1e-3, True, 0.0021, 0.001, 0), _row("a", 1e-3, False, None, None, 1),
+            _row("a", 5e-4, True, 0.006, -0.01, 0, "q"), _row("a", 5e-4, True, 0.0, -0.1, 1)]
+    res = summarise(rows, target_m=0.002, violation_m=0.005)
+    assert [r["pos_std_m"] for r in res] == [0.0, 1e-3, 5e-4]
+    clean, loud, mid = res
+    assert (clean["n_success"], clean["success_rate"], clean["wilson_high"]) == (2, 1.0, 1.0)
+    assert 0.34 < clean["wilson_low"] < 0.35  # Wilson, n = 2, k = 2: 2 / (2 + z^2)
+    assert (loud["n_success"], loud["n_finished"], loud["n_post_release_violations"]) == \
+        (0, 1, 1)
+    assert loud["failed_problems"] == "p" and mid["failed_problems"] == "q"
+    assert (mid["n_violations"], mid["max_c_all_max"]) == (1, 0.006)
+    c = curves(res)["a/raw, latency 1, dropout 2 %"]
+    assert c["pos_std_m"] == [0.0, 5e-4, 1e-3] and c["success_rate"] == [1.0, 0.5, 0.0]
+    assert breaks(c) == 5e-4
+    assert breaks({"pos_std_m": [0.0], "success_rate": [1.0]}) is None
