@@ -266,10 +266,11 @@ class InstallConfig(Strict):
     estimator: Annotated[str, AfterValidator(_registered_estimator)] = Field(
         "raw", description="how the adaptive models estimate B from the measured samples "
         "(dlonid/models/estimators.py): raw: the paper's least squares on finite differences; "
-        "rigid_prior: the posterior mean with B_rb as prior mean, weighted by install.noise")
+        "rigid_prior: the posterior mean with B_rb as prior mean, weighted by install.noise; "
+        "integral_prior: the same fitted to the integrated samples (pose displacements)")
     estimator_prior_frac: PosFloat = Field(
-        1.0, description="rigid_prior: prior std of the response to a full-scale input, as a "
-        "fraction of the held terminal's full-scale speed")
+        1.0, description="rigid_prior, integral_prior: prior std of the response to a "
+        "full-scale input, as a fraction of the held terminal's full-scale speed")
     release: Literal["immediate", "settled", "predicted"] = Field(
         "immediate", description="immediate: the paper's, mate and release as soon as the "
         "goal is reached; settled: keep the terminal held at its goal under the TM-MPC until "

@@ -18,6 +18,16 @@
   constant u) the estimate stays at B_rb instead of the minimum-norm zero, and the weight of
   the prior grows with the noise. Without noise k_i = 0 and it *is* ``raw``.
 
+- ``integral_prior`` (ours): the same posterior mean, fitted to *integrated* samples (the
+  integral method of parameter estimation). The buffered differences are summed,
+  z_n = dt sum_{j<=n} ydot_j (a pose displacement: consecutive differences telescope, so the
+  pose noise enters z_n once, not as a difference) and w_n = dt sum_{j<=n} u_j, and
+  z_n - mean(z) = B (w_n - mean(w)) is fitted (centring removes the unknown first pose's
+  noise); the noise on z is sigma, not sqrt(2) sigma / dt, so k_i = sigma_i^2 / tau_i^2 with
+  tau_i in displacement per full-scale input-second. A dropped sample is absent from both
+  sums, so the relation still holds. Without noise it is ``raw`` (the noiseless runs equal
+  the paper's).
+
 Total least squares (errors in variables) was considered and left out: it assumes noise in u
 as well, but u is the commanded input, known exactly; the noise is in ydot only.
 
@@ -101,20 +111,49 @@ class RigidPrior(Estimator):
         return B
 
 
+@dataclass(frozen=True)
+class IntegralPrior(RigidPrior):
+    """:class:`RigidPrior`'s posterior mean on the integrated samples (module docstring)."""
+
+    def fit(self, Ydot: np.ndarray, U: np.ndarray, prior: np.ndarray | None) -> np.ndarray:
+        Ydot, U = np.asarray(Ydot, float), np.asarray(U, float)
+        if prior is None or (self.pos_std == 0 and self.rot_std == 0) or len(U) < 2:
+            return fit_B_ls(Ydot, U, rcond=self.rcond)
+        Z, W = np.cumsum(Ydot, axis=0) * self.dt, np.cumsum(U, axis=0) * self.dt
+        Z, W = Z - Z.mean(axis=0), W - W.mean(axis=0)
+        d = Ydot.shape[1]
+        D2 = np.diag(np.square(self.u_scale))
+        lin, rot = max(self.u_scale[:2]), self.u_scale[2]
+        G, R = W.T @ W, W.T @ Z
+        B = np.empty((d, 3))
+        for comp, sigma, tau in ((0, self.pos_std, lin), (1, self.pos_std, lin),
+                                 (2, self.rot_std, rot)):
+            rows = np.arange(comp, d, 3)
+            k = sigma ** 2 / (self.prior_frac * tau) ** 2
+            B[rows] = np.linalg.solve(G + k * D2 + 1e-12 * np.eye(3),
+                                      R[:, rows] + k * D2 @ prior[rows].T).T
+        return B
+
+
 def _raw(c: InstallConfig) -> Estimator:
     return RawDifferences(c.ls_rcond, c.ls_lam)
 
 
-def _rigid_prior(c: InstallConfig) -> Estimator:
+def _rigid_prior(c: InstallConfig, cls: type[RigidPrior] = RigidPrior) -> Estimator:
     u = tuple(max(abs(lo), abs(hi)) for lo, hi in zip(c.mpc.u_low, c.mpc.u_high, strict=True))
-    return RigidPrior(c.noise.pos_std_m, c.noise.rot_std_rad, 1.0 / c.control_rate_hz,
-                      (u[0], u[1], u[2]), c.estimator_prior_frac, c.ls_rcond)
+    return cls(c.noise.pos_std_m, c.noise.rot_std_rad, 1.0 / c.control_rate_hz,
+               (u[0], u[1], u[2]), c.estimator_prior_frac, c.ls_rcond)
+
+
+def _integral_prior(c: InstallConfig) -> Estimator:
+    return _rigid_prior(c, IntegralPrior)
 
 
 #: name -> builder from the install section; ``raw`` is the paper's
 ESTIMATORS: dict[str, Callable[[InstallConfig], Estimator]] = {
     "raw": _raw,
     "rigid_prior": _rigid_prior,
+    "integral_prior": _integral_prior,
 }
 
 
