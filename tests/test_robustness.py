@@ -180,3 +180,16 @@ def test_results_success_wilson_post_release_and_where_a_series_breaks():
     assert c["pos_std_m"] == [0.0, 5e-4, 1e-3] and c["success_rate"] == [1.0, 0.5, 0.0]
     assert breaks(c) == 5e-4
     assert breaks({"pos_std_m": [0.0], "success_rate": [1.0]}) is None
+
+
+def test_the_plots_do_not_depend_on_global_matplotlib_settings():
+    import matplotlib.pyplot as plt
+
+    from dlonid.robustness import plots
+
+    rows = [_row("a", x, True, 0.001, -0.01, s) for x in (0.0, 5e-4) for s in (0, 1)]
+    c = curves(summarise(rows, target_m=0.002, violation_m=0.005))
+    before = plots.success_png(c, 0.002), plots.violation_png(c, 0.002, 0.005)
+    with plt.rc_context({"font.size": 17, "lines.linewidth": 4}):  # as another module may
+        after = plots.success_png(c, 0.002), plots.violation_png(c, 0.002, 0.005)
+    assert before == after

@@ -16,6 +16,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+#: every plot is drawn with matplotlib's defaults plus these, whatever another module (the
+#: report's figures) set globally, so the bytes do not depend on what was imported before
+STYLE = {"font.size": 8, "axes.titlesize": 9}
+
+
+def _styled(draw):
+    """``draw`` run inside matplotlib's default style with :data:`STYLE`."""
+    def run(*args, **kwargs) -> bytes:
+        with plt.style.context(["default", STYLE]):
+            return draw(*args, **kwargs)
+    run.__doc__, run.__name__ = draw.__doc__, draw.__name__
+    return run
+
 
 def png_bytes(fig, title: str) -> bytes:
     """``fig`` titled and laid out, as PNG bytes without metadata (deterministic); closed."""
@@ -41,6 +54,7 @@ def _noise_axis(ax, curves: dict[str, dict[str, list[float]]]) -> None:
                                                              strict=True)], fontsize=7)
 
 
+@_styled
 def success_png(curves: dict[str, dict[str, list[float]]], target_m: float) -> bytes:
     """Success rate (installed, max c(y) <= target) against the noise, one line per series."""
     fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=100)
@@ -58,6 +72,7 @@ def success_png(curves: dict[str, dict[str, list[float]]], target_m: float) -> b
     return png_bytes(fig, "Success against pose noise (95 % Wilson intervals)")
 
 
+@_styled
 def violation_png(curves: dict[str, dict[str, list[float]]], target_m: float,
                   violation_m: float) -> bytes:
     """The worst max c(y) of each level (left) and the fraction of runs above the violation
