@@ -1,8 +1,9 @@
 """Install-DLON under realistic sensing: problems x models x estimator x sensing condition x
 seeds, one run-install run each (docs/notes/2026-12-15-sensing.md).
 
-Written as the `dlonid robustness` sweep will be (issue 12, item 4): :func:`cases` lists the
-grid, :func:`run_case` is one pure run (a case dict in, a row dict out), the executor maps it.
+The script behind docs/notes/2026-12-15-sensing.md, kept to reproduce it (it can also vary
+the release); the grid with resume, tables and plots is `dlonid robustness`
+(docs/robustness.md).
 
     .venv/bin/python bench/sensing_sweep.py --out rows.csv --problem obstacles --model composite \
         --condition noisy --estimator raw --estimator rigid_prior --seed 0 --seed 1 -j 2
