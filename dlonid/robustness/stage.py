@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
 from dlonid.atomic import records_frame, write_bytes, write_csv, write_json
 from dlonid.benchmark.runs import Where, give_ups, run_keyed
 from dlonid.config import InstallConfig, Study
@@ -109,6 +111,18 @@ def _checked_models(sweep: RobustnessConfig) -> list[str]:
     return list(sweep.models)
 
 
+def _install(sweep: RobustnessConfig, base: dict[str, Any], grid: dict[str, Any]
+             ) -> InstallConfig:
+    """The install section of one grid point: the study's with the sweep's ``install`` and
+    the grid's values; ConfigError when the combination is invalid (the sweep's settings
+    were checked against the defaults, not against this study's)."""
+    try:
+        return InstallConfig.model_validate({**base, **grid})
+    except ValidationError as exc:
+        raise ConfigError(f"sweep {sweep.name}: its install settings do not fit study "
+                          f"settings: {exc}") from exc
+
+
 def plan(study: Study, sweep: RobustnessConfig) -> list[tuple[str, InstallJob, dict[str, Any]]]:
     """(run key, job, grid values) of every grid point, problem-major. A model that does not
     adapt runs once per condition (estimator ``-``)."""
@@ -123,8 +137,8 @@ def plan(study: Study, sweep: RobustnessConfig) -> list[tuple[str, InstallJob, d
             for est, noise, lat, drop, seed in itertools.product(
                     sweep.estimators if adapts else [FIXED_ESTIMATOR], sweep.noise,
                     sweep.latency_periods, sweep.dropout_rates, sweep.seeds):
-                install = InstallConfig.model_validate({
-                    **base, "estimator": est, "noise": noise.model_dump(),
+                install = _install(sweep, base, {
+                    "estimator": est, "noise": noise.model_dump(),
                     "sensing": {**base["sensing"], "latency_periods": lat,
                                 "dropout_rate": drop, "dropout_burst": sweep.dropout_burst,
                                 "latency_compensation": sweep.latency_compensation}})
