@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from dlonid.errors import InputError
+from dlonid.interrupts import raise_if_interrupted
 from dlonid.paths import make_dir
 
 if TYPE_CHECKING:
@@ -49,6 +50,10 @@ def atomic_path(path: Path | str) -> Iterator[Path]:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         yield tmp
+        # Python drops an exception raised in a finaliser or a weakref callback ("Exception
+        # ignored in ..."), so a Ctrl-C whose handler ran there is lost but recorded: the
+        # rename is where a stage commits, so an interrupt received so far stops it here.
+        raise_if_interrupted()
         os.replace(tmp, path)
     finally:
         if tmp.exists():

@@ -614,3 +614,25 @@ def test_a_collect_on_a_busy_workdir_is_refused(tmp_path, tiny_study):
                                      str(w)])
     assert r.exit_code == 2 and "another collect is running" in r.output, r.output
     assert sorted(p.name for p in w.iterdir()) == [".collect.lock"]
+
+
+# ----------------------------------------------------------------------------- lost interrupts
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the point
+@pytest.mark.parametrize("sig", [INT, TERM])
+def test_an_interrupt_swallowed_by_a_finaliser_still_stops_the_write(tmp_path, sig):
+    """Python drops an exception raised in ``__del__`` or a weakref callback ("Exception ignored
+    in ..."): a signal whose handler ran there (CI saw it in the report, inside a
+    WeakValueDictionary callback) must not let the stage go on to commit its artifact. The
+    atomic rename raises the recorded interrupt, and nothing is written."""
+    from dlonid.atomic import write_text
+    from dlonid.interrupts import Terminated, handling_signals
+
+    class Finalised:
+        def __del__(self) -> None:
+            os.kill(os.getpid(), sig)  # the handler runs here; its raise is dropped
+
+    target = tmp_path / "artifact.txt"
+    with pytest.raises(Terminated if sig == TERM else KeyboardInterrupt), handling_signals():
+        Finalised()  # collected at once: __del__ sends the signal
+        write_text(target, "complete")
+    assert not target.exists() and list(tmp_path.iterdir()) == []
