@@ -74,6 +74,11 @@ class CalibrateProblem:
         c.pop("jobs")
         cfg = self.cfg.model_dump(mode="json", exclude={"n_trials", "name", "evaluate_base"})
         cfg["protocol"].pop("jobs")
+        for lever in _LEVERS:  # unset new levers keep the keys (and the studies) of before
+            if cfg["search"].get(lever) is None:
+                cfg["search"].pop(lever, None)
+        if cfg["stdlo"].get("tol_rad") is None:
+            cfg["stdlo"].pop("tol_rad", None)
         return config_sha256({"base": self.base.model_dump(mode="json"), "collect": c,
                               "sim": self.sim.model_dump(mode="json"), "cfg": cfg})
 
@@ -110,6 +115,11 @@ def check_targets(problem: CalibrateProblem) -> None:
                          "a bending DLON with non-rigid rotation does not; lower r2_trans")
 
 
+#: Search ranges added for the soft lead and the dragging terminal (2026-12-15).
+_LEVERS = ("tip_links", "tip_stiffness_scale", "terminal_drag_linear", "terminal_drag_angular",
+           "terminal_mass")
+
+
 def _sig(x: float, digits: int = 4) -> float:
     """``x`` rounded to ``digits`` significant digits (the written DLON is the evaluated one)."""
     return float(f"{x:.{digits - 1}e}")
@@ -119,15 +129,17 @@ def suggest(trial: optuna.Trial, problem: CalibrateProblem) -> dict[str, float]:
     """Draw one trial's parameters (log-uniform within each non-null range)."""
     s, params = problem.cfg.search, {}
     for name in ("stiffness_scale", "damping_scale", "drag_linear", "drag_angular",
-                 "friction_scale", "joint_limit_deg"):
+                 "friction_scale", "joint_limit_deg", *_LEVERS[1:]):
         rng = getattr(s, name)
         if rng is not None:
             params[name] = trial.suggest_float(name, *rng, log=True)
+    if s.tip_links is not None:
+        params["tip_links"] = trial.suggest_int("tip_links", *s.tip_links)
     if s.stiffness_ratio is not None:
         for b in problem.base.branches[1:]:
             name = f"stiffness_ratio.{b.name}"
             params[name] = trial.suggest_float(name, *s.stiffness_ratio, log=True)
-    return {k: _sig(v) for k, v in params.items()}
+    return {k: v if k == "tip_links" else _sig(v) for k, v in params.items()}
 
 
 def candidate(base: DlonConfig, params: dict[str, float], name: str | None = None
@@ -147,6 +159,7 @@ def candidate(base: DlonConfig, params: dict[str, float], name: str | None = Non
         b["joint_friction"] = _sig(b["joint_friction"] * params.get("friction_scale", 1.0))
         if "joint_limit_deg" in params:
             b["joint_limit_deg"] = params["joint_limit_deg"]
+    _apply_levers(d, params)
     if "drag_linear" in params:
         lin0, ang0 = d["drag"]["linear"], d["drag"]["angular"]
         d["drag"]["linear"] = params["drag_linear"]
@@ -157,6 +170,34 @@ def candidate(base: DlonConfig, params: dict[str, float], name: str | None = Non
     d["name"] = name or f"{base.name}_cal"
     d["description"] = f"{base.name} calibrated by `dlonid calibrate`: {base.description}"
     return DlonConfig.model_validate(d)
+
+
+def _apply_levers(d: dict[str, Any], params: dict[str, float]) -> None:
+    """Apply the soft-lead and terminal parameters to the DLON dump ``d`` (in place).
+
+    ``tip_links`` / ``tip_stiffness_scale`` set the tip of every branch but the first (a
+    branch without one gets 1 link, scale 1 for what is not given). The first branch ends in
+    the terminal the paper's protocol holds, as for ``stiffness_ratio``: a soft lead there
+    would hang the whole network from the gripper on a weak spring (measured: the stiff-DLO
+    relaxation slows from ~4 s to ~13 s and R²_trans drops to 0.56). ``terminal_drag_*`` and
+    ``terminal_mass`` set the terminal's."""
+    if "tip_links" in params or "tip_stiffness_scale" in params:
+        for b in d["branches"][1:]:
+            tip = dict(b.get("tip") or {"links": 1, "bending_stiffness_scale": 1.0})
+            if "tip_links" in params:
+                tip["links"] = min(int(params["tip_links"]), b["links"])
+            if "tip_stiffness_scale" in params:
+                tip["bending_stiffness_scale"] = params["tip_stiffness_scale"]
+            b["tip"] = tip
+    term = d["terminal"]
+    if "terminal_mass" in params:
+        term["mass"] = params["terminal_mass"]
+    if "terminal_drag_linear" in params or "terminal_drag_angular" in params:
+        drag = dict(term.get("drag") or {"linear": 0.0, "angular": 0.0})
+        for key in ("linear", "angular"):
+            if f"terminal_drag_{key}" in params:
+                drag[key] = params[f"terminal_drag_{key}"]
+        term["drag"] = drag
 
 
 def behaviour(dlon: DlonConfig, problem: CalibrateProblem) -> dict[str, Any]:
@@ -203,7 +244,8 @@ def evaluate(dlon: DlonConfig, problem: CalibrateProblem) -> dict[str, Any]:
     st = check_stiff_dlo(dlon, problem.sim, held=problem.held,
                          n_perturbations=st_cfg.n_perturbations,
                          amplitude_rad=st_cfg.amplitude_rad, settle_s=st_cfg.settle_s,
-                         tol_m=st_cfg.tol_m, hold_s=st_cfg.hold_s, seed=st_cfg.seed)
+                         tol_m=st_cfg.tol_m, hold_s=st_cfg.hold_s, tol_rad=st_cfg.tol_rad,
+                         seed=st_cfg.seed)
     out: dict[str, Any] = {"stdlo": st.summary(), "feasible": st.passed,
                            "reason": "" if st.passed else f"not a stiff DLON: {st.reason}"}
     if st.passed or problem.cfg.evaluate_base and dlon == problem.base:
@@ -253,6 +295,7 @@ def _run_trial(name: str, url: str, problem: CalibrateProblem, k: int) -> None:
         if key in result:
             trial.set_user_attr(key, result[key])
     trial.set_user_attr("stdlo_worst_m", result["stdlo"]["worst_m"])
+    trial.set_user_attr("stdlo_worst_heading_rad", result["stdlo"]["worst_heading_rad"])
     trial.set_user_attr("rounded_params", params)
     study.tell(trial, result["value"])
     log.info("calibrate: trial %d: %s (%.0f s)", trial.number,
@@ -325,7 +368,8 @@ def calibrate(problem: CalibrateProblem, folder: Path,
                   "rounded_params": best.user_attrs["rounded_params"],
                   **{k: best.user_attrs.get(k) for k in ("r2_trans", "r2_rot",
                                                          "joint_excursion_rad",
-                                                         "stdlo_worst_m")}}
+                                                         "stdlo_worst_m",
+                                                         "stdlo_worst_heading_rad")}}
     return CalibrateResult(dlon=dlon, best=scores, base=base, study=study, problem=problem,
                            new_trials=ran)
 

@@ -23,7 +23,8 @@ from dlonid.stages import StageOptions
 log = logging.getLogger("dlonid.calibrate")
 
 TRIAL_COLUMNS = ("number", "state", "value", "feasible", "r2_trans", "r2_rot",
-                 "joint_excursion_rad", "stdlo_worst_m", "seconds_total", "reason")
+                 "joint_excursion_rad", "stdlo_worst_m", "stdlo_worst_heading_rad",
+                 "seconds_total", "reason")
 
 
 def _within(value: float | None, target: float, tol: float) -> str:
@@ -34,6 +35,15 @@ def _within(value: float | None, target: float, tol: float) -> str:
 
 def _vec(v: tuple[float, ...]) -> str:
     return ", ".join(f"{x:g}" for x in v)
+
+
+def _heading(best: dict[str, Any], tol_rad: float | None) -> str:
+    """The header's heading part of the stiff-DLO line (trials before it was recorded: "")."""
+    h = best.get("stdlo_worst_heading_rad")
+    if h is None:
+        return ""
+    bound = f" (tolerance {tol_rad:g} rad)" if tol_rad is not None else " (not bounded)"
+    return f"; heading {h:.4f} rad{bound}"
 
 
 def header(result: CalibrateResult, command: str) -> str:
@@ -68,7 +78,7 @@ def header(result: CalibrateResult, command: str) -> str:
     s = p.cfg.stdlo
     lines.append(f"stiff DLO: {s.n_perturbations} perturbations of ±{s.amplitude_rad:g} rad "
                  f"settle within {s.tol_m * 1e3:g} mm in {s.settle_s:g} s and stay: worst "
-                 f"{b['stdlo_worst_m'] * 1e3:.3f} mm")
+                 f"{b['stdlo_worst_m'] * 1e3:.3f} mm" + _heading(b, s.tol_rad))
     lines.append("parameters: " + ", ".join(f"{k} {v:g}" for k, v in
                                            b["rounded_params"].items()))
     return "".join(f"# {ln}\n" for ln in lines)

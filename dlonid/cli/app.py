@@ -296,7 +296,10 @@ def config_reference(out: Path | None) -> None:
               help="PNG to write [default: reports/show/<name>.png].")
 def show(study_name: str | None, dlon_name: str | None, problem_name: str | None,
          out: Path | None) -> None:
-    """Draw a DLON (and, with --problem, its scene) from above to a PNG, to check a config."""
+    """Draw a DLON (and, with --problem, its scene) from above to a PNG, to check a config.
+
+    Soft leads (a branch's `tip`) are drawn thinner and lighter; they and any terminal drag
+    (`terminal.drag`) are also listed on the terminal."""
     import numpy as np
 
     from dlonid.config import load_dlon
@@ -330,6 +333,8 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
     check_output_dir(out.parent, "folder of --out")
     fig = top_view(model, pose, scene=scene, title=f"{title}: {model.n_terminals} terminals, "
                    f"{model.n_joints} joints", r_clear=r_clear)
+    for line in dlon.lead_summary():
+        log.info("%s", line)
     save_png(fig, out)
     log.info("wrote %s", out)
 

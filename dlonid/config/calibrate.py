@@ -56,6 +56,19 @@ class CalibrateSearch(Strict):
         None, "medium drag, angular (null: it scales with the linear drag)")
     friction_scale: PosRange | None = _range_field((0.1, 10.0), "factor on joint friction")
     joint_limit_deg: PosRange | None = _range_field((10.0, 60.0), "every joint's limit, deg")
+    # The levers of a compliant lead and a dragging connector (issue #11, 2026-12-15); null
+    # (the default) leaves the base DLON's tip / terminal alone.
+    tip_links: tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]] | None = Field(
+        None, description="links in every branch's soft lead (Branch.tip.links); [low, high], "
+        "searched uniformly over the integers; null: kept at the base DLON's")
+    tip_stiffness_scale: PosRange | None = _range_field(
+        None, "factor on EI of every branch's soft lead (Branch.tip.bending_stiffness_scale, "
+        "at most 1); a base branch without a tip gets one of tip_links (1 if null) links")
+    terminal_drag_linear: PosRange | None = _range_field(
+        None, "extra linear drag on every terminal (DlonConfig.terminal.drag.linear), N s/m")
+    terminal_drag_angular: PosRange | None = _range_field(
+        None, "extra angular drag on every terminal (terminal.drag.angular), N m s/rad")
+    terminal_mass: PosRange | None = _range_field(None, "mass of every terminal cube, kg")
 
     @model_validator(mode="after")
     def _check(self) -> CalibrateSearch:
@@ -64,6 +77,11 @@ class CalibrateSearch(Strict):
             raise ValueError("every search range is null: there is nothing to calibrate")
         if self.joint_limit_deg is not None and self.joint_limit_deg[1] > 180:
             raise ValueError("joint_limit_deg: a joint limit is at most 180 degrees")
+        if self.tip_stiffness_scale is not None and self.tip_stiffness_scale[1] > 1.0:
+            raise ValueError("tip_stiffness_scale: the lead is softer than its branch, so the "
+                             "factor is at most 1")
+        if self.tip_links is not None and self.tip_links[0] > self.tip_links[1]:
+            raise ValueError("tip_links: low must not exceed high")
         return self
 
 
@@ -89,6 +107,9 @@ class StDloCheckConfig(Strict):
                             "returned, m")
     hold_s: NonNegFloat | None = Field(None, description="it must stay within tol_m this long "
                                        "after settle_s, s (None: settle_s / 2)")
+    tol_rad: PosFloat | None = Field(
+        None, description="if given, every free terminal's heading must also be within this "
+        "of the equilibrium's from settle_s on, rad (None: headings are reported, not bounded)")
     seed: Annotated[int, Field(ge=0)] = Field(0, description="seed of the perturbations")
 
 

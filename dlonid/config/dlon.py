@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
 
 from dlonid.config.base import (
     FiniteFloat,
@@ -14,6 +14,26 @@ from dlonid.config.base import (
     SafeName,
     Strict,
 )
+
+
+def _without_none(data: dict[str, Any], key: str) -> dict[str, Any]:
+    """``data`` without ``key`` when it is None: an optional field added later leaves the dump
+    (and so the config hashes and cached stages) of configs that do not use it unchanged."""
+    if data.get(key, 0) is None:
+        data = {k: v for k, v in data.items() if k != key}
+    return data
+
+
+class Tip(Strict):
+    """A compliant end segment of a branch: its last ``links`` links form a softer lead to the
+    terminal (connectors sit on a thinner, more flexible lead in real harnesses). The joints
+    at the proximal ends of those links get ``bending_stiffness_scale`` times the branch's EI;
+    damping, friction, limits and mass stay the branch's."""
+
+    links: Annotated[int, Field(ge=1, le=200)] = Field(
+        description="links of the branch (counted from its terminal) in the soft lead")
+    bending_stiffness_scale: Annotated[float, Field(gt=0.0, le=1.0)] = Field(
+        description="factor on the branch's EI for the lead's joints (1: not softer)")
 
 
 class BranchMaterial(Strict):
@@ -29,6 +49,20 @@ class BranchMaterial(Strict):
     )
     joint_friction: NonNegFloat = Field(description="Coulomb joint friction torque, N m")
     rest_curvature: FiniteFloat = Field(0.0, description="signed rest curvature, 1/m")
+    tip: Tip | None = Field(None, description="a compliant end segment (None: the branch is "
+                            "uniform to its terminal)")
+
+    @model_validator(mode="after")
+    def _check_tip(self) -> BranchMaterial:
+        if self.tip is not None and self.tip.links > self.links:
+            raise ValueError(f"tip.links = {self.tip.links}: the branch has only {self.links} "
+                             "links")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _drop_unset_tip(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        # A uniform branch dumps (and hashes) as it did before `tip` existed.
+        return _without_none(handler(self), "tip")
 
 
 class Branch(BranchMaterial):
@@ -55,9 +89,27 @@ class Branch(BranchMaterial):
         return self
 
 
+class TerminalDrag(Strict):
+    """Drag on each terminal cube beyond the medium drag of every link (a connector that
+    drags on the table or is slowed by its own lead): a force -linear * v at the cube's centre
+    and a torque -angular * omega_z, applied every step. Unlike PyBullet's per-multibody
+    ``linearDamping`` / ``angularDamping`` (``drag``), these are absolute coefficients of one
+    body. The simulator raises the cube's rotational inertia to at least
+    ``stabiliser.damping_factor * angular * dt`` (the explicit damper's stability margin)."""
+
+    linear: NonNegFloat = Field(0.0, description="N s/m on the cube's velocity")
+    angular: NonNegFloat = Field(0.0, description="N m s/rad on the cube's yaw rate")
+
+
 class Terminal(Strict):
     size: PosFloat = Field(description="cube side length, m")
     mass: PosFloat = Field(description="kg")
+    drag: TerminalDrag | None = Field(None, description="extra drag on each terminal (None: "
+                                      "only the medium drag)")
+
+    @model_serializer(mode="wrap")
+    def _drop_unset_drag(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return _without_none(handler(self), "drag")
 
 
 class Junction(Strict):
@@ -134,6 +186,19 @@ class DlonConfig(Strict):
     @property
     def n_terminals(self) -> int:
         return len(self.branches)
+
+    def lead_summary(self) -> list[str]:
+        """One line per soft lead (Branch.tip) and for the terminal drag; [] if it has none
+        (what ``dlonid show`` prints beside the drawing)."""
+        lines = [f"branch {b.name}: soft lead of its last {b.tip.links} link(s), EI x "
+                 f"{b.tip.bending_stiffness_scale:g} "
+                 f"({b.bending_stiffness * b.tip.bending_stiffness_scale:.3g} N m^2)"
+                 for b in self.branches if b.tip is not None]
+        d = self.terminal.drag
+        if d is not None:
+            lines.append(f"terminal drag: {d.linear:g} N s/m, {d.angular:g} N m s/rad on every "
+                         "terminal")
+        return lines
 
 
 

@@ -34,14 +34,16 @@ def _square(x: float, y: float, th: float, side: float) -> np.ndarray:
 
 def draw_dlon(ax, model: DlonModel, base_pose: np.ndarray, q: np.ndarray | None = None, *,
               alpha: float = 1.0, labels: bool = True) -> None:
-    """Draw the DLON from above: cable segments, junction, numbered terminals."""
+    """Draw the DLON from above: cable segments (soft leads thinner), junction, numbered
+    terminals."""
     q = model.rest_q if q is None else q
     frames = forward_kinematics(model, np.asarray(base_pose, float), q)
     for ln, f in zip(model.links, frames, strict=True):
         if ln.kind == "segment":
             end = f[:2] + ln.length * np.array([np.cos(f[2]), np.sin(f[2])])
-            ax.plot([f[0], end[0]], [f[1], end[1]], color="0.25", lw=2.5, alpha=alpha,
-                    solid_capstyle="round", zorder=3)
+            # a soft lead (Branch.tip) is drawn thinner and lighter
+            ax.plot([f[0], end[0]], [f[1], end[1]], color="0.6" if ln.lead else "0.25",
+                    lw=1.4 if ln.lead else 2.5, alpha=alpha, solid_capstyle="round", zorder=3)
     for t, li in enumerate(model.terminal_links):
         x, y, th = frames[li]
         ax.add_patch(Polygon(_square(x, y, th, model.terminal_size), closed=True,

@@ -43,6 +43,7 @@ class LinkSpec:
     friction: float = 0.0  # N m
     # |qdot| below which the friction torque is viscous (SimConfig.joint_friction = torque), rad/s
     friction_speed: float = 0.0
+    lead: bool = False  # a joint of the branch's soft lead (Branch.tip)
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,8 @@ class DlonModel:
     linear_drag: float
     angular_drag: float
     total_length: float
+    # DlonConfig.terminal.drag: extra drag on every terminal cube, (N s/m, N m s/rad); (0, 0): none
+    terminal_drag: tuple[float, float] = (0.0, 0.0)
 
     @property
     def n_joints(self) -> int:
@@ -130,6 +133,10 @@ def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
     def floored(i3: tuple[float, float, float]) -> tuple[float, float, float]:
         return tuple(max(v, i_floor) for v in i3)  # type: ignore[return-value]
 
+    t_drag = cfg.terminal.drag
+    terminal_drag = (t_drag.linear, t_drag.angular) if t_drag is not None else (0.0, 0.0)
+    # The terminal's explicit angular drag gets the stabiliser's damper margin.
+    i_terminal = cfg.stabiliser.damping_factor * terminal_drag[1] * dt
     links: list[LinkSpec] = []
     joint_links: list[int] = []
     terminal_links: list[int] = []
@@ -149,6 +156,9 @@ def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
             offset = (links[parent].length, 0.0)
         segs: list[int] = []
         m = b.linear_density * seg_len
+        # The soft lead (Branch.tip): the joints of the branch's last tip.links links.
+        first_tip = b.links - b.tip.links if b.tip is not None else b.links
+        k_tip = k * b.tip.bending_stiffness_scale if b.tip is not None else k
         for li in range(b.links):
             idx = len(links)
             inertia = floored(_cylinder_inertia(m, b.radius, seg_len))
@@ -158,9 +168,11 @@ def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
                 length=seg_len, radius=b.radius, mass=m,
                 inertia=inertia, com=(seg_len / 2, 0.0), revolute=True,
                 rest_angle=0.0 if li == 0 else b.rest_curvature * seg_len,
-                stiffness=k, damping=b.damping, limit=math.radians(b.joint_limit_deg),
+                stiffness=k_tip if li >= first_tip else k, damping=b.damping,
+                limit=math.radians(b.joint_limit_deg),
                 friction=b.joint_friction,
                 friction_speed=friction_speed(b.joint_friction, inertia[2], dt),
+                lead=li >= first_tip,
             ))
             joint_links.append(idx)
             joint_names.append(f"q_{b.name}_{li}")
@@ -172,7 +184,8 @@ def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
         links.append(LinkSpec(
             name=f"terminal_{bi}", parent=segs[-1], kind="terminal", branch=bi,
             offset=(seg_len + s / 2, 0.0), yaw=0.0, length=s, radius=s / 2, mass=mt,
-            inertia=floored((mt * s * s / 6,) * 3), com=(0.0, 0.0), revolute=False,
+            inertia=floored((max(mt * s * s / 6, i_terminal),) * 3),
+            com=(0.0, 0.0), revolute=False,
         ))
         terminal_links.append(idx)
     jm = cfg.junction.mass
@@ -184,6 +197,7 @@ def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
         base_mass=jm, base_radius=jr, base_inertia=floored((0.4 * jm * jr * jr,) * 3),
         terminal_size=s, linear_drag=cfg.drag.linear, angular_drag=cfg.drag.angular,
         total_length=sum(b.length for b in cfg.branches) + cfg.n_terminals * s,
+        terminal_drag=terminal_drag,
     )
 
 

@@ -287,6 +287,7 @@ class DlonSim:
         get_states, set_motors = pb.getJointStates, pb.setJointMotorControlArray
         change, step_sim, torque = pb.changeConstraint, pb.stepSimulation, pb.TORQUE_CONTROL
         vmax, states = self.sim.max_joint_speed, self._states
+        t_drag = self.model.terminal_drag if any(self.model.terminal_drag) else None
         hold = self._hold
         if hold is not None:
             du = ((0.0, 0.0, 0.0) if u is None else
@@ -310,11 +311,30 @@ class DlonSim:
                        (0.0, 0.0, math.sin(th / 2), math.cos(th / 2)),
                        maxForce=fmax, physicsClientId=cid)
                 hold.ref[:] = (rx, ry, rt)
+            if t_drag:
+                self._apply_terminal_drag(*t_drag)
             step_sim(physicsClientId=cid)
             self.steps += 1
             states = self._states = get_states(body, joints, physicsClientId=cid)
             if not all(-vmax < st[1] < vmax for st in states):  # also catches NaN
                 self._diverged(np.array([st[1] for st in states]))
+
+    def _apply_terminal_drag(self, linear: float, angular: float) -> None:
+        """This step's drag on every terminal cube (DlonConfig.terminal.drag): a force
+        -linear * v at its centre and a torque -angular * omega_z, world frame, from the
+        velocities after the last step (explicit, like the joint dampers; PyBullet clears
+        external forces after each step)."""
+        pb, cid, body = self._pb, self._p._client, self._body
+        links = self.model.terminal_links
+        for link, st in zip(links, pb.getLinkStates(body, list(links), computeLinkVelocity=1,
+                                                    physicsClientId=cid), strict=True):
+            (vx, vy, _vz), (_wx, _wy, wz) = st[6], st[7]
+            if linear > 0.0:
+                pb.applyExternalForce(body, link, (-linear * vx, -linear * vy, 0.0), st[0],
+                                      pb.WORLD_FRAME, physicsClientId=cid)
+            if angular > 0.0:
+                pb.applyExternalTorque(body, link, (0.0, 0.0, -angular * wz), pb.WORLD_FRAME,
+                                       physicsClientId=cid)
 
     def _limit_lag(self, terminal: int, rx: float, ry: float, rt: float, lag_m: float,
                    lag_rad: float) -> tuple[float, float, float]:
