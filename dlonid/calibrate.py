@@ -117,7 +117,7 @@ def check_targets(problem: CalibrateProblem) -> None:
 
 #: Search ranges added for the soft lead and the dragging terminal (2026-12-15).
 _LEVERS = ("tip_links", "tip_stiffness_scale", "terminal_drag_linear", "terminal_drag_angular",
-           "terminal_mass")
+           "terminal_mass", "swivel_stiffness")
 
 
 def _sig(x: float, digits: int = 4) -> float:
@@ -179,8 +179,9 @@ def _apply_levers(d: dict[str, Any], params: dict[str, float]) -> None:
     branch without one gets 1 link, scale 1 for what is not given). The first branch ends in
     the terminal the paper's protocol holds, as for ``stiffness_ratio``: a soft lead there
     would hang the whole network from the gripper on a weak spring (measured: the stiff-DLO
-    relaxation slows from ~4 s to ~13 s and R²_trans drops to 0.56). ``terminal_drag_*`` and
-    ``terminal_mass`` set the terminal's."""
+    relaxation slows from ~4 s to ~13 s and R²_trans drops to 0.56). ``swivel_stiffness``
+    gives the terminals of the same branches a swivel (Branch.swivel) of that stiffness.
+    ``terminal_drag_*`` and ``terminal_mass`` set the terminal's."""
     if "tip_links" in params or "tip_stiffness_scale" in params:
         for b in d["branches"][1:]:
             tip = dict(b.get("tip") or {"links": 1, "bending_stiffness_scale": 1.0})
@@ -189,6 +190,9 @@ def _apply_levers(d: dict[str, Any], params: dict[str, float]) -> None:
             if "tip_stiffness_scale" in params:
                 tip["bending_stiffness_scale"] = params["tip_stiffness_scale"]
             b["tip"] = tip
+    if "swivel_stiffness" in params:
+        for b in d["branches"][1:]:
+            b["swivel"] = {**(b.get("swivel") or {}), "stiffness": params["swivel_stiffness"]}
     term = d["terminal"]
     if "terminal_mass" in params:
         term["mass"] = params["terminal_mass"]

@@ -59,16 +59,21 @@ class CalibrateSearch(Strict):
     # The levers of a compliant lead and a dragging connector (issue #11, 2026-12-15); null
     # (the default) leaves the base DLON's tip / terminal alone.
     tip_links: tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]] | None = Field(
-        None, description="links in every branch's soft lead (Branch.tip.links); [low, high], "
-        "searched uniformly over the integers; null: kept at the base DLON's")
+        None, description="links in the soft lead (Branch.tip.links) of every branch but the "
+        "first (whose terminal the protocol holds); [low, high], searched uniformly over the "
+        "integers; null: kept at the base DLON's")
     tip_stiffness_scale: PosRange | None = _range_field(
-        None, "factor on EI of every branch's soft lead (Branch.tip.bending_stiffness_scale, "
-        "at most 1); a base branch without a tip gets one of tip_links (1 if null) links")
+        None, "factor on EI of the soft lead of every branch but the first "
+        "(Branch.tip.bending_stiffness_scale, at most 1); a branch without a tip gets one of "
+        "tip_links (1 if null) links")
     terminal_drag_linear: PosRange | None = _range_field(
         None, "extra linear drag on every terminal (DlonConfig.terminal.drag.linear), N s/m")
     terminal_drag_angular: PosRange | None = _range_field(
         None, "extra angular drag on every terminal (terminal.drag.angular), N m s/rad")
     terminal_mass: PosRange | None = _range_field(None, "mass of every terminal cube, kg")
+    swivel_stiffness: PosRange | None = _range_field(
+        None, "torsion spring of a swivel at the terminal of every branch but the first "
+        "(Branch.swivel.stiffness), N m/rad")
 
     @model_validator(mode="after")
     def _check(self) -> CalibrateSearch:

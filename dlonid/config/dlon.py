@@ -36,6 +36,18 @@ class Tip(Strict):
         description="factor on the branch's EI for the lead's joints (1: not softer)")
 
 
+class Swivel(Strict):
+    """The branch's terminal turns on its lead: a revolute joint at the cube's centre (a
+    connector that swivels at its cable entry) with a torsion spring and a damper, instead of
+    a rigid attachment to the last link. The cube's heading can then lag the cable's without
+    moving its centre. The joint's angle is part of the state q (one more joint per branch)."""
+
+    stiffness: PosFloat = Field(description="torsion spring k of the swivel, N m/rad")
+    damping: NonNegFloat = Field(0.0, description="damper c of the swivel, N m s/rad")
+    limit_deg: Annotated[float, Field(gt=0, le=180)] = Field(
+        90.0, description="max |q| of the swivel, degrees")
+
+
 class BranchMaterial(Strict):
     """Per-branch geometry and material; every field may come from the DLON's ``defaults``."""
 
@@ -51,6 +63,8 @@ class BranchMaterial(Strict):
     rest_curvature: FiniteFloat = Field(0.0, description="signed rest curvature, 1/m")
     tip: Tip | None = Field(None, description="a compliant end segment (None: the branch is "
                             "uniform to its terminal)")
+    swivel: Swivel | None = Field(None, description="the terminal turns on a sprung joint at "
+                                  "its centre (None: it is fixed to the last link)")
 
     @model_validator(mode="after")
     def _check_tip(self) -> BranchMaterial:
@@ -61,8 +75,8 @@ class BranchMaterial(Strict):
 
     @model_serializer(mode="wrap")
     def _drop_unset_tip(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
-        # A uniform branch dumps (and hashes) as it did before `tip` existed.
-        return _without_none(handler(self), "tip")
+        # A uniform branch dumps (and hashes) as it did before `tip` and `swivel` existed.
+        return _without_none(_without_none(handler(self), "tip"), "swivel")
 
 
 class Branch(BranchMaterial):
@@ -188,12 +202,15 @@ class DlonConfig(Strict):
         return len(self.branches)
 
     def lead_summary(self) -> list[str]:
-        """One line per soft lead (Branch.tip) and for the terminal drag; [] if it has none
+        """One line per soft lead (Branch.tip), swivel and for the terminal drag; [] if none
         (what ``dlonid show`` prints beside the drawing)."""
         lines = [f"branch {b.name}: soft lead of its last {b.tip.links} link(s), EI x "
                  f"{b.tip.bending_stiffness_scale:g} "
                  f"({b.bending_stiffness * b.tip.bending_stiffness_scale:.3g} N m^2)"
                  for b in self.branches if b.tip is not None]
+        lines += [f"branch {b.name}: its terminal swivels at its centre, k {b.swivel.stiffness:g} "
+                  f"N m/rad, c {b.swivel.damping:g} N m s/rad, limit {b.swivel.limit_deg:g} deg"
+                  for b in self.branches if b.swivel is not None]
         d = self.terminal.drag
         if d is not None:
             lines.append(f"terminal drag: {d.linear:g} N s/m, {d.angular:g} N m s/rad on every "

@@ -125,8 +125,10 @@ def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
     cfg : the validated DLON description.
     dt : simulation time step, s; it sets the inertia floor of the stabiliser.
     """
-    k_max = max(b.bending_stiffness / (b.length / b.links) for b in cfg.branches)
-    c_max = max(b.damping for b in cfg.branches)
+    swivels = [b.swivel for b in cfg.branches if b.swivel is not None]
+    k_max = max([b.bending_stiffness / (b.length / b.links) for b in cfg.branches]
+                + [w.stiffness for w in swivels])
+    c_max = max([b.damping for b in cfg.branches] + [w.damping for w in swivels])
     i_floor = max(cfg.stabiliser.spring_factor * k_max * dt * dt,
                   cfg.stabiliser.damping_factor * c_max * dt)
 
@@ -185,9 +187,15 @@ def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
             name=f"terminal_{bi}", parent=segs[-1], kind="terminal", branch=bi,
             offset=(seg_len + s / 2, 0.0), yaw=0.0, length=s, radius=s / 2, mass=mt,
             inertia=floored((max(mt * s * s / 6, i_terminal),) * 3),
-            com=(0.0, 0.0), revolute=False,
+            com=(0.0, 0.0), revolute=b.swivel is not None,
+            stiffness=b.swivel.stiffness if b.swivel is not None else 0.0,
+            damping=b.swivel.damping if b.swivel is not None else 0.0,
+            limit=math.radians(b.swivel.limit_deg) if b.swivel is not None else math.pi,
         ))
         terminal_links.append(idx)
+        if b.swivel is not None:
+            joint_links.append(idx)
+            joint_names.append(f"q_{b.name}_swivel")
     jm = cfg.junction.mass
     jr = cfg.junction.radius
     return DlonModel(

@@ -170,7 +170,8 @@ class DlonSim:
             else:
                 h = ln.length / 2
                 shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[h, h, h])
-                types.append(p.JOINT_FIXED)
+                # a swivelling terminal (Branch.swivel) turns about its centre
+                types.append(p.JOINT_REVOLUTE if ln.revolute else p.JOINT_FIXED)
             shapes.append(shape)
             masses.append(ln.mass)
             pos.append([ln.offset[0], ln.offset[1], 0.0])
