@@ -186,3 +186,35 @@ def test_written_dlon_is_valid_and_says_what_it_is(tiny_run):
     m = json.loads((work / "calibrate" / "metrics.json").read_text())
     scale = m["best"]["rounded_params"]["stiffness_scale"]
     assert dlon.branches[0].bending_stiffness == pytest.approx(0.015 * scale, rel=1e-3)
+
+
+# ----------------------------------------------------------------------------- the connector levers
+#: A tiny calibration of the swivel and terminal-drag levers (2026-12-15): paper3_cal made 1.5x
+#: stiffer (a margin on the 2 mm stiff-DLO rule), swivelling connectors on branches b and c
+#: (0.002 N m/rad) whose angular drag is searched. On this 3 x 8 s protocol the base gives R²_rot
+#: 0.69 and drags of 0.0005-0.002 N m s/rad gave 0.59-0.29 (seed 0, paper3_cal's own
+#: stiffness): every trial moves R²_rot towards the target 0.5. (Seed 3's three trajectories:
+#: the base's R² is 0.41 / 0.78 there; the stiffer candidates' R²_trans is not comparable.)
+LEVERS = {
+    "name": "lever_cal", "n_trials": 2, "n_startup_trials": 2, "seed": 3,
+    "targets": {"r2_trans": 0.93, "r2_rot": 0.5},
+    "search": {"stiffness_scale": [1.5, 1.5], "stiffness_ratio": None, "damping_scale": None,
+               "drag_linear": None, "friction_scale": None, "joint_limit_deg": None,
+               "swivel_stiffness": [0.002, 0.002], "terminal_drag_angular": [0.0004, 0.0015]},
+    "protocol": {"n_trajectories": 3, "duration_s": 8.0, "trim_s": [1.0, 1.5]},
+    "stdlo": {"n_perturbations": 2},
+}
+
+
+def test_connector_levers_move_r2_rot_towards_the_target(tmp_path):
+    cfg = tmp_path / "levers.yaml"
+    cfg.write_text(yaml.safe_dump(LEVERS))
+    r = _invoke("--dlon", "paper3_cal", "--targets", str(cfg), "--workdir", str(tmp_path))
+    assert r.exit_code == 0, r.output
+    m = json.loads((tmp_path / "calibrate" / "metrics.json").read_text())
+    base, best = m["base_scores"], m["best"]
+    assert abs(best["r2_rot"] - 0.5) < abs(base["r2_rot"] - 0.5), (base, best)
+    written = DlonConfig.model_validate(yaml.safe_load(
+        (tmp_path / "calibrate" / "lever_cal.yaml").read_text()))
+    assert [b.swivel is not None for b in written.branches] == [False, True, True]
+    assert written.terminal.drag is not None and written.terminal.drag.angular > 0

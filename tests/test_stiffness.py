@@ -20,7 +20,7 @@ from dlonid.stiffness import check_stiff_dlo
 from .conftest import CONFIGS
 
 #: Shipped DLONs that meet the paper's definition (10 s, 2 mm).
-STIFF = ["tree4", "paper3_cal", "star5"]
+STIFF = ["tree4", "paper3_cal", "star5", "paper3_swivel"]
 #: Shipped DLONs that settle within 2 mm only in 30 s (relaxation times of about 4 s).
 SLOW = ["paper3", "paper3_cal30"]
 
@@ -105,8 +105,22 @@ def test_divergence_fails_with_reason(paper_dlon, sim_cfg):
     assert r.worst_m == np.inf
 
 
+def test_paper3_swivel_is_stiff_by_position_and_slow_by_heading(sim_cfg):
+    """The paper study's DLON (2026-12-15): its swivelling connectors' headings relax with a
+    time constant of seconds without moving their centres, so it is a stiff DLON by the
+    paper's (position) definition while a heading is still off by a few hundredths of a
+    radian after 10 s (docs/notes/2026-12-15-regime.md)."""
+    dlon, _ = load_dlon(CONFIGS / "dlon" / "paper3_swivel.yaml")
+    r = check_stiff_dlo(dlon, sim_cfg, n_perturbations=3, seed=0)
+    assert r.passed and r.worst_m < 0.002
+    assert 0.005 < r.worst_heading_rad < 0.2
+    assert not check_stiff_dlo(dlon, sim_cfg, n_perturbations=3, seed=0, tol_rad=0.005).passed
+
+
 def test_bad_arguments(paper_dlon, sim_cfg):
     with pytest.raises(InputError):
         check_stiff_dlo(paper_dlon, sim_cfg, tol_m=0.0)
+    with pytest.raises(InputError):
+        check_stiff_dlo(paper_dlon, sim_cfg, tol_rad=0.0)
     with pytest.raises(InputError):
         check_stiff_dlo(paper_dlon, sim_cfg, held=3)

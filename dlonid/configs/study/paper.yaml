@@ -1,8 +1,12 @@
-# The paper study at full scale: `make all` (or `make all STUDY=paper`).
+# The paper study at full scale: `make all` (or `make all STUDY=paper`). Its DLON is
+# paper3_swivel (2026-12-15, issue #11: `dlonid calibrate --targets paper3_swivel`), in the
+# paper's regime (rigid-body R² 0.990 / 0.523 on 60 trajectories; the paper's 0.972 / 0.477)
+# and a stiff DLON by the 10 s rule; the study before it, on paper3, is `stiff`
+# (`make all STUDY=stiff`). docs/notes/2026-12-15-regime.md.
 name: paper
 description: Toner et al. simulated study, full scale
 seed: 0
-dlon: paper3
+dlon: paper3_swivel
 sim:
   rate_hz: 240               # F_s
   hold_max_force: 200.0      # N
