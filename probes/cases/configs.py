@@ -157,6 +157,17 @@ def _dlons() -> list[Probe]:
                     setter("defaults", [1, 2]), "defaults"),
         _dlon_probe("branches-str", "DLON branches a string: exit 2",
                     setter("branches", "a,b,c"), "branches"),
+        # the connector levers (2026-12-15, issue #11)
+        _dlon_probe("tip-too-long", "DLON soft lead longer than its branch: exit 2",
+                    setter("defaults.tip", {"links": 11, "bending_stiffness_scale": 0.1}),
+                    "tip.links"),
+        _dlon_probe("tip-stiffer", "DLON soft lead stiffer than its branch: exit 2",
+                    setter("defaults.tip", {"links": 1, "bending_stiffness_scale": 5.0}),
+                    "bending_stiffness_scale"),
+        _dlon_probe("swivel-nan", "DLON swivel stiffness NaN: exit 2",
+                    setter("branches.1.swivel", {"stiffness": float("nan")}), "stiffness"),
+        _dlon_probe("terminal-drag-neg", "DLON negative terminal drag: exit 2",
+                    setter("terminal.drag", {"angular": -1.0}), "angular"),
     ]
 
 
