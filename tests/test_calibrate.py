@@ -23,7 +23,9 @@ from dlonid.errors import ConfigError, InputError
 
 from .conftest import ROOT
 
-STUDY = str(ROOT / "dlonid" / "configs" / "study" / "paper.yaml")
+#: The paper protocol on paper3 (the `stiff` study: the paper study before it moved to
+#: paper3_swivel), the base the tiny calibration was designed on.
+STUDY = str(ROOT / "dlonid" / "configs" / "study" / "stiff.yaml")
 
 #: A tiny calibration (~10 s a trial), the shipped dlonid/configs/calibrate/tiny.yaml (its comment
 #: says what it does); the base, two trials and a resumed third: 23 s at a load of 2, 49 s at 7.
