@@ -226,8 +226,10 @@ def calibrate(ctx: click.Context, study_name: str, workdir: Path | None, dlon_na
 
     Each trial (Optuna TPE, seeded, WORKDIR/calibrate/optuna.db: re-run to resume or to add
     trials) scales the bending stiffness (and per-branch ratios), damping, drag, joint
-    friction and joint limits, rejects candidates that are not stiff DLOs (perturbations of
-    ±0.15 rad settle within 2 mm in 10 s) or diverge, collects a short seeded dataset of the
+    friction and joint limits, and, if the settings give their ranges, the connector levers
+    (soft leads, swivels, terminal drag and mass), rejects candidates that are not stiff DLOs
+    (perturbations of ±0.15 rad settle within 2 mm in 10 s; headings are reported, and bounded
+    by stdlo.tol_rad if given) or diverge, collects a short seeded dataset of the
     study's protocol and scores the rigid-body R² of ẏ (as fit-sindy reports it) against the
     targets. Writes the best DLON (a DLON config with a header: targets, values reached, seed,
     command), metrics.json and trials.csv.
