@@ -5,7 +5,7 @@
 name: paper_identifiable
 description: the paper study, initial junction pose drawn per trajectory
 seed: 0
-dlon: paper3
+dlon: paper3_swivel
 sim:
   rate_hz: 240               # F_s
   hold_max_force: 200.0      # N
@@ -37,22 +37,30 @@ composite:                   # eval-composite (Table II)
   terminal_reduce: max       # worst free terminal per step, then max over the horizon
   ls_rcond: 1.0e-3           # minimum-norm least squares (ls_lam: 0)
   ls_lam: 0.0
-maps:                        # fit-maps (Table I rows 1-3): budget for ~20 min on one core
-  n_trials: 20               # Optuna trials per network (ĥ and Ĥ)
+maps:                        # fit-maps (Table I rows 1-3): full-batch L-BFGS, successive halving
+  # issue #15: 0.4x the CPU of the AdamW study (20 trials per network, <= 150 epochs, median
+  # pruner; bench/_maps_compare.py BASELINE) with Table I no worse: docs/notes/2026-12-15-maps-halving.md
+  solver: lbfgs
+  train_stride: 10           # every 10th sample of each training trajectory (3 Hz)
+  lbfgs_iters: 20            # L-BFGS iterations per epoch
+  lbfgs_history: 20
+  n_trials: 3                # Optuna trials per network (ĥ and Ĥ)
   timeout_s: 1380            # wall-time guard for the whole stage (23 min); trials normally bind
-  max_epochs: 150
-  patience: 20               # early stopping on the validation loss
-  lr_patience: 8             # halve the learning rate after 8 epochs without improvement
-  n_startup_trials: 8        # random trials before TPE
-  pruner_startup_trials: 4   # median pruner: complete trials before it prunes
-  pruner_warmup_epochs: 10
+  max_epochs: 200            # <= 4000 L-BFGS iterations per trial
+  patience: 30               # early stopping on the validation loss
+  lr_patience: 8             # (AdamW only)
+  n_startup_trials: 4        # random trials before TPE
+  pruner: halving            # rungs after 20, 60, 180 epochs; the best third goes on
+  pruner_reduction: 3
+  pruner_warmup_epochs: 20
+  pruner_startup_trials: 1   # complete trials before it prunes
   search:
-    n_layers: [1, 4]
-    width: [16, 128]
-    activations: [tanh, silu]
-    lr: [1.0e-3, 2.0e-2]
-    weight_decay: [1.0e-8, 1.0e-3]
-    batch_sizes: [256, 512, 1024]
+    n_layers: [3, 3]         # the AdamW study's best networks had 3 hidden layers, both maps
+    width: [32, 128]
+    activations: [silu]      # tanh never won a network in the AdamW study
+    lr: [1.0e-3, 2.0e-2]             # (AdamW only)
+    weight_decay: [1.0e-8, 1.0e-3]   # (AdamW only)
+    batch_sizes: [256, 512, 1024]    # (AdamW only)
   jobs: 1
 sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   degree: 2                  # polynomial library on [y, u]

@@ -1,5 +1,5 @@
-# The paper study as it was before 2026-12-15's regime calibration (issue #11): today's paper3
-# DLON (a relaxation time of ~4 s, R² 0.96 / 0.72-0.79), every setting as paper.yaml. The regime
+# The paper study as it was before 2026-12-15's regime calibration (issue #11): the paper3 DLON
+# (a relaxation time of ~4 s, R² 0.96 / 0.72-0.79), every other setting as paper.yaml. The regime
 # contrast with the paper study is `make all STUDY=stiff`. docs/notes/2026-12-15-regime.md.
 name: stiff
 description: Toner et al. simulated study, full scale, on paper3 (the study before the regime calibration)
@@ -16,6 +16,10 @@ collect:
   sample_rate_hz: 30         # F_c
   held_terminal: 0
   initial_pose: [0.0, 0.0, 0.0]       # junction pose at the start, m m rad
+  # the paper's protocol (the reference): one initial pose, one constant u per trajectory;
+  # study paper_identifiable is this study with the default spread (docs/methods.md#identifiable-protocol)
+  initial_pose_spread: [0.0, 0.0, 0.0]
+  u_segment_s: 0.0
   u_low: [-0.05, -0.05, -0.15]         # admissible box U: vx, vy (m/s), wz (rad/s)
   u_high: [0.05, 0.05, 0.15]
   trim_s: [1.0, 4.0]
@@ -34,22 +38,30 @@ composite:                   # eval-composite (Table II)
   terminal_reduce: max       # worst free terminal per step, then max over the horizon
   ls_rcond: 1.0e-3           # minimum-norm least squares (ls_lam: 0)
   ls_lam: 0.0
-maps:                        # fit-maps (Table I rows 1-3): budget for ~20 min on one core
-  n_trials: 20               # Optuna trials per network (ĥ and Ĥ)
+maps:                        # fit-maps (Table I rows 1-3): full-batch L-BFGS, successive halving
+  # issue #15: 0.4x the CPU of the AdamW study (20 trials per network, <= 150 epochs, median
+  # pruner; bench/_maps_compare.py BASELINE) with Table I no worse: docs/notes/2026-12-15-maps-halving.md
+  solver: lbfgs
+  train_stride: 10           # every 10th sample of each training trajectory (3 Hz)
+  lbfgs_iters: 20            # L-BFGS iterations per epoch
+  lbfgs_history: 20
+  n_trials: 3                # Optuna trials per network (ĥ and Ĥ)
   timeout_s: 1380            # wall-time guard for the whole stage (23 min); trials normally bind
-  max_epochs: 150
-  patience: 20               # early stopping on the validation loss
-  lr_patience: 8             # halve the learning rate after 8 epochs without improvement
-  n_startup_trials: 8        # random trials before TPE
-  pruner_startup_trials: 4   # median pruner: complete trials before it prunes
-  pruner_warmup_epochs: 10
+  max_epochs: 200            # <= 4000 L-BFGS iterations per trial
+  patience: 30               # early stopping on the validation loss
+  lr_patience: 8             # (AdamW only)
+  n_startup_trials: 4        # random trials before TPE
+  pruner: halving            # rungs after 20, 60, 180 epochs; the best third goes on
+  pruner_reduction: 3
+  pruner_warmup_epochs: 20
+  pruner_startup_trials: 1   # complete trials before it prunes
   search:
-    n_layers: [1, 4]
-    width: [16, 128]
-    activations: [tanh, silu]
-    lr: [1.0e-3, 2.0e-2]
-    weight_decay: [1.0e-8, 1.0e-3]
-    batch_sizes: [256, 512, 1024]
+    n_layers: [3, 3]         # the AdamW study's best networks had 3 hidden layers, both maps
+    width: [32, 128]
+    activations: [silu]      # tanh never won a network in the AdamW study
+    lr: [1.0e-3, 2.0e-2]             # (AdamW only)
+    weight_decay: [1.0e-8, 1.0e-3]   # (AdamW only)
+    batch_sizes: [256, 512, 1024]    # (AdamW only)
   jobs: 1
 sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   degree: 2                  # polynomial library on [y, u]
