@@ -173,3 +173,47 @@ def test_an_unknown_planner_is_refused_naming_the_registered_ones():
         InstallConfig(planner="greedy")
     with pytest.raises(ConfigError, match="registered: paper, stall_aware"):
         planners.get("greedy")
+
+
+def _cycle(geom, y0, max_failures: int, n_choices: int = 20):
+    """Drive stall_aware through failing TMs whose every TM moves the cable 5 cm (a new
+    state each time, as on star5_stretch); returns the chosen terminals and the last Choice."""
+    p = planners.get("stall_aware").build(StallConfig(same_state_m=0.01,
+                                                      max_failures=max_failures))
+    p.reset(geom, [0, 1, 2])
+    chosen, y = [], y0.copy()
+    for k in range(n_choices):
+        c = p.choose(y, ())
+        if c.terminal is None:
+            return chosen, c
+        chosen.append(c.terminal)
+        outcome = "stall" if k % 2 else "give_up"
+        p.tm_ended(c.terminal, y, (), outcome, y_end=y)
+        y = y.copy()
+        y[:, 0] += 0.05  # each TM leaves the cable 5 cm from every earlier state
+    return chosen, None
+
+
+def test_stall_aware_ends_a_cycle_between_terminals_in_a_verdict(blocked):
+    geom, y0 = blocked
+    chosen, last = _cycle(geom, y0, max_failures=2)
+    # every terminal fails twice with nothing mated, then the verdict (not the TM limit)
+    assert sorted(chosen) == [0, 0, 1, 1, 2, 2], chosen
+    assert last is not None and last.verdict.startswith("infeasible order")
+    assert all("failed TMs with this mated set" in why for _, why in last.skipped)
+    # without the bound (the planner of docs/notes/2026-12-15-planner.md) it cycles on
+    unbounded, last = _cycle(geom, y0, max_failures=100)
+    assert last is None and len(unbounded) == 20
+
+
+def test_the_bound_on_failures_is_per_mated_set(blocked):
+    geom, y0 = blocked
+    p = planners.get("stall_aware").build(StallConfig(max_failures=1))
+    p.reset(geom, [0, 1, 2])
+    t = p.choose(y0, ()).terminal
+    p.tm_ended(t, y0, (), "give_up")
+    far = y0.copy()
+    far[:, 0] += 0.2
+    assert p.choose(far, ()).terminal != t  # ruled out with nothing mated, from anywhere
+    other = ({0, 1, 2} - {t}).pop()
+    assert p.choose(far, (other,)).terminal == t  # a mate since: tried again

@@ -187,6 +187,17 @@ class StallConfig(Strict):
     max_give_ups: Annotated[int, Field(ge=1)] = Field(
         2, description="stall_aware planner: a terminal is passed over after this many TMs "
         "given up (N_bar steps, no stall) from the same state; one stall suffices")
+    max_failures: Annotated[int, Field(ge=1)] = Field(
+        2, description="stall_aware and detour planners: a terminal is passed over, from any "
+        "state, after this many failed TMs (stall or give-up) with the same mated set, until "
+        "the next mate: the bound that ends a cycle between terminals in a verdict")
+    detour_m: PosFloat = Field(0.08, description="detour planner: after a stall the terminal "
+                               "is tried again through an intermediate goal this far to the "
+                               "side of its straight path, away from the cylinder its cable is "
+                               "caught on, m")
+    via_tol_m: PosFloat = Field(0.01, description="detour planner: the TM turns from the "
+                                "intermediate goal to the terminal's goal within this "
+                                "(planar) distance of it, m")
 
 
 class SensingConfig(Strict):

@@ -142,7 +142,8 @@ class _Loop:
                          cable=cable_lengths(self.model), anchors=self.goals, **mpc_overrides)
         self.sim = DlonSim(self.model, sim_cfg, self.scene)
         self.planner = planners.get(cfg.planner).build(cfg.stall)
-        self.planner.reset(self.geom, self.candidates)
+        self.planner.reset(self.geom, self.candidates, goals=self.goals,
+                           reach=cfg.mpc.reach_fraction * cable_lengths(self.model))
         st = cfg.stall
         self.stall = StallDetector(max(1, round(st.window_s * cfg.control_rate_hz)), self.dt,
                                    st.ratio, st.min_command_m)
@@ -221,8 +222,8 @@ class _Loop:
                         break
                     self.event("select", choice.terminal)
                     y0, mated0 = y, sorted(self.mated)
-                    y, outcome = self.terminal_manipulation(choice.terminal, y)
-                    self.planner.tm_ended(choice.terminal, y0, mated0, outcome)
+                    y, outcome = self.terminal_manipulation(choice.terminal, y, choice.via)
+                    self.planner.tm_ended(choice.terminal, y0, mated0, outcome, y_end=y)
                     y = self.settle(y)
             except SimulationError as exc:  # a failed simulation ends this run, not the study
                 reason = f"simulation failed: {exc}"
@@ -239,17 +240,25 @@ class _Loop:
             goals={t: (float(g[0]), float(g[1]), float(g[2])) for t, g in self.goals.items()},
             wall_s=time.perf_counter() - wall0, planner=self.cfg.planner, verdict=verdict)
 
-    def terminal_manipulation(self, t_h: int, y: np.ndarray) -> tuple[np.ndarray, str]:
+    def terminal_manipulation(self, t_h: int, y: np.ndarray,
+                              via: tuple[float, float, float] | None = None
+                              ) -> tuple[np.ndarray, str]:
         """Grasp t_h, control it to its goal (mate), for N_bar steps (give up) or, with a
-        planner that stops on a stall, until it stalls; release. Returns the last measured
-        poses and how the TM ended (mate, give_up, stall)."""
+        planner that stops on a stall, until it stalls; release. With a ``via`` pose the MPC
+        steers to it first and, within ``install.stall.via_tol_m`` of it, on to the goal (one
+        TM, one N_bar). Returns the last measured poses and how the TM ended (mate, give_up,
+        stall)."""
         cfg, rec, sim = self.cfg, self.rec, self.sim
         tm, goal = self.n_tms, self.goals[t_h]
         self.n_tms += 1
         sim.grasp(t_h)
         self.event("grasp", t_h)
         self.dyn.reset(held=t_h, mated=sorted(self.mated))  # alpha_0 = 1, empty LS buffers
-        self.mpc.start(goal)
+        via_goal = None if via is None else np.asarray(via, float)
+        if via_goal is not None:
+            self.event("via", t_h, "intermediate goal ({:.3f}, {:.3f}, {:.3f})".format(
+                *via_goal))
+        self.mpc.start(goal if via_goal is None else via_goal)
         self.gate.start()
         self.stall.reset(y[t_h])
         outcome, check, stalled = "give_up", None, False
@@ -263,6 +272,13 @@ class _Loop:
                     self.dyn.update(*sample)
                 # a missing held pose is the tracker's prediction; the window's ends decide
                 check = self.stall.update(u_prev, y[t_h])
+            if via_goal is not None and np.hypot(*(y[t_h, :2] - via_goal[:2])) < \
+                    cfg.stall.via_tol_m:
+                via_goal = None  # on to the goal: a new MPC problem, the model keeps learning
+                self.event("via_reached", t_h)
+                self.mpc.start(goal)
+                self.stall.reset(y[t_h])
+                check = None
             for key, v in (("alpha", self.dyn.alpha_), ("phase", PHASE_CONTROL), ("held", t_h),
                            ("tm", tm)):
                 rec.rows[key][self.k] = v

@@ -8,12 +8,14 @@ one line of :data:`PLANNER_MODULES`. ``install.planner`` is validated against :f
 The install loop talks to a planner through three calls, in the estimator style of the rest of
 the package (parameters in the constructor, state set by ``reset`` and ending in ``_``):
 
-- ``reset(geom, candidates)`` before a run;
+- ``reset(geom, candidates, goals=, reach=)`` before a run (the goals {t: (3,)} and the reach
+  bound (n_t, n_t), m, the MPC's ``reach_fraction`` x the cable between two terminals);
 - ``choose(y, mated)`` at every SELECT: a :class:`Choice` (a terminal, or none with the verdict
   that ends the run; terminals passed over are listed with why, the loop logs them as ``skip``
-  events);
-- ``tm_ended(terminal, y_start, mated, outcome)`` after each TM (``mate``, ``give_up`` or
-  ``stall``), with the measured poses ``y_start`` the TM started from.
+  events; optionally a ``via`` pose the TM goes through before its goal);
+- ``tm_ended(terminal, y_start, mated, outcome, y_end=)`` after each TM (``mate``,
+  ``give_up`` or ``stall``), with the measured poses ``y_start`` the TM started from and
+  ``y_end`` it ended in.
 
 ``stop_on_stall`` says whether the loop ends a TM when the stall detector fires
 (:mod:`dlonid.control.stall`); the paper's planner lets it run to N_bar, as Algorithm 1 does.
@@ -23,7 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from dlonid.errors import ConfigError
 from dlonid.registry import Registry
@@ -38,6 +40,7 @@ if TYPE_CHECKING:  # annotations only: the config validates names here, importin
 PLANNER_MODULES: tuple[str, ...] = (
     "dlonid.control.select",
     "dlonid.control.stall_aware",
+    "dlonid.control.detour",
 )
 
 #: What a TM can end in (the loop's ``tm_ended`` outcomes).
@@ -53,11 +56,14 @@ class Choice:
     terminal : the terminal to grasp, or None: the run ends.
     verdict : when ``terminal`` is None, why (it becomes the run's ``reason``).
     skipped : (terminal, why) of graspable terminals passed over (``skip`` events).
+    via : an intermediate goal (x, y, theta) the TM steers the terminal to first, then on to
+        its goal without a release (None: straight to the goal, as the paper's TM).
     """
 
     terminal: int | None
     verdict: str = ""
     skipped: tuple[tuple[int, str], ...] = ()
+    via: tuple[float, float, float] | None = None
 
 
 class Planner(Protocol):
@@ -65,12 +71,13 @@ class Planner(Protocol):
 
     stop_on_stall: bool
 
-    def reset(self, geom: Clearance, candidates: Iterable[int]) -> None: ...
+    def reset(self, geom: Clearance, candidates: Iterable[int], goals: Any = None,
+              reach: Any = None) -> None: ...
 
     def choose(self, y: np.ndarray, mated: Iterable[int]) -> Choice: ...
 
     def tm_ended(self, terminal: int, y_start: np.ndarray, mated: Iterable[int],
-                 outcome: str) -> None: ...
+                 outcome: str, y_end: np.ndarray | None = None) -> None: ...
 
 
 @dataclass(frozen=True)

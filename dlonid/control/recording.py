@@ -101,7 +101,7 @@ class InstallRun:
             "wall_s": round(self.wall_s, 2),
             "planner": self.planner, "verdict": self.verdict,
             "n_stalls": self.count("stall"), "n_give_ups": self.count("give_up"),
-            "n_skips": self.count("skip"),
+            "n_skips": self.count("skip"), "n_detours": self.count("via"),
         }
 
     def count(self, kind: str) -> int:

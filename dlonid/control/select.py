@@ -73,7 +73,9 @@ class PaperPlanner:
     def __init__(self, stall: Any = None) -> None:
         self.stall = stall  # unused: the paper's planner compares no start states
 
-    def reset(self, geom: Clearance, candidates: Iterable[int]) -> None:
+    def reset(self, geom: Clearance, candidates: Iterable[int], goals: Any = None,
+              reach: Any = None) -> None:
+        """Start a run; ``goals`` and ``reach`` are not used (SELECT reads only c(y))."""
         self.geom_, self.candidates_ = geom, sorted(candidates)
 
     def choose(self, y: np.ndarray, mated: Iterable[int]) -> Choice:
@@ -81,7 +83,7 @@ class PaperPlanner:
         return Choice(t, "" if t is not None else NO_GRASPABLE)
 
     def tm_ended(self, terminal: int, y_start: np.ndarray, mated: Iterable[int],
-                 outcome: str) -> None:
+                 outcome: str, y_end: np.ndarray | None = None) -> None:
         """Nothing is remembered (Algorithm 1 is stateless)."""
 
 

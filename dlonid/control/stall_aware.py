@@ -15,9 +15,16 @@ paper's SELECT, being stateless, picks the same terminal and repeats the same TM
 ``max_tms``; a pose tolerance alone does not catch that, since each stalled TM pushes the
 cable a few centimetres (measured on ``paper3_blocked``, docs/notes/2026-12-15-planner.md).
 The first terminal not passed over is grasped; another terminal's TM changes the state (it
-moves the cable, or mates), after which the failed terminal is tried again. When every
-graspable terminal has failed from the current state the run ends with the verdict
-"infeasible order" naming them, instead of spending the remaining TMs on repeats.
+moves the cable, or mates), after which the failed terminal is tried again -- at most
+``install.stall.max_failures`` failed TMs per terminal with the same mated set, whatever the
+poses: progress is a mate, and a terminal that failed that often since the last one is passed
+over until the next. Without this bound two terminals whose failed TMs each move the cable by
+more than ``same_state_m`` make new states for each other and the planner cycles between them
+until ``max_tms`` (``star5_stretch``: 4 -> 1 -> 0 -> 1 -> 4 ..., docs/notes/2026-12-15-planner.md);
+with it, between two mates at most (graspable terminals x ``max_failures``) TMs fail, so a run
+always ends in a mate, the TM limit or a verdict. When every graspable terminal has failed
+from the current state (or used its failures) the run ends with the verdict "infeasible
+order" naming them, instead of spending the remaining TMs on repeats.
 
 The loop ends a TM as soon as the stall detector fires (``stop_on_stall``), so a stalled
 terminal costs ``install.stall.window_s`` seconds rather than N_bar steps.
@@ -55,8 +62,9 @@ class StallAwarePlanner:
     Parameters
     ----------
     stall : the ``install.stall`` section; its ``same_state_m`` (m) is how far (planar) any
-        terminal may be from a failure's start for the state to count as the same, and
-        ``max_give_ups`` how many give-ups from one state rule a terminal out.
+        terminal may be from a failure's start for the state to count as the same,
+        ``max_give_ups`` how many give-ups from one state rule a terminal out, and
+        ``max_failures`` how many failed TMs with one mated set do, from any state.
     """
 
     stop_on_stall = True
@@ -64,9 +72,15 @@ class StallAwarePlanner:
     def __init__(self, stall: Any) -> None:
         self.same_state_m = float(stall.same_state_m)
         self.max_give_ups = int(stall.max_give_ups)
+        self.max_failures = int(stall.max_failures)
 
-    def reset(self, geom: Clearance, candidates: Iterable[int]) -> None:
+    def reset(self, geom: Clearance, candidates: Iterable[int],
+              goals: dict[int, np.ndarray] | None = None, reach: np.ndarray | None = None
+              ) -> None:
         self.geom_, self.candidates_ = geom, sorted(candidates)
+        self.goals_ = {} if goals is None else {t: np.asarray(g, float)
+                                                 for t, g in goals.items()}
+        self.reach_ = reach
         self.failures_: list[Failure] = []
         self.history_: list[int] = []  # the terminal of every TM so far
 
@@ -79,15 +93,20 @@ class StallAwarePlanner:
         return untouched or bool(moved <= self.same_state_m)
 
     def failed_from(self, terminal: int, y: np.ndarray, mated: frozenset[int]
-                    ) -> Failure | None:
-        """The latest failure that rules ``terminal`` out from (y, mated): a stall from this
-        state, or the ``max_give_ups``-th give-up from it; None if it may be tried."""
-        same = [f for f in self.failures_ if f.terminal == terminal
-                and self.same_state(f, y, mated)]
+                    ) -> tuple[Failure, str] | None:
+        """The latest failure that rules ``terminal`` out from (y, mated), and why: a stall
+        from this state, the ``max_give_ups``-th give-up from it, or the ``max_failures``-th
+        failure with this mated set; None if it may be tried."""
+        mine = [f for f in self.failures_ if f.terminal == terminal and f.mated == mated]
+        if len(mine) >= self.max_failures:
+            return mine[-1], f"{len(mine)} failed TMs with this mated set, the last"
+        same = [f for f in mine if self.same_state(f, y, mated)]
         stalls = [f for f in same if f.outcome == "stall"]
         if stalls:
-            return stalls[-1]
-        return same[-1] if len(same) >= self.max_give_ups else None
+            return stalls[-1], "stall from this state"
+        if len(same) >= self.max_give_ups:
+            return same[-1], "give_up from this state"
+        return None
 
     def choose(self, y: np.ndarray, mated: Iterable[int]) -> Choice:
         mated_set = frozenset(mated)
@@ -96,16 +115,21 @@ class StallAwarePlanner:
             return Choice(None, NO_GRASPABLE)
         skipped: list[tuple[int, str]] = []
         for t in order:
-            f = self.failed_from(t, y, mated_set)
-            if f is None:
+            ruled_out = self.failed_from(t, y, mated_set)
+            if ruled_out is None:
                 return Choice(t, skipped=tuple(skipped))
-            skipped.append((t, f"{f.outcome} from this state in TM {f.index}"))
+            f, why = ruled_out
+            skipped.append((t, f"{why} in TM {f.index} ({f.outcome})"))
         names = ", ".join(str(t) for t, _ in skipped)
         return Choice(None, f"{INFEASIBLE}: every graspable terminal ({names}) failed from "
                       f"this state with {len(mated_set)} mated", tuple(skipped))
 
+    def graspable_now(self, y: np.ndarray, mated: frozenset[int]) -> list[int]:
+        """The graspable terminals in SELECT's order (:func:`~dlonid.control.select.ranked`)."""
+        return ranked(self.geom_, y, mated, self.candidates_)
+
     def tm_ended(self, terminal: int, y_start: np.ndarray, mated: Iterable[int],
-                 outcome: str) -> None:
+                 outcome: str, y_end: np.ndarray | None = None) -> None:
         if outcome != "mate":
             self.failures_.append(Failure(terminal, np.array(y_start, float),
                                           frozenset(mated), outcome, len(self.history_)))
@@ -114,4 +138,5 @@ class StallAwarePlanner:
 
 register(PlannerSpec("stall_aware", StallAwarePlanner, "ours: SELECT's order, a stalled TM "
                      "ends early, a terminal that failed from the same state is passed over; "
-                     "all failed -> the verdict 'infeasible order'"))
+                     "at most max_failures failed TMs per terminal between mates; all failed "
+                     "-> the verdict 'infeasible order'"))
