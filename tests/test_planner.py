@@ -217,3 +217,61 @@ def test_the_bound_on_failures_is_per_mated_set(blocked):
     assert p.choose(far, ()).terminal != t  # ruled out with nothing mated, from anywhere
     other = ({0, 1, 2} - {t}).pop()
     assert p.choose(far, (other,)).terminal == t  # a mate since: tried again
+
+
+def _geom(circles):
+    from dlonid.sim.scene import Workspace
+
+    arr = np.array(circles, float).reshape(-1, 3)
+    return Clearance(centres=arr[:, :2], r_o=arr[:, 2], owner=np.full(len(arr), -1),
+                     workspace=Workspace(-1.0, 1.0, -1.0, 1.0), r_t=0.01, r_eps=0.005)
+
+
+def test_the_via_point_is_beside_the_path_away_from_the_hook():
+    from dlonid.control.detour import via_point
+
+    # terminal 0 goes from (0, 0) to (0.4, 0); it stalled at x = 0.1 with its cable trailing
+    # to terminal 1 at (-0.2, 0.05), past a cylinder just above that segment
+    y = np.array([[0.1, 0.0, 0.0], [-0.2, 0.05, 0.0]])
+    now = np.array([[0.0, 0.0, 0.0], [-0.2, 0.05, 0.0]])
+    goal = np.array([0.4, 0.0, 0.3])
+    hook_above = _geom([(-0.05, 0.09, 0.02)])
+    v = via_point(hook_above, y, now, 0, goal, (), {}, None, 0.08)
+    assert v is not None and v[0] == pytest.approx(0.1) and v[1] == pytest.approx(-0.08)
+    assert v[2] == pytest.approx(0.3)  # the goal's orientation
+    # the second detour goes to the other side; a hook below, to the side above
+    assert via_point(hook_above, y, now, 0, goal, (), {}, None, 0.08, side=1)[1] > 0
+    below = _geom([(-0.05, -0.03, 0.02)])
+    assert via_point(below, y, now, 0, goal, (), {}, None, 0.08)[1] == pytest.approx(0.08)
+    # nothing near the cable and nothing mated: no detour (nothing to go around)
+    assert via_point(_geom([(0.5, 0.8, 0.02)]), y, now, 0, goal, (), {}, None, 0.08) is None
+    # mated terminal 1 below the path, no cylinder: away from it (slackens that branch) ...
+    anchors = {1: np.array([0.1, -0.3, 0.0])}
+    reach = np.full((2, 2), 0.5)
+    v = via_point(_geom([]), y, now, 0, goal, (1,), anchors, reach, 0.08)
+    assert v is not None and v[1] > 0
+    # ... but never beyond the reach bound: shortened toward the line, else none at all
+    short = np.full((2, 2), 0.32)
+    v = via_point(_geom([]), y, now, 0, goal, (1,), anchors, short, 0.08)
+    assert v is not None and 0 < v[1] < 0.08
+    assert via_point(_geom([]), y, now, 0, goal, (1,), anchors, np.full((2, 2), 0.29),
+                     0.08) is None
+
+
+def test_the_detour_planner_retries_a_stalled_terminal_through_a_via(blocked):
+    geom, y0 = blocked
+    p = planners.get("detour").build(StallConfig())
+    goals = {t: y0[t] + [0.3, 0.0, 0.0] for t in range(3)}
+    p.reset(geom, [0, 1, 2], goals=goals)
+    first = p.choose(y0, ())
+    assert first.via is None
+    stalled = y0.copy()
+    stalled[first.terminal, 0] += 0.02
+    p.tm_ended(first.terminal, y0, (), "stall", y_end=stalled)
+    again = p.choose(y0, ())
+    assert again.terminal == first.terminal and again.via is not None
+    p.tm_ended(again.terminal, y0, (), "stall", y_end=stalled)
+    # two failures with this mated set (max_failures): passed over, no second detour
+    third = p.choose(y0, ())
+    assert third.terminal != first.terminal and third.via is None
+    assert third.skipped[0][0] == first.terminal

@@ -249,8 +249,9 @@ class InstallConfig(Strict):
     planner: PlannerName = Field(
         "paper", description="how the next terminal is chosen (dlonid/control/planners.py): "
         "paper: the paper's SELECT, stateless, a stalled TM runs to N_bar; stall_aware: ours, "
-        "a stalled TM ends early and a (terminal, start state) that failed is not tried again "
-        "(docs/methods.md#planners)")
+        "a stalled TM ends early and a (terminal, start state) that failed is not tried again; "
+        "detour: ours, stall_aware and after a stall the terminal once more through an "
+        "intermediate goal beside its path (docs/methods.md#planners)")
     stall: StallConfig = Field(StallConfig(), description="stall detection (both planners "
                                "log it as an event; stall_aware also ends the TM)")
     gamma: Annotated[float, Field(gt=0, le=1)] = Field(
