@@ -275,3 +275,22 @@ def test_the_detour_planner_retries_a_stalled_terminal_through_a_via(blocked):
     third = p.choose(y0, ())
     assert third.terminal != first.terminal and third.via is None
     assert third.skipped[0][0] == first.terminal
+
+
+def test_the_detour_goes_around_the_obstacle_and_on_toward_the_goal():
+    # paper3_blocked: terminal 2 stalls against the obstacle beside its start (as above);
+    # detour grasps it again with a via pose beside its path, away from the obstacle
+    run = _run("paper3_blocked", planner="detour", N_bar=300, max_tms=2)
+    kinds = _kinds(run)
+    assert kinds[:5] == [("select", 2), ("stall", 2), ("select", 2), ("via", 2),
+                         ("via_reached", 2)], kinds
+    via = next(e for e in run.events if e.kind == "via")
+    reached = next(e for e in run.events if e.kind == "via_reached")
+    problem, _, _ = load_problem(str(PROBLEMS / "paper3_blocked.yaml"))
+    obstacle = np.array([problem.obstacles[0].x, problem.obstacles[0].y])
+    k0 = next(e.k for e in run.events if e.kind == "select" and e.t >= via.t)
+    start, at_via = run.y[k0, 2, :2], run.y[reached.k, 2, :2]
+    # the via is farther from the obstacle than where the second TM started ...
+    assert np.hypot(*(at_via - obstacle)) > np.hypot(*(start - obstacle)) + 0.03
+    # ... and after it the terminal moves on without stalling again within N_bar
+    assert ("stall", 2) not in kinds[2:] and run.metrics()["n_detours"] == 1
