@@ -294,3 +294,22 @@ def test_the_detour_goes_around_the_obstacle_and_on_toward_the_goal():
     assert np.hypot(*(at_via - obstacle)) > np.hypot(*(start - obstacle)) + 0.03
     # ... and after it the terminal moves on without stalling again within N_bar
     assert ("stall", 2) not in kinds[2:] and run.metrics()["n_detours"] == 1
+
+
+def test_a_given_up_tm_that_approached_its_goal_is_not_a_failure(blocked):
+    geom, y0 = blocked
+    p = planners.get("stall_aware").build(StallConfig(max_failures=1, progress_m=0.02))
+    t = planners.get("paper").build(None)
+    t.reset(geom, [0, 1, 2])
+    first = t.choose(y0, ()).terminal
+    goals = {k: y0[k] + [0.5, 0.0, 0.0] for k in range(3)}
+    p.reset(geom, [0, 1, 2], goals=goals)
+    assert p.choose(y0, ()).terminal == first
+    closer = y0.copy()
+    closer[first, 0] += 0.05  # 5 cm toward its goal, then given up at N_bar
+    p.tm_ended(first, y0, (), "give_up", y_end=closer)
+    assert p.choose(y0, ()).terminal == first  # progress: tried again, even from here
+    barely = y0.copy()
+    barely[first, 0] += 0.01
+    p.tm_ended(first, y0, (), "give_up", y_end=barely)
+    assert p.choose(y0, ()).terminal != first  # 1 cm: a failure (max_failures = 1)

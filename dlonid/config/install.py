@@ -191,6 +191,10 @@ class StallConfig(Strict):
         2, description="stall_aware and detour planners: a terminal is passed over, from any "
         "state, after this many failed TMs (stall or give-up) with the same mated set, until "
         "the next mate: the bound that ends a cycle between terminals in a verdict")
+    progress_m: PosFloat = Field(0.02, description="stall_aware and detour planners: a TM "
+                                 "given up (N_bar, no stall) that ended at least this much "
+                                 "closer (planar) to its terminal's goal than it started made "
+                                 "progress and is not counted as a failure, m")
     detour_m: PosFloat = Field(0.08, description="detour planner: after a stall the terminal "
                                "is tried again through an intermediate goal this far to the "
                                "side of its straight path, away from the cylinder its cable is "

@@ -1,7 +1,8 @@
 """The stall-aware planner (ours; docs/methods.md#planners): SELECT's order, but never the
 same failure twice.
 
-Every TM that fails (a stall, or N_bar steps without a mate) is remembered as the pair
+Every TM that fails (a stall, or N_bar steps without a mate that did not bring the terminal
+``install.stall.progress_m`` closer to its goal) is remembered as the pair
 (terminal, start state): the measured poses the TM started from and the terminals mated then.
 At the next choice SELECT's order is walked and a terminal is passed over (a ``skip`` event)
 when it stalled once, or gave up ``install.stall.max_give_ups`` times, from the same state (a
@@ -64,7 +65,9 @@ class StallAwarePlanner:
     stall : the ``install.stall`` section; its ``same_state_m`` (m) is how far (planar) any
         terminal may be from a failure's start for the state to count as the same,
         ``max_give_ups`` how many give-ups from one state rule a terminal out, and
-        ``max_failures`` how many failed TMs with one mated set do, from any state.
+        ``max_failures`` how many failed TMs with one mated set do, from any state;
+        ``progress_m`` how much closer to its goal a given-up TM must have brought its
+        terminal not to count as failed, m.
     """
 
     stop_on_stall = True
@@ -73,6 +76,7 @@ class StallAwarePlanner:
         self.same_state_m = float(stall.same_state_m)
         self.max_give_ups = int(stall.max_give_ups)
         self.max_failures = int(stall.max_failures)
+        self.progress_m = float(stall.progress_m)
 
     def reset(self, geom: Clearance, candidates: Iterable[int],
               goals: dict[int, np.ndarray] | None = None, reach: np.ndarray | None = None
@@ -128,9 +132,23 @@ class StallAwarePlanner:
         """The graspable terminals in SELECT's order (:func:`~dlonid.control.select.ranked`)."""
         return ranked(self.geom_, y, mated, self.candidates_)
 
+    def progressed(self, terminal: int, y_start: np.ndarray, y_end: np.ndarray | None
+                   ) -> bool:
+        """Whether a TM brought ``terminal`` at least ``install.stall.progress_m`` (planar)
+        closer to its goal: a give-up that did is not a failure (the composite's TMs on
+        paper3_blocked approach over several TMs before one mates)."""
+        g = self.goals_.get(terminal)
+        if g is None or y_end is None:
+            return False
+        d0 = np.hypot(*(np.asarray(y_start, float)[terminal, :2] - g[:2]))
+        d1 = np.hypot(*(np.asarray(y_end, float)[terminal, :2] - g[:2]))
+        return bool(d0 - d1 >= self.progress_m)
+
     def tm_ended(self, terminal: int, y_start: np.ndarray, mated: Iterable[int],
                  outcome: str, y_end: np.ndarray | None = None) -> None:
-        if outcome != "mate":
+        failed = outcome == "stall" or (outcome == "give_up" and not self.progressed(
+            terminal, y_start, y_end))
+        if failed:
             self.failures_.append(Failure(terminal, np.array(y_start, float),
                                           frozenset(mated), outcome, len(self.history_)))
         self.history_.append(terminal)
