@@ -309,7 +309,6 @@ def test_a_given_up_tm_that_approached_its_goal_is_not_a_failure(blocked):
     closer[first, 0] += 0.05  # 5 cm toward its goal, then given up at N_bar
     p.tm_ended(first, y0, (), "give_up", y_end=closer)
     assert p.choose(y0, ()).terminal == first  # progress: tried again, even from here
-    barely = y0.copy()
-    barely[first, 0] += 0.01
-    p.tm_ended(first, y0, (), "give_up", y_end=barely)
-    assert p.choose(y0, ()).terminal != first  # 1 cm: a failure (max_failures = 1)
+    # the cable relaxed back to y0; the next TM regains the same 5 cm: no new record, a repeat
+    p.tm_ended(first, y0, (), "give_up", y_end=closer)
+    assert p.choose(y0, ()).terminal != first  # a failure (max_failures = 1)

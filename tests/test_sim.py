@@ -302,3 +302,29 @@ def test_install_run_reports_a_divergence_as_did_not_finish(monkeypatch):
                   install=InstallArtifacts(metrics={"tiny": {"composite": m}}))
     row = T.table3(a).rows[0]
     assert row[6].text == "did not finish" and "diverged" in row[6].title
+
+
+def test_pybullet_numbers_the_links_as_the_model_does_with_side_branches(tree_dlon, sim_cfg):
+    # a branch part-way along the *first* branch: built branch by branch it came after every
+    # other branch, while PyBullet numbers links depth first (it then came right after its
+    # parent branch), so terminals were read and held on the wrong links
+    data = tree_dlon.model_dump()
+    side = next(b for b in data["branches"] if b["parent"])
+    data["branches"] = [data["branches"][0]] + [b for b in data["branches"][1:]
+                                                if b is not side] + [side]
+    dlon = DlonConfig.model_validate(data)
+    with _sim(dlon, sim_cfg) as sim:
+        m = sim.model
+        sim.reset()
+        pb, body, client = sim._pb, sim._body, sim._p._client
+        parents = [pb.getJointInfo(body, i, physicsClientId=client)[16]
+                   for i in range(len(m.links))]
+        assert parents == [ln.parent for ln in m.links]
+        # a held terminal with u = 0 stays where it is, and so does the rest of the DLON
+        for t in range(m.n_terminals):
+            y0 = sim.reset()
+            sim.grasp(t)
+            sim.step(np.zeros(3), RATE // 2)
+            moved = np.hypot(*(sim.observe()[:, :2] - y0[:, :2]).T)
+            sim.release()
+            assert moved.max() < 1e-3, (t, moved)

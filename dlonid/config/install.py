@@ -193,8 +193,9 @@ class StallConfig(Strict):
         "the next mate: the bound that ends a cycle between terminals in a verdict")
     progress_m: PosFloat = Field(0.02, description="stall_aware and detour planners: a TM "
                                  "given up (N_bar, no stall) that ended at least this much "
-                                 "closer (planar) to its terminal's goal than it started made "
-                                 "progress and is not counted as a failure, m")
+                                 "closer (planar) to its terminal's goal than the terminal had "
+                                 "ever been with this mated set made progress and is not "
+                                 "counted as a failure, m")
     detour_m: PosFloat = Field(0.08, description="detour planner: after a stall the terminal "
                                "is tried again through an intermediate goal this far to the "
                                "side of its straight path, away from the cylinder its cable is "

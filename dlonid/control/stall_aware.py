@@ -87,6 +87,8 @@ class StallAwarePlanner:
         self.reach_ = reach
         self.failures_: list[Failure] = []
         self.history_: list[int] = []  # the terminal of every TM so far
+        # closest distance to its goal, m, per (terminal, mated set): progress_m's record
+        self.best_: dict[tuple[int, frozenset[int]], float] = {}
 
     def same_state(self, f: Failure, y: np.ndarray, mated: frozenset[int]) -> bool:
         """Whether (y, mated) is the state failure ``f`` started from (module docstring)."""
@@ -132,22 +134,27 @@ class StallAwarePlanner:
         """The graspable terminals in SELECT's order (:func:`~dlonid.control.select.ranked`)."""
         return ranked(self.geom_, y, mated, self.candidates_)
 
-    def progressed(self, terminal: int, y_start: np.ndarray, y_end: np.ndarray | None
-                   ) -> bool:
+    def progressed(self, terminal: int, y_start: np.ndarray, y_end: np.ndarray | None,
+                   mated: frozenset[int]) -> bool:
         """Whether a TM brought ``terminal`` at least ``install.stall.progress_m`` (planar)
-        closer to its goal: a give-up that did is not a failure (the composite's TMs on
-        paper3_blocked approach over several TMs before one mates)."""
+        closer to its goal than it had ever been with this mated set (at a TM's start or end):
+        a give-up that did is not a failure (the composite's TMs on paper3_blocked approach
+        over several TMs before one mates). Against the record, not the TM's own start: the
+        cable relaxes back after each release, and a TM that only regains that is a repeat."""
         g = self.goals_.get(terminal)
         if g is None or y_end is None:
             return False
-        d0 = np.hypot(*(np.asarray(y_start, float)[terminal, :2] - g[:2]))
-        d1 = np.hypot(*(np.asarray(y_end, float)[terminal, :2] - g[:2]))
-        return bool(d0 - d1 >= self.progress_m)
+        d0 = float(np.hypot(*(np.asarray(y_start, float)[terminal, :2] - g[:2])))
+        d1 = float(np.hypot(*(np.asarray(y_end, float)[terminal, :2] - g[:2])))
+        key = (terminal, mated)
+        best = min(self.best_.get(key, d0), d0)
+        self.best_[key] = min(best, d1)
+        return best - d1 >= self.progress_m
 
     def tm_ended(self, terminal: int, y_start: np.ndarray, mated: Iterable[int],
                  outcome: str, y_end: np.ndarray | None = None) -> None:
         failed = outcome == "stall" or (outcome == "give_up" and not self.progressed(
-            terminal, y_start, y_end))
+            terminal, y_start, y_end, frozenset(mated)))
         if failed:
             self.failures_.append(Failure(terminal, np.array(y_start, float),
                                           frozenset(mated), outcome, len(self.history_)))

@@ -9,7 +9,7 @@ centre with x pointing out of the branch.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -175,6 +175,7 @@ def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
             inertia=floored((mt * s * s / 6,) * 3), com=(0.0, 0.0), revolute=False,
         ))
         terminal_links.append(idx)
+    links, joint_links, terminal_links = _pybullet_order(links, joint_links, terminal_links)
     jm = cfg.junction.mass
     jr = cfg.junction.radius
     return DlonModel(
@@ -185,6 +186,35 @@ def build_model(cfg: DlonConfig, dt: float) -> DlonModel:
         terminal_size=s, linear_drag=cfg.drag.linear, angular_drag=cfg.drag.angular,
         total_length=sum(b.length for b in cfg.branches) + cfg.n_terminals * s,
     )
+
+
+def _pybullet_order(links: list[LinkSpec], joint_links: list[int], terminal_links: list[int]
+                    ) -> tuple[list[LinkSpec], list[int], list[int]]:
+    """The links renumbered in the order PyBullet's ``createMultiBody`` gives them.
+
+    PyBullet numbers a multibody's links depth first from the base, a link's children in
+    increasing index order, whatever order they were passed in. Built branch by branch, a
+    branch attached part-way along another (``parent:``) comes after every link of its parent
+    branch here but right after its parent branch's end there, so link and joint indices
+    disagreed: terminals were read, held and mated on the wrong links, springs set on the wrong
+    joints (a generated 4-terminal DLON slid 0.25 m in 1 s when grasped with u = 0). With
+    branches only from the junction the two orders are the same (the permutation is the
+    identity). ``q``'s order (``joint_links``' order) and the terminal order do not change."""
+    children: dict[int, list[int]] = {}
+    for i, ln in enumerate(links):
+        children.setdefault(ln.parent, []).append(i)
+    order: list[int] = []
+    stack = list(reversed(children.get(-1, [])))
+    while stack:
+        i = stack.pop()
+        order.append(i)
+        stack.extend(reversed(children.get(i, [])))
+    if order == list(range(len(links))):
+        return links, joint_links, terminal_links
+    new = {old: k for k, old in enumerate(order)}
+    moved = [replace(links[old], parent=-1 if links[old].parent < 0 else new[links[old].parent])
+             for old in order]
+    return moved, [new[i] for i in joint_links], [new[i] for i in terminal_links]
 
 
 def sim_model(dlon: DlonConfig, sim: SimConfig | None = None) -> DlonModel:
