@@ -272,13 +272,8 @@ class _Loop:
                     self.dyn.update(*sample)
                 # a missing held pose is the tracker's prediction; the window's ends decide
                 check = self.stall.update(u_prev, y[t_h])
-            if via_goal is not None and np.hypot(*(y[t_h, :2] - via_goal[:2])) < \
-                    cfg.stall.via_tol_m:
-                via_goal = None  # on to the goal: a new MPC problem, the model keeps learning
-                self.event("via_reached", t_h)
-                self.mpc.start(goal)
-                self.stall.reset(y[t_h])
-                check = None
+            if via_goal is not None and self.past_via(t_h, y, via_goal, goal):
+                via_goal, check = None, None
             for key, v in (("alpha", self.dyn.alpha_), ("phase", PHASE_CONTROL), ("held", t_h),
                            ("tm", tm)):
                 rec.rows[key][self.k] = v
@@ -321,6 +316,17 @@ class _Loop:
         sim.release()
         self.event("release", t_h)
         return y, outcome
+
+    def past_via(self, t_h: int, y: np.ndarray, via: np.ndarray, goal: np.ndarray) -> bool:
+        """Whether the held terminal is within ``install.stall.via_tol_m`` of its via pose; if
+        so the TM turns to the goal: a new MPC problem (the model keeps what it learnt) and a
+        new stall window."""
+        if np.hypot(*(y[t_h, :2] - via[:2])) >= self.cfg.stall.via_tol_m:
+            return False
+        self.event("via_reached", t_h)
+        self.mpc.start(goal)
+        self.stall.reset(y[t_h])
+        return True
 
     def settle(self, y: np.ndarray) -> np.ndarray:
         """Nothing held: wait, on measurements only, until no terminal moves more than
