@@ -173,3 +173,142 @@ def test_an_unknown_planner_is_refused_naming_the_registered_ones():
         InstallConfig(planner="greedy")
     with pytest.raises(ConfigError, match="registered: paper, stall_aware"):
         planners.get("greedy")
+
+
+def _cycle(geom, y0, max_failures: int, n_choices: int = 20):
+    """Drive stall_aware through failing TMs whose every TM moves the cable 5 cm (a new
+    state each time, as on star5_stretch); returns the chosen terminals and the last Choice."""
+    p = planners.get("stall_aware").build(StallConfig(same_state_m=0.01,
+                                                      max_failures=max_failures))
+    p.reset(geom, [0, 1, 2])
+    chosen, y = [], y0.copy()
+    for k in range(n_choices):
+        c = p.choose(y, ())
+        if c.terminal is None:
+            return chosen, c
+        chosen.append(c.terminal)
+        outcome = "stall" if k % 2 else "give_up"
+        p.tm_ended(c.terminal, y, (), outcome, y_end=y)
+        y = y.copy()
+        y[:, 0] += 0.05  # each TM leaves the cable 5 cm from every earlier state
+    return chosen, None
+
+
+def test_stall_aware_ends_a_cycle_between_terminals_in_a_verdict(blocked):
+    geom, y0 = blocked
+    chosen, last = _cycle(geom, y0, max_failures=2)
+    # every terminal fails twice with nothing mated, then the verdict (not the TM limit)
+    assert sorted(chosen) == [0, 0, 1, 1, 2, 2], chosen
+    assert last is not None and last.verdict.startswith("infeasible order")
+    assert all("failed TMs with this mated set" in why for _, why in last.skipped)
+    # without the bound (the planner of docs/notes/2026-12-15-planner.md) it cycles on
+    unbounded, last = _cycle(geom, y0, max_failures=100)
+    assert last is None and len(unbounded) == 20
+
+
+def test_the_bound_on_failures_is_per_mated_set(blocked):
+    geom, y0 = blocked
+    p = planners.get("stall_aware").build(StallConfig(max_failures=1))
+    p.reset(geom, [0, 1, 2])
+    t = p.choose(y0, ()).terminal
+    p.tm_ended(t, y0, (), "give_up")
+    far = y0.copy()
+    far[:, 0] += 0.2
+    assert p.choose(far, ()).terminal != t  # ruled out with nothing mated, from anywhere
+    other = ({0, 1, 2} - {t}).pop()
+    assert p.choose(far, (other,)).terminal == t  # a mate since: tried again
+
+
+def _geom(circles):
+    from dlonid.sim.scene import Workspace
+
+    arr = np.array(circles, float).reshape(-1, 3)
+    return Clearance(centres=arr[:, :2], r_o=arr[:, 2], owner=np.full(len(arr), -1),
+                     workspace=Workspace(-1.0, 1.0, -1.0, 1.0), r_t=0.01, r_eps=0.005)
+
+
+def test_the_via_point_is_beside_the_path_away_from_the_hook():
+    from dlonid.control.detour import via_point
+
+    # terminal 0 goes from (0, 0) to (0.4, 0); it stalled at x = 0.1 with its cable trailing
+    # to terminal 1 at (-0.2, 0.05), past a cylinder just above that segment
+    y = np.array([[0.1, 0.0, 0.0], [-0.2, 0.05, 0.0]])
+    now = np.array([[0.0, 0.0, 0.0], [-0.2, 0.05, 0.0]])
+    goal = np.array([0.4, 0.0, 0.3])
+    hook_above = _geom([(-0.05, 0.09, 0.02)])
+    v = via_point(hook_above, y, now, 0, goal, (), {}, None, 0.08)
+    assert v is not None and v[0] == pytest.approx(0.1) and v[1] == pytest.approx(-0.08)
+    assert v[2] == pytest.approx(0.3)  # the goal's orientation
+    # the second detour goes to the other side; a hook below, to the side above
+    assert via_point(hook_above, y, now, 0, goal, (), {}, None, 0.08, side=1)[1] > 0
+    below = _geom([(-0.05, -0.03, 0.02)])
+    assert via_point(below, y, now, 0, goal, (), {}, None, 0.08)[1] == pytest.approx(0.08)
+    # nothing near the cable and nothing mated: no detour (nothing to go around)
+    assert via_point(_geom([(0.5, 0.8, 0.02)]), y, now, 0, goal, (), {}, None, 0.08) is None
+    # mated terminal 1 below the path, no cylinder: away from it (slackens that branch) ...
+    anchors = {1: np.array([0.1, -0.3, 0.0])}
+    reach = np.full((2, 2), 0.5)
+    v = via_point(_geom([]), y, now, 0, goal, (1,), anchors, reach, 0.08)
+    assert v is not None and v[1] > 0
+    # ... but never beyond the reach bound: shortened toward the line, else none at all
+    short = np.full((2, 2), 0.32)
+    v = via_point(_geom([]), y, now, 0, goal, (1,), anchors, short, 0.08)
+    assert v is not None and 0 < v[1] < 0.08
+    assert via_point(_geom([]), y, now, 0, goal, (1,), anchors, np.full((2, 2), 0.29),
+                     0.08) is None
+
+
+def test_the_detour_planner_retries_a_stalled_terminal_through_a_via(blocked):
+    geom, y0 = blocked
+    p = planners.get("detour").build(StallConfig())
+    goals = {t: y0[t] + [0.3, 0.0, 0.0] for t in range(3)}
+    p.reset(geom, [0, 1, 2], goals=goals)
+    first = p.choose(y0, ())
+    assert first.via is None
+    stalled = y0.copy()
+    stalled[first.terminal, 0] += 0.02
+    p.tm_ended(first.terminal, y0, (), "stall", y_end=stalled)
+    again = p.choose(y0, ())
+    assert again.terminal == first.terminal and again.via is not None
+    p.tm_ended(again.terminal, y0, (), "stall", y_end=stalled)
+    # two failures with this mated set (max_failures): passed over, no second detour
+    third = p.choose(y0, ())
+    assert third.terminal != first.terminal and third.via is None
+    assert third.skipped[0][0] == first.terminal
+
+
+def test_the_detour_goes_around_the_obstacle_and_on_toward_the_goal():
+    # paper3_blocked: terminal 2 stalls against the obstacle beside its start (as above);
+    # detour grasps it again with a via pose beside its path, away from the obstacle
+    run = _run("paper3_blocked", planner="detour", N_bar=300, max_tms=2)
+    kinds = _kinds(run)
+    assert kinds[:5] == [("select", 2), ("stall", 2), ("select", 2), ("via", 2),
+                         ("via_reached", 2)], kinds
+    via = next(e for e in run.events if e.kind == "via")
+    reached = next(e for e in run.events if e.kind == "via_reached")
+    problem, _, _ = load_problem(str(PROBLEMS / "paper3_blocked.yaml"))
+    obstacle = np.array([problem.obstacles[0].x, problem.obstacles[0].y])
+    k0 = next(e.k for e in run.events if e.kind == "select" and e.t >= via.t)
+    start, at_via = run.y[k0, 2, :2], run.y[reached.k, 2, :2]
+    # the via is farther from the obstacle than where the second TM started ...
+    assert np.hypot(*(at_via - obstacle)) > np.hypot(*(start - obstacle)) + 0.03
+    # ... and after it the terminal moves on without stalling again within N_bar
+    assert ("stall", 2) not in kinds[2:] and run.metrics()["n_detours"] == 1
+
+
+def test_a_given_up_tm_that_approached_its_goal_is_not_a_failure(blocked):
+    geom, y0 = blocked
+    p = planners.get("stall_aware").build(StallConfig(max_failures=1, progress_m=0.02))
+    t = planners.get("paper").build(None)
+    t.reset(geom, [0, 1, 2])
+    first = t.choose(y0, ()).terminal
+    goals = {k: y0[k] + [0.5, 0.0, 0.0] for k in range(3)}
+    p.reset(geom, [0, 1, 2], goals=goals)
+    assert p.choose(y0, ()).terminal == first
+    closer = y0.copy()
+    closer[first, 0] += 0.05  # 5 cm toward its goal, then given up at N_bar
+    p.tm_ended(first, y0, (), "give_up", y_end=closer)
+    assert p.choose(y0, ()).terminal == first  # progress: tried again, even from here
+    # the cable relaxed back to y0; the next TM regains the same 5 cm: no new record, a repeat
+    p.tm_ended(first, y0, (), "give_up", y_end=closer)
+    assert p.choose(y0, ()).terminal != first  # a failure (max_failures = 1)

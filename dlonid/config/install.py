@@ -199,6 +199,22 @@ class StallConfig(Strict):
     max_give_ups: Annotated[int, Field(ge=1)] = Field(
         2, description="stall_aware planner: a terminal is passed over after this many TMs "
         "given up (N_bar steps, no stall) from the same state; one stall suffices")
+    max_failures: Annotated[int, Field(ge=1)] = Field(
+        2, description="stall_aware and detour planners: a terminal is passed over, from any "
+        "state, after this many failed TMs (stall or give-up) with the same mated set, until "
+        "the next mate: the bound that ends a cycle between terminals in a verdict")
+    progress_m: PosFloat = Field(0.02, description="stall_aware and detour planners: a TM "
+                                 "given up (N_bar, no stall) that ended at least this much "
+                                 "closer (planar) to its terminal's goal than the terminal had "
+                                 "ever been with this mated set made progress and is not "
+                                 "counted as a failure, m")
+    detour_m: PosFloat = Field(0.08, description="detour planner: after a stall the terminal "
+                               "is tried again through an intermediate goal this far to the "
+                               "side of its straight path, away from the cylinder its cable is "
+                               "caught on, m")
+    via_tol_m: PosFloat = Field(0.01, description="detour planner: the TM turns from the "
+                                "intermediate goal to the terminal's goal within this "
+                                "(planar) distance of it, m")
 
 
 class SensingConfig(Strict):
@@ -250,8 +266,9 @@ class InstallConfig(Strict):
     planner: PlannerName = Field(
         "paper", description="how the next terminal is chosen (dlonid/control/planners.py): "
         "paper: the paper's SELECT, stateless, a stalled TM runs to N_bar; stall_aware: ours, "
-        "a stalled TM ends early and a (terminal, start state) that failed is not tried again "
-        "(docs/methods.md#planners)")
+        "a stalled TM ends early and a (terminal, start state) that failed is not tried again; "
+        "detour: ours, stall_aware and after a stall the terminal once more through an "
+        "intermediate goal beside its path (docs/methods.md#planners)")
     stall: StallConfig = Field(StallConfig(), description="stall detection (both planners "
                                "log it as an event; stall_aware also ends the TM)")
     gamma: Annotated[float, Field(gt=0, le=1)] = Field(
