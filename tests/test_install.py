@@ -247,3 +247,20 @@ def test_a_run_being_run_elsewhere_is_refused_and_other_runs_are_not(tmp_path):
                                      str(wd), "--model", "composite"])
         assert r.exit_code == 0, r.output
     assert sorted(p.name for p in (wd / "install").glob("*.h5")) == ["tiny.composite.h5"]
+
+
+def test_dlon_from_study_installs_the_problems_with_the_studys_dlon():
+    """``install.dlon_from: study`` (the paper study: its problems name paper3, its models are
+    fitted on paper3_swivel): every job carries the study's DLON; ``problem`` keeps each
+    problem's own; a study DLON that does not fit a problem is refused, naming both."""
+    from dlonid.control.run import plan_jobs
+
+    paper = load_study("paper")
+    assert paper.config.install.dlon_from == "study"
+    jobs = plan_jobs(paper, ["easy", "wall"], ["rigid"])
+    assert {j.dlon.name for j in jobs} == {paper.dlon.name} and paper.dlon.name != "paper3"
+    own = paper.model_copy(update={"config": paper.config.model_copy(update={
+        "install": paper.config.install.model_copy(update={"dlon_from": "problem"})})})
+    assert {j.dlon.name for j in plan_jobs(own, ["easy"], ["rigid"])} == {"paper3"}
+    with pytest.raises(ConfigError, match="with the study's DLON paper3_swivel"):
+        plan_jobs(paper, ["star5_stretch"], ["rigid"])  # a 5-terminal problem, a 3-terminal DLON

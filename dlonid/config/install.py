@@ -251,6 +251,11 @@ class InstallConfig(Strict):
                                 description="problem names (dlonid/configs/problems/NAME.yaml) "
                                 "or paths (relative: against the current directory, else the "
                                 "study's folder)")
+    dlon_from: Literal["problem", "study"] = Field(
+        "problem", description="whose DLON the problems are installed with: problem: each "
+        "problem file's `dlon:`; study: the study's `dlon:` (the DLON its models were fitted "
+        "on), so one set of problems serves DLON variants of one geometry; the problem checks "
+        "(receptacles, start clear of the obstacles) run on that DLON")
     models: list[InstallModel] = Field(
         ["rigid", "composite"], min_length=1, description="registered output models "
         "(dlonid/models/registry.py), e.g. rigid: alpha = 1; composite: the paper's alpha B_rb "

@@ -93,6 +93,18 @@ def load_problem(name_or_path: str, base: Path | None = None
     return problem, dlon, path
 
 
+def study_problem(study: Study, name_or_path: str) -> tuple[ProblemConfig, DlonConfig, Path]:
+    """A problem of ``study`` (:func:`load_problem` against the study's folder) with the DLON
+    it is installed with: the problem's own, or the study's (``install.dlon_from: study``),
+    checked against the problem like the problem's own."""
+    if study.config.install.dlon_from == "problem":
+        return load_problem(name_or_path, base=study.path.parent)
+    problem, _, path = load_problem_config(name_or_path, study.path.parent)
+    check_problem(problem, sim_model(study.dlon), f"{path} (with the study's DLON "
+                  f"{study.dlon.name})")
+    return problem, study.dlon, path
+
+
 def install_key(study: Study) -> str:
     """Hash of what determines a run's result (the DLON, physics, install settings, seed; not
     the result-neutral settings such as jobs, nor which problems and models are run: each run
@@ -127,7 +139,7 @@ def plan_jobs(study: Study, problems: list[str] | None = None,
     artifacts = {m: s.load_artifact(workdir) for m, s in specs.items()}
     jobs: dict[str, InstallJob] = {}
     for name in problems:
-        problem, dlon, path = load_problem(name, base=study.path.parent)
+        problem, dlon, path = study_problem(study, name)
         for m in dict.fromkeys(models):  # a model given twice runs once
             job = InstallJob(problem, dlon, cfg.sim, cfg.install, m, cfg.seed, artifacts[m])
             if job.key not in jobs:

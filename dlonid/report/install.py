@@ -37,7 +37,7 @@ def _problem_and_dlon(run: InstallRecord, study_dir: Path | None) -> tuple[Any, 
     from dlonid.config import DlonConfig, ProblemConfig, load_dlon, problem_file
 
     # run-install's rule (dlonid.config.resolve): the problem as the study lists it, against
-    # the study's folder; its DLON against the problem file's folder
+    # the study's folder; its DLON against the problem file's folder, or the study's
     prov = run.attrs.get("provenance")
     cfg = prov.get("config") if isinstance(prov, dict) else None
     inst = cfg.get("install") if isinstance(cfg, dict) else None
@@ -57,7 +57,9 @@ def _problem_and_dlon(run: InstallRecord, study_dir: Path | None) -> tuple[Any, 
         src = str(path)
     rec = cfg.get("dlon") if isinstance(cfg, dict) else None
     name = Path(problem.dlon).stem if problem.dlon.endswith((".yaml", ".yml")) else problem.dlon
-    if isinstance(rec, dict) and rec.get("name") == name:
+    # install.dlon_from: study installs every problem with the study's DLON (the recorded one)
+    with_study = isinstance(inst, dict) and inst.get("dlon_from") == "study"
+    if isinstance(rec, dict) and (with_study or rec.get("name") == name):
         try:
             return problem, DlonConfig.model_validate(rec), src
         except Exception:  # noqa: BLE001

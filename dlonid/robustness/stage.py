@@ -28,7 +28,7 @@ from dlonid.atomic import records_frame, write_bytes, write_csv, write_json
 from dlonid.benchmark.runs import Where, give_ups, run_keyed
 from dlonid.config import InstallConfig, Study
 from dlonid.config.robustness import RobustnessConfig, install_with
-from dlonid.control.run import InstallJob, load_problem, run_file, run_key
+from dlonid.control.run import InstallJob, run_file, run_key, study_problem
 from dlonid.errors import ConfigError, InputError
 from dlonid.models import registry
 from dlonid.paths import check_final_paths, check_output_dir
@@ -131,7 +131,7 @@ def plan(study: Study, sweep: RobustnessConfig) -> list[tuple[str, InstallJob, d
     out, seen = [], set()
     problems = sweep.problems or cfg.install.problems
     for name in problems:
-        problem, dlon, _ = load_problem(name, base=study.path.parent)
+        problem, dlon, _ = study_problem(study, name)
         for m in _checked_models(sweep):
             adapts = "N_e" in registry.get(m).needs
             for est, noise, lat, drop, seed in itertools.product(

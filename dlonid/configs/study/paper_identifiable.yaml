@@ -72,6 +72,7 @@ sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   rollout_s: 11.0            # the figure's rollout; clipped to the 10.5 s trajectories
 install:                     # run-install (Table III): Install-DLON with the TM-MPC, docs/methods.md#install-dlon
   problems: [easy, rotated, obstacles, wall]   # dlonid/configs/problems/NAME.yaml
+  dlon_from: study           # installed with the study's DLON (the problems name paper3)
   # residual and guarded are ours; sindy is fit-sindy's model as a closed-loop baseline (so
   # run-install follows fit-sindy)
   models: [rigid, composite, composite_residual, composite_guarded, sindy]
