@@ -1,6 +1,7 @@
 """The paper's four problems (dlonid/configs/problems easy, rotated, obstacles, wall) with the
-rigid and the composite model, as `dlonid run-install --study paper` runs them: what Table III
-shows.
+rigid and the composite model on paper3, as `dlonid run-install --study stiff` runs them: what
+Table III showed before the paper study moved to paper3_swivel (its Table III:
+docs/notes/2026-12-15-make-all-paper3-swivel.md).
 
 Slow (`make test-slow`): eight Install-DLON runs, about 10 s of simulation here.
 
@@ -38,7 +39,7 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def table3(tmp_path_factory) -> dict:
     w = tmp_path_factory.mktemp("paper")
-    r = CliRunner().invoke(cli, ["-q", "run-install", "--study", "paper", "--workdir", str(w),
+    r = CliRunner().invoke(cli, ["-q", "run-install", "--study", "stiff", "--workdir", str(w),
                                  "--model", "rigid", "--model", "composite"],
                            catch_exceptions=False)
     assert r.exit_code == 0, r.output
