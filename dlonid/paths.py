@@ -153,8 +153,14 @@ def check_sqlite(path: Path | str, command: str) -> None:
     path = Path(path)
     if not path.exists():
         return
+    # A hot journal (a writer killed mid-transaction, e.g. kill -9) is rolled back by the next
+    # connection that may write; a read-only one fails with "attempt to write a readonly
+    # database" on a storage that is fine, so then the check opens it read-write (the stage
+    # is about to write it anyway).
+    hot = any(path.with_name(path.name + s).exists() for s in ("-journal", "-wal"))
     try:
-        con = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+        con = sqlite3.connect(f"{path.resolve().as_uri()}?mode={'rw' if hot else 'ro'}",
+                              uri=True)
         try:
             problem = _sqlite_problem(con)
         finally:

@@ -124,6 +124,32 @@ def test_sqlite_url_keeps_the_database_in_its_folder(tmp_path, sub):
     check_sqlite(folder / "optuna.db", "x")
 
 
+def test_a_storage_left_with_a_hot_journal_by_kill9_is_readable(tmp_path):
+    """A writer killed mid-transaction (kill -9; the probe sig-fit-maps-kill9 hit it) leaves
+    ``optuna.db-journal``: the check must roll it back and accept the storage, not call it
+    "not a readable Optuna database (attempt to write a readonly database)"."""
+    import subprocess
+    import sys
+
+    import optuna
+
+    db = tmp_path / "optuna.db"
+    optuna.create_study(storage=optuna.storages.RDBStorage(sqlite_url(db)), study_name="s")
+    writer = ("import os, signal, sqlite3, sys\n"
+              "con = sqlite3.connect(sys.argv[1], isolation_level=None)\n"
+              "con.execute('PRAGMA cache_size=1')\n"  # spill to the file: the journal is hot
+              "con.execute('BEGIN IMMEDIATE')\n"
+              "con.execute(\"UPDATE studies SET study_name = 'x'\")\n"
+              "con.executemany('INSERT INTO studies (study_id, study_name) VALUES (?, ?)',\n"
+              "                ((i, f'n{i}' + 'v' * 400) for i in range(100, 400)))\n"
+              "os.kill(os.getpid(), signal.SIGKILL)\n")
+    subprocess.run([sys.executable, "-c", writer, str(db)], check=False)
+    assert (tmp_path / "optuna.db-journal").exists()
+    check_sqlite(db, "x")  # rolled back, accepted
+    names = optuna.get_all_study_names(optuna.storages.RDBStorage(sqlite_url(db)))
+    assert names == ["s"]  # the killed transaction left nothing
+
+
 @pytest.mark.parametrize("sub", ["w?%# ü"])
 def test_fit_sindy_and_fit_maps_in_a_workdir_with_special_characters(tmp_path, smoke_dataset,
                                                                        sub):
