@@ -53,7 +53,7 @@ from dlonid.protocol import protocol_draws, protocol_summary
 from dlonid.provenance import provenance
 from dlonid.sim.model import sim_model
 from dlonid.sim.simulator import DlonSim
-from dlonid.stages import StageOptions
+from dlonid.stages import ExecutorOptions
 
 log = logging.getLogger(__name__)
 
@@ -312,16 +312,9 @@ def collect(study: Study, store: TrajectoryStore, *, jobs: int = 1,
 
 # ----------------------------------------------------------------------------- the stage
 @dataclass(frozen=True)
-class CollectOptions(StageOptions):
-    """What ``dlonid collect`` takes besides the study (:mod:`dlonid.stages`).
-
-    Attributes
-    ----------
-    executor, scheduler : where the trajectories run (:func:`dlonid.executor.open_executor`).
-    """
-
-    executor: str = "local"
-    scheduler: str | None = None
+class CollectOptions(ExecutorOptions):
+    """What ``dlonid collect`` takes besides the study (:mod:`dlonid.stages`): where the
+    trajectories run."""
 
 
 @dataclass

@@ -151,4 +151,39 @@ class StageOptions:
         return command_hint(stage, self.study_arg or study.config.name, self.workdir_arg)
 
 
-__all__ = ["STAGES", "Stage", "StageOptions", "StageResult", "get"]
+@dataclass(frozen=True)
+class ExecutorOptions(StageOptions):
+    """The options of a stage whose work goes through the executor
+    (:func:`dlonid.executor.open_executor`).
+
+    Attributes
+    ----------
+    executor, scheduler : where the work goes: ``local`` processes, or ``dask`` (a local
+        cluster, or the one at ``scheduler``).
+    """
+
+    executor: str = "local"
+    scheduler: str | None = None
+
+
+@dataclass(frozen=True)
+class PoolOptions(ExecutorOptions):
+    """:class:`ExecutorOptions` of a suite command that sets its own worker count (the study
+    stages take theirs from the study).
+
+    Attributes
+    ----------
+    jobs : work items at once (results do not depend on it).
+    """
+
+    jobs: int = 1
+
+    def where(self) -> Any:
+        """The :class:`dlonid.benchmark.runs.Where` of these options."""
+        from dlonid.benchmark.runs import Where
+
+        return Where(self.jobs, self.executor, self.scheduler, self.quiet)
+
+
+__all__ = ["STAGES", "ExecutorOptions", "PoolOptions", "Stage", "StageOptions",
+           "StageResult", "get"]

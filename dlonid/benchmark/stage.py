@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from dlonid.atomic import records_frame, write_csv, write_json
-from dlonid.benchmark.runs import Where, give_ups, run_keyed
+from dlonid.benchmark.runs import give_ups, run_keyed
 from dlonid.benchmark.table import RUN_COLUMNS, project, run_row, summarise, timing_rows
 from dlonid.config import Study
 from dlonid.config.suite import SuiteConfig
@@ -35,7 +35,7 @@ from dlonid.generate.suite import read_manifest, suite_sha256
 from dlonid.models import registry
 from dlonid.paths import check_final_paths, check_output_dir, safe_child
 from dlonid.provenance import provenance
-from dlonid.stages import StageOptions
+from dlonid.stages import PoolOptions
 
 log = logging.getLogger(__name__)
 
@@ -43,25 +43,21 @@ OUTPUTS = ("runs.csv", "results.csv", "timing.csv", "metrics.json")
 
 
 @dataclass(frozen=True)
-class BenchmarkOptions(StageOptions):
+class BenchmarkOptions(PoolOptions):
     """What ``dlonid benchmark`` takes besides the suite's study.
 
     Attributes
     ----------
     suite : the suite (None: refused; the command always gives one).
     models : run only these [default: the suite's ``models``].
-    jobs : runs at once (solve times are measured under that load; results do not depend on
-        it).
     n_cases : only the suite's first this many cases (None: all); the tables say how many.
-    executor, scheduler : where the runs go (:func:`dlonid.executor.open_executor`).
+    (jobs, executor, scheduler: :class:`~dlonid.stages.PoolOptions`; solve times are
+    measured under that load.)
     """
 
     suite: SuiteConfig | None = None
     models: tuple[str, ...] = ()
-    jobs: int = 1
     n_cases: int | None = None
-    executor: str = "local"
-    scheduler: str | None = None
 
 
 @dataclass
@@ -155,9 +151,7 @@ def run_benchmark(study: Study, workdir: Path, options: BenchmarkOptions) -> Ben
     prov = provenance(study.resolved(), study.config.seed, study=study.config.name,
                       suite=suite.model_dump(mode="json"))
     t0 = time.monotonic()
-    kept, runs = run_keyed(out, jobs, prov, Where(options.jobs, options.executor,
-                                                  options.scheduler, options.quiet),
-                           "benchmark")
+    kept, runs = run_keyed(out, jobs, prov, options.where(), "benchmark")
     metrics_of = {**kept, **{k: r.metrics() for k, r in runs.items()}}
     result = _tables(suite, study, cases, models, metrics_of, out, prov)
     result.n_run, result.n_kept, result.wall_s = len(runs), len(kept), time.monotonic() - t0

@@ -36,13 +36,13 @@ from dlonid.executor import describe
 from dlonid.paths import check_final_paths, check_output_dir
 from dlonid.progress import progress
 from dlonid.provenance import provenance
-from dlonid.stages import StageOptions
+from dlonid.stages import ExecutorOptions
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class RunInstallOptions(StageOptions):
+class RunInstallOptions(ExecutorOptions):
     """What ``dlonid run-install`` takes besides the study.
 
     Attributes
@@ -51,14 +51,12 @@ class RunInstallOptions(StageOptions):
         the study's ``install.problems`` / ``install.models``; a subset keeps the other
         entries of metrics.json].
     force : redo runs whose file was made with the same configuration.
-    executor, scheduler : where the runs go (:func:`dlonid.executor.open_executor`).
+    (executor, scheduler: :class:`~dlonid.stages.ExecutorOptions`.)
     """
 
     problems: tuple[str, ...] = ()
     models: tuple[str, ...] = ()
     force: bool = False
-    executor: str = "local"
-    scheduler: str | None = None
 
 
 @dataclass

@@ -32,27 +32,24 @@ from dlonid.generate.suite import (
 from dlonid.locks import exclusive
 from dlonid.paths import check_final_paths, check_output_dir, make_dir, safe_child
 from dlonid.progress import progress
-from dlonid.stages import StageOptions
+from dlonid.stages import PoolOptions
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class GenerateOptions(StageOptions):
+class GenerateOptions(PoolOptions):
     """What ``dlonid generate`` takes besides the study (whose ``sim`` the stiff-DLO check
     uses).
 
     Attributes
     ----------
     suite : the suite config (None: refused; the command always gives one).
-    jobs : worker processes drawing cases (the cases do not depend on it).
-    executor, scheduler : where they are drawn (:func:`dlonid.executor.open_executor`).
+    (jobs, executor, scheduler: :class:`~dlonid.stages.PoolOptions`: where the cases are
+    drawn; they do not depend on it.)
     """
 
     suite: SuiteConfig | None = None
-    jobs: int = 1
-    executor: str = "local"
-    scheduler: str | None = None
 
 
 @dataclass

@@ -25,7 +25,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from dlonid.atomic import records_frame, write_bytes, write_csv, write_json
-from dlonid.benchmark.runs import Where, give_ups, run_keyed
+from dlonid.benchmark.runs import give_ups, run_keyed
 from dlonid.config import InstallConfig, Study
 from dlonid.config.robustness import RobustnessConfig, install_with
 from dlonid.control.run import InstallJob, run_file, run_key, study_problem
@@ -35,7 +35,7 @@ from dlonid.paths import check_final_paths, check_output_dir
 from dlonid.provenance import provenance
 from dlonid.robustness import plots
 from dlonid.robustness.table import RUN_COLUMNS, breaks, curves, run_row, summarise
-from dlonid.stages import StageOptions
+from dlonid.stages import PoolOptions
 
 log = logging.getLogger(__name__)
 
@@ -46,21 +46,17 @@ FIXED_ESTIMATOR = "raw"
 
 
 @dataclass(frozen=True)
-class RobustnessOptions(StageOptions):
+class RobustnessOptions(PoolOptions):
     """What ``dlonid robustness`` takes besides the study.
 
     Attributes
     ----------
     sweep : the sweep (None: refused; the command always gives one), with the command
         line's overrides applied.
-    jobs : runs at once (results do not depend on it).
-    executor, scheduler : where the runs go (:func:`dlonid.executor.open_executor`).
+    (jobs, executor, scheduler: :class:`~dlonid.stages.PoolOptions`.)
     """
 
     sweep: RobustnessConfig | None = None
-    jobs: int = 1
-    executor: str = "local"
-    scheduler: str | None = None
 
 
 @dataclass
@@ -176,8 +172,7 @@ def run_robustness(study: Study, workdir: Path, options: RobustnessOptions
                       sweep=sweep.model_dump(mode="json"))
     t0 = time.monotonic()
     kept, runs = run_keyed(out, [(k, j) for k, j, _ in grid], prov,
-                           Where(options.jobs, options.executor, options.scheduler,
-                                 options.quiet), "robustness")
+                           options.where(), "robustness")
     metrics_of = {**kept, **{k: r.metrics() for k, r in runs.items()}}
     rows = [{k: v for k, v in run_row(g, metrics_of[j.key], give_ups(run_file(out, j.key)))
              .items() if k in RUN_COLUMNS} for _, j, g in grid]
