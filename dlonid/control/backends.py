@@ -19,7 +19,7 @@ The shipped backends live in :mod:`dlonid.control.casadi_backends`. Adding a bac
 module and one line: the module defines ``build(form, cfg, qp_options, nlp_options)`` returning
 a callable like an nlpsol (``x0, p, lbx, ubx, lbg, ubg`` -> ``x, g``, with ``stats()``) and calls
 :func:`register_backend` once; its path goes into :data:`BACKEND_MODULES`. ``MpcConfig.backend``
-is validated against :func:`names`, so the config, the CLI's ``--set`` and the benchmark see it.
+is validated against :func:`names`, so the config and the CLI's ``--set`` accept it.
 """
 
 from __future__ import annotations
