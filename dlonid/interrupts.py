@@ -19,12 +19,14 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from types import FrameType
+from typing import Any
 
 #: Exit code of an interrupted command: 128 + the signal's number.
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -64,9 +66,19 @@ def handling_signals() -> Iterator[None]:
         return
     _state.update(signum=None, defer=0)
     old = {s: signal.signal(s, _handler) for s in EXIT_CODES}
+    old_hook = sys.unraisablehook
+
+    def quiet_interrupts(unraisable: Any) -> None:
+        # an interrupt raised in a finaliser is dropped by Python but recorded here, and
+        # raised at the next commit (dlonid.atomic): no "Exception ignored" traceback for it
+        if not isinstance(unraisable.exc_value, KeyboardInterrupt):
+            old_hook(unraisable)
+
+    sys.unraisablehook = quiet_interrupts
     try:
         yield
     finally:
+        sys.unraisablehook = old_hook
         for s, h in old.items():
             signal.signal(s, h)
         _state.update(signum=None, defer=0)

@@ -636,3 +636,26 @@ def test_an_interrupt_swallowed_by_a_finaliser_still_stops_the_write(tmp_path, s
         Finalised()  # collected at once: __del__ sends the signal
         write_text(target, "complete")
     assert not target.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("sig", [INT, TERM])
+def test_an_error_caused_by_an_interrupt_is_an_interrupt(sig):
+    """A signal landing in a C extension's import comes out as that library's ImportError
+    caused by the interrupt (CI saw it in the report's first plot): exit 130 / 143, not 1."""
+    from click.testing import CliRunner
+
+    from dlonid.cli.app import DlonidGroup
+    from dlonid.interrupts import Terminated
+
+    group = DlonidGroup(name="g")
+
+    @group.command()
+    def boom() -> None:
+        try:
+            raise Terminated() if sig == TERM else KeyboardInterrupt()
+        except KeyboardInterrupt as exc:
+            raise ImportError("initialization failed") from exc
+
+    r = CliRunner().invoke(group, ["boom"])
+    assert r.exit_code == (143 if sig == TERM else 130), r.output
+    assert "interrupted" in r.output

@@ -74,7 +74,7 @@ class DlonidGroup(click.Group):
         super().add_command(cmd, name)
 
     def invoke(self, ctx: click.Context) -> Any:
-        from dlonid.interrupts import EXIT_CODES, Terminated, handling_signals
+        from dlonid.interrupts import Terminated, handling_signals, is_interrupt
 
         try:
             with handling_signals():
@@ -87,10 +87,25 @@ class DlonidGroup(click.Group):
             click.echo(f"dlonid: {kind}: {exc}", err=True)
             ctx.exit(exc.exit_code)
         except KeyboardInterrupt as exc:
-            term = isinstance(exc, Terminated)
-            click.echo(f"dlonid: interrupted{' (SIGTERM)' if term else ''}; re-run the same "
-                       "command to resume", err=True)
-            ctx.exit(EXIT_CODES[signal.SIGTERM if term else signal.SIGINT])
+            _interrupted(ctx, isinstance(exc, Terminated))
+        except Exception as exc:
+            # A signal whose handler ran inside a C extension's import (matplotlib's, on a
+            # first plot) comes out as that library's error, caused by the KeyboardInterrupt
+            # ("ImportError: initialization failed"): still an interrupt, not a failure.
+            if not is_interrupt(exc):
+                raise
+            cause = exc.__cause__ if isinstance(exc.__cause__, KeyboardInterrupt) \
+                else exc.__context__
+            _interrupted(ctx, isinstance(cause, Terminated))
+
+
+def _interrupted(ctx: click.Context, term: bool) -> None:
+    """Say how to resume and exit 130 (SIGINT) or 143 (SIGTERM)."""
+    from dlonid.interrupts import EXIT_CODES
+
+    click.echo(f"dlonid: interrupted{' (SIGTERM)' if term else ''}; re-run the same "
+               "command to resume", err=True)
+    ctx.exit(EXIT_CODES[signal.SIGTERM if term else signal.SIGINT])
 
 
 @click.group(cls=DlonidGroup, context_settings={"help_option_names": ["-h", "--help"]})
