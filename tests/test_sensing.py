@@ -143,20 +143,29 @@ def _digest(run) -> str:
     return h.hexdigest()[:16]
 
 
-# Digests of the same runs on main before sensing existed (debff33, this machine's wheels),
-# with that day's simulator (joint friction by motors, the mate at the gripper's force, no
-# pivot lag limit: the settings that reproduce it bit for bit).
-# (composite, noiseless: 6a646c167f22bcbd on main too; the noisy run covers the same path.)
-MAIN_DIGESTS = {("composite", 5e-4): "a1d5f8e27b261e8c"}
+# Sensing that is off must be the identity: settings that cannot act (a burst length with no
+# dropout, a compensation rule with no latency) must not change a byte of the run, which they
+# would if the off path drew random numbers or touched the measurement. Compared within one run
+# of the tests: a digest recorded on another machine is not a stable reference, because
+# OpenBLAS picks its kernels by CPU (the noisy composite run's digest differs between
+# OPENBLAS_CORETYPE=SkylakeX and Zen on the same wheels).
+OFF_VARIANTS = [
+    {"dropout_burst": 40.0},
+    {"latency_compensation": "none"},
+    {"dropout_burst": 1.0, "latency_compensation": "none"},
+]
 
 
-@pytest.mark.parametrize(("model", "noise"), list(MAIN_DIGESTS))
-def test_sensing_off_is_byte_identical_to_the_loop_before_it(tiny, model, noise):
-    cfg = _cfg(noise={"pos_std_m": noise, "rot_std_rad": 10 * noise})
-    sim = SimConfig(joint_friction="motors", mate_force_factor=1.0, hold_max_lag_m=0.0,
-                    hold_max_lag_rad=0.0)
-    run = install_dlon(*tiny, sim, cfg, model, seed=3)
-    assert _digest(run) == MAIN_DIGESTS[model, noise]
+@pytest.mark.parametrize("off", OFF_VARIANTS, ids=lambda d: ",".join(d))
+def test_sensing_off_is_byte_identical_to_no_sensing(tiny, off):
+    noise = {"pos_std_m": 5e-4, "rot_std_rad": 5e-3}
+    sim = SimConfig()
+    base = install_dlon(*tiny, sim, _cfg(noise=noise), "composite", seed=3)
+    run = install_dlon(*tiny, sim, _cfg(noise=noise, sensing=off), "composite", seed=3)
+    assert _digest(run) == _digest(base)
+    # and the run is a real one: the seed reaches the noise (another seed, other bytes)
+    other = install_dlon(*tiny, sim, _cfg(noise=noise), "composite", seed=4)
+    assert _digest(other) != _digest(base)
 
 
 def test_the_settled_release_leaves_no_drift_to_the_cable(tiny):
