@@ -7,8 +7,12 @@ BIN := $(VENV)/bin
 STUDY ?= paper
 WORK := data/$(STUDY)
 INSTALLED := $(VENV)/.installed
+# JOBS=n: worker processes of collect, fit-maps and run-install (default: each study's own
+# `jobs`); their outputs do not depend on it. fit-maps takes at most 2 (one per network: with
+# more, trials of one study run at once and the result depends on timing).
 JOBS ?=
 JOBS_OPT := $(if $(JOBS),--jobs $(JOBS),)
+MAPS_JOBS_OPT := $(if $(JOBS),--jobs $(shell j=$(JOBS); echo $$(( j > 2 ? 2 : j ))),)
 
 .PHONY: all smoke install test test-slow lint bench clean collect show eval-composite fit-maps fit-sindy \
 	run-install report stamps FORCE
@@ -69,7 +73,7 @@ collect: $(WORK)/dataset.h5
 # storage in maps/ makes an interrupted run resume.
 $(WORK)/maps/metrics.json: $(WORK)/dataset.h5 $(STAMPS)/fit-maps.sha256 \
 		$(wildcard dlonid/maps/*.py)
-	$(BIN)/dlonid fit-maps --study $(STUDY) $(JOBS_OPT)
+	$(BIN)/dlonid fit-maps --study $(STUDY) $(MAPS_JOBS_OPT)
 
 fit-maps: $(WORK)/maps/metrics.json
 

@@ -5,10 +5,12 @@ of the paper study), the first terminal manipulation runs in closed loop with th
 driven by the inputs of one backend (--drive, default rti: sqpmethod + piqp, one Gauss-Newton
 iteration per step). At every step each other backend solves the same problem in shadow: same
 measurement, same model parameters, same previous input, each warm-started from its own
-previous solution. Backends (default): rti, rti_hpipm (the same Gauss-Newton step with HPIPM's
-Riccati interior point), rti_hpipm+s2 (the same with mpc.circle_slots 2: clearance rows only
-for the 2 circles nearest each terminal's path, the full problem when another would bind),
-fatrop (converged) and IPOPT (the same NLP, a do-mpc-style baseline).
+previous solution. Backends (default): every backend of the registry
+(dlonid.control.backends, BACKEND_MODULES order: rti, rti_hpipm (the same Gauss-Newton step
+with HPIPM's Riccati interior point), fatrop (converged), ipopt (the same NLP, a do-mpc-style
+baseline), and any backend registered later), plus NAME+s2 for each real-time one (the same
+with mpc.circle_slots 2: clearance rows only for the 2 circles nearest each terminal's path,
+the full problem when another would bind; --slots sets K, 0 drops these rows).
 
 Reported per (problem, backend): median / p95 / max wall time per solve and the median / p95
 thread CPU time (less inflated than wall time when other processes share the core), ratios
@@ -19,7 +21,7 @@ for the bench page (`make bench`).
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_mpc.py [--problems obstacles]
         [--steps 300] [--horizon N] [--backends rti rti_hpipm rti_hpipm+s2 fatrop ipopt]
-        [--out DIR]
+        [--slots 2] [--out DIR]
 
 Targets (issue 15): median <= 2 ms and p95 <= 5 ms per step on every paper problem, inputs
 within 1e-4 of the converged backend's.
@@ -38,6 +40,7 @@ import numpy as np  # noqa: E402
 from _tm_setup import tm_setup  # noqa: E402  (bench/ is on sys.path when run as a script)
 
 from dlonid.config import load_study  # noqa: E402
+from dlonid.control.backends import backends as registered  # noqa: E402
 from dlonid.control.install import make_model  # noqa: E402
 from dlonid.control.mpc import TmMpc  # noqa: E402
 from dlonid.control.select import select  # noqa: E402
@@ -46,6 +49,26 @@ from dlonid.sim.simulator import DlonSim  # noqa: E402
 
 MEDIAN_MS, P95_MS, DU_MAX = 2.0, 5.0, 1e-4  # the issue's targets
 BASELINES = ("rti", "fatrop", "ipopt")  # the backends the new ones are compared with
+
+
+def default_backends(slots: int) -> list[str]:
+    """Every registered backend (registry order), then ``NAME+sK`` (K = ``slots``) for each
+    real-time one; no ``+sK`` rows when ``slots`` is 0."""
+    found = registered()
+    extra = [f"{n}+s{slots}" for n, b in found.items() if b.real_time] if slots > 0 else []
+    return [*found, *extra]
+
+
+def check_backends(specs: list[str]) -> str | None:
+    """The message naming the registered backends for the first spec whose name is not one of
+    them or whose ``+sK`` suffix is not a non-negative integer; None when all are valid."""
+    found = registered()
+    for spec in specs:
+        name, plus, k = spec.partition("+s")
+        if name not in found or (plus and not k.isdigit()):
+            return (f"unknown backend {spec!r}; registered: {', '.join(found)} "
+                    "(NAME+sK: with mpc.circle_slots K)")
+    return None
 
 
 def _cfg(mcfg, spec: str):
@@ -126,8 +149,10 @@ def main() -> None:
     ap.add_argument("--horizon", type=int, help="override install.mpc.N")
     ap.add_argument("--qpsol", help="override install.mpc.qpsol (rti's QP solver)")
     ap.add_argument("--backends", nargs="+",
-                    default=["rti", "rti_hpipm", "rti_hpipm+s2", "fatrop", "ipopt"],
-                    help="backend names; NAME+sK: with mpc.circle_slots K")
+                    help="backend names; NAME+sK: with mpc.circle_slots K (default: every "
+                    "registered backend, then NAME+sSLOTS for the real-time ones)")
+    ap.add_argument("--slots", type=int, default=2,
+                    help="K of the default NAME+sK rows (0: none)")
     ap.add_argument("--drive", default="rti", help="the backend whose inputs are applied")
     ap.add_argument("--ref-tol", type=float, default=1e-10,
                     help="tolerance of the converged reference (fatrop), tighter than the "
@@ -135,10 +160,13 @@ def main() -> None:
     ap.add_argument("--out", default="bench/results", help="results folder")
     args = ap.parse_args()
 
+    bad = check_backends([args.drive, *(args.backends or [])])
+    if bad or args.slots < 0:
+        ap.error(bad or "--slots must be >= 0")  # exit 2
     study = load_study(args.study)
     upd = {k: v for k, v in (("N", args.horizon), ("qpsol", args.qpsol)) if v is not None}
     mcfg = study.config.install.mpc.model_copy(update=upd)
-    backends = list(dict.fromkeys([args.drive, *args.backends]))
+    backends = list(dict.fromkeys([args.drive, *(args.backends or default_backends(args.slots))]))
     problems = args.problems or list(study.config.install.problems)
     rows, ratios = [], []
     print(f"TM-MPC solve time, first TM, N = {mcfg.N}, {args.steps} closed-loop steps driven "

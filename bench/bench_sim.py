@@ -11,7 +11,15 @@ observation of the terminal poses at F_c = 30 Hz (every 8th step) -- what run-in
 Reports the real-time factor of (b), the ratios (b)/(a), (c)/(a), and torque's (b) and (c)
 over motors' (the speed-up against the previous model, measured in the same run).
 
+With --breakdown: on the study's own DLON (its link counts, terminal drag and friction model),
+the bare and full step and, in the same run, the per-step parts of the full step that are not
+the engine's: the joint-state read, the torque write, the terminal drag (a link-velocity read
+and the forces), the torque arithmetic, the divergence check, and observe() (every 8th step).
+Their sum over the bare step is the floor of full/bare for a loop that reads and writes the
+joints from Python every step.
+
 Run: OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_sim.py [--repeats 7] [--seconds 2]
+    [--breakdown]
 """
 
 from __future__ import annotations
@@ -79,6 +87,72 @@ def _measure(model, sim_cfg: SimConfig, n: int, repeats: int, clock) -> dict:
     return results
 
 
+def breakdown(study, n: int, repeats: int, clock) -> dict[str, float]:
+    """CPU (or wall) seconds per 240 Hz step on the study's DLON: ``bare``, ``full`` and the
+    full step's parts outside the engine (each timed alone, ``n`` calls, median of
+    ``repeats``), after 1 s of driven motion; ``floor`` = 1 + (parts) / bare."""
+    sim_cfg = study.config.sim
+    model = build_model(study.dlon, 1 / sim_cfg.rate_hz)
+    u = np.array([0.03, -0.02, 0.1])
+    with DlonSim(model, sim_cfg) as sim:
+        sim.reset(hold=0)
+        pb, cid, body, joints = sim._pb, sim._p._client, sim._body, sim._joints
+        drag = model.terminal_drag
+        vmax, zeros = sim_cfg.max_joint_speed, [0.0] * len(joints)
+
+        def bare(k: int) -> None:
+            for _ in range(k):
+                pb.stepSimulation(physicsClientId=cid)
+
+        def full(k: int) -> None:
+            for _ in range(k // 8):
+                sim.step(u, 8)
+                sim.observe()
+
+        def read(k: int) -> None:
+            for _ in range(k):
+                pb.getJointStates(body, joints, physicsClientId=cid)
+
+        def write(k: int) -> None:
+            for _ in range(k):
+                pb.setJointMotorControlArray(body, joints, pb.TORQUE_CONTROL, forces=zeros,
+                                             physicsClientId=cid)
+
+        def terminal_drag(k: int) -> None:
+            if any(drag):
+                for _ in range(k):  # its link-velocity read and the forces
+                    sim._apply_terminal_drag(*drag)
+
+        def torques(k: int) -> None:
+            params, states = sim._params, sim._states
+            for _ in range(k):
+                [-kk * (q - q0) - c * qd - f * (1.0 if qd * iv > 1.0 else
+                                               -1.0 if qd * iv < -1.0 else qd * iv)
+                 for (kk, c, q0, f, iv), (q, qd, _f, _t) in zip(params, states, strict=True)]
+
+        def check(k: int) -> None:
+            states = sim._states
+            for _ in range(k):
+                all(-vmax < st[1] < vmax for st in states)
+
+        def observe(k: int) -> None:
+            for _ in range(k // 8):
+                sim.observe()
+
+        res = {}
+        parts = (("bare", bare), ("full", full), ("joint_read", read), ("torque_write", write),
+                 ("terminal_drag", terminal_drag), ("torque_arithmetic", torques),
+                 ("divergence_check", check), ("observe_every_8th", observe))
+        for name, fn in parts:
+            sim.reset(hold=0)
+            sim.step(u, int(sim_cfg.rate_hz))
+            res[name] = _time(fn, n, repeats, clock)
+    res["parts"] = sum(v for k, v in res.items() if k not in ("bare", "full"))
+    res["floor"] = 1 + res["parts"] / res["bare"]
+    res["full_over_bare"] = res["full"] / res["bare"]
+    return res
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
@@ -88,10 +162,25 @@ def main() -> None:
     ap.add_argument("--no-friction", action="store_true",
                     help="zero the joint friction (its velocity motors are PyBullet solver work "
                     "that grows when the joints move, which the bare loop at rest does not pay)")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="only the full step's parts on the study's own DLON (the floor)")
     args = ap.parse_args()
     study = load_study("paper")
     n = int(args.seconds * study.config.sim.rate_hz)
     clock = time.perf_counter if args.wall else time.process_time
+    if args.breakdown:
+        res = breakdown(study, n, args.repeats, clock)
+        print(f"study paper, DLON {study.dlon.name}: {'wall' if args.wall else 'CPU'} us per "
+              f"step (median of {args.repeats} x {n} steps); ratio to the bare step")
+        for k, v in res.items():
+            if k not in ("floor", "full_over_bare"):
+                print(f"{k:>18} {1e6 * v:8.1f} {v / res['bare']:6.2f}")
+        print(f"full / bare {res['full_over_bare']:.2f}; floor (1 + parts / bare) "
+              f"{res['floor']:.2f}")
+        if args.json:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps({k: float(v) for k, v in res.items()}, indent=2))
+        return
     rows = []
     for links in (3, 10, 20):
         res = {}

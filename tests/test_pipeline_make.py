@@ -187,3 +187,21 @@ def test_every_artifact_stage_is_a_stage():
 
     for spec in registry.specs():
         assert (spec.stage in STAGE_NAMES) == ("artifact" in spec.needs), spec.name
+
+
+@pytest.mark.parametrize(("jobs", "maps_jobs"), [("5", "2"), ("2", "2"), ("1", "1")])
+def test_jobs_reaches_the_stages_and_fit_maps_takes_at_most_two(env, jobs, maps_jobs):
+    os.utime(env["installed"], None)
+    r = subprocess.run([MAKE, "-n", "-C", str(ROOT), "all", f"STUDY={env['study']}",
+                        f"WORK={env['work']}", f"REPORT={env['report']}", f"BIN={env['bin']}",
+                        f"INSTALLED={env['installed']}", f"JOBS={jobs}"],
+                       env={**os.environ, "FAKE_WORK": str(env["work"]),
+                            "FAKE_LOG": str(env["log"])},
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = {ln.split()[1]: ln for ln in r.stdout.splitlines()
+             if ln.startswith(str(env["bin"])) and len(ln.split()) > 1}
+    assert lines["collect"].endswith(f"--jobs {jobs}")
+    assert lines["run-install"].endswith(f"--jobs {jobs}")
+    assert lines["fit-maps"].endswith(f"--jobs {maps_jobs}")  # > 2: timing-dependent trials
+    assert "--jobs" not in lines["fit-sindy"]
