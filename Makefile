@@ -34,12 +34,14 @@ smoke:
 	$(MAKE) all STUDY=smoke
 
 # The virtual environment. torch is pinned: on these machines 2.13.0 is a CPU wheel on disk,
-# while an unpinned torch would pull a CUDA build of several GB.
+# while an unpinned torch would pull a CUDA build of several GB. --no-compile: pip would
+# byte-compile all ~13 000 modules (~25 s CPU); Python compiles the ~2 300 a run imports on first
+# use instead (~5 s, once; docs/notes/2026-12-24-speed.md).
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q torch==2.13.0
-	$(BIN)/python -m pip install -q -e '.[models,dev]'
+	$(BIN)/python -m pip install -q --no-compile torch==2.13.0
+	$(BIN)/python -m pip install -q --no-compile -e '.[models,dev]'
 	touch $@
 
 install: $(INSTALLED)

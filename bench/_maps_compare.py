@@ -7,6 +7,7 @@ loaded machine wall time measures the load). The ratios are new / baseline, lowe
 
 from __future__ import annotations
 
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -81,22 +82,48 @@ def run_variant(ds: Dataset, name: str, cfg: MapsConfig) -> dict[str, Any]:
     return row
 
 
+def candidate_config(base: dict[str, Any], overrides: dict[str, Any]) -> MapsConfig:
+    """``base`` (a maps section as a dict) with ``overrides`` (dotted keys below ``maps``, e.g.
+    ``{"train_stride": 20, "search.width": [32, 96]}``), validated (unknown keys rejected)."""
+    d = json.loads(json.dumps(base))
+    for key, value in overrides.items():
+        node = d
+        *parents, leaf = key.split(".")
+        for k in parents:
+            node = node.setdefault(k, {})
+        node[leaf] = value
+    return MapsConfig.model_validate(d)
+
+
 def compare(ds: Dataset, study: str, results: Path, command: str,
-            max_trials: int | None = None) -> Path:
+            max_trials: int | None = None, against: str = "issue15",
+            overrides: dict[str, Any] | None = None) -> Path:
     """Baseline then ``study``'s maps section; writes ``results/maps.json``; returns its path.
-    ``max_trials`` caps both variants' trials per network (a check of the script only)."""
+    ``max_trials`` caps both variants' trials per network (a check of the script only).
+
+    ``against``: ``issue15`` (:data:`BASELINE`, CPU target 0.4) or ``study`` (the study's own
+    settings, CPU target 1: is a cheaper setting as good?). ``overrides`` (dotted keys of the
+    maps section) change the candidate, the second variant."""
     cfg = load_study(study).config.maps
     cap = {} if max_trials is None else {"n_trials": min(max_trials, cfg.n_trials)}
-    base = MapsConfig.model_validate({**BASELINE, **({} if max_trials is None else
-                                                     {"n_trials": max_trials})})
-    new = MapsConfig.model_validate({**cfg.model_dump(), "timeout_s": None, "jobs": 1, **cap})
-    print(f"\n5. {study} study's fit against the baseline variant (same run, seed 0)")
-    rows = [run_variant(ds, "baseline", base), run_variant(ds, study, new)]
+    current = {**cfg.model_dump(), "timeout_s": None, "jobs": 1}
+    if against == "study":
+        base, target, base_name = MapsConfig.model_validate({**current, **cap}), 1.0, study
+    else:
+        base = MapsConfig.model_validate({**BASELINE, **({} if max_trials is None else
+                                                         {"n_trials": max_trials})})
+        target, base_name = 0.4, "baseline"
+    new = candidate_config({**current, **cap}, overrides or {})
+    new_name = (f"{study} + " + " ".join(f"{k}={v}" for k, v in overrides.items())
+                if overrides else study)
+    print(f"\n5. {new_name} against {base_name} (same run, seed 0)")
+    rows = [run_variant(ds, base_name, base), run_variant(ds, new_name, new)]
     b, n = rows
-    ratios = [ratio(f"fit-maps CPU, {study} / baseline", n["cpu_s"] / b["cpu_s"], 0.4,
+    ratios = [ratio(f"fit-maps CPU, {new_name} / {base_name}", n["cpu_s"] / b["cpu_s"], target,
                     "whole fit, both networks, jobs 1")]
-    ratios += [ratio(f"Table I {k} {e}, {study} / baseline", n[f"{k}_{e}"] / b[f"{k}_{e}"], 1.0,
-                     "test split, same seed") for k, e in ERRORS]
+    ratios += [ratio(f"Table I {k} {e}, {new_name} / {base_name}",
+                     n[f"{k}_{e}"] / b[f"{k}_{e}"], 1.0, "test split, same seed")
+               for k, e in ERRORS]
     notes = ([f"CHECK RUN, not the measurement: at most {max_trials} trials per network"]
              if max_trials is not None else [])
     notes += [f"cost against trials (least squares through the cumulative trial CPU seconds): "
@@ -106,5 +133,5 @@ def compare(ds: Dataset, study: str, results: Path, command: str,
         print(f"   {r['name']}: {r['value']:.3f} (target <= {r['target']})")
     for line in notes:
         print(f"   {line}")
-    return write_result(results, "maps", "fit-maps: the study's fit against the baseline "
-                        "variant", command, rows, ratios, notes)
+    return write_result(results, "maps", f"fit-maps: {new_name} against {base_name}",
+                        command, rows, ratios, notes)

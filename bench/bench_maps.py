@@ -25,6 +25,10 @@
 the L-BFGS one). Run:
 OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_maps.py [--full] [--scaling 2 4 8] [--json P]
 OPENBLAS_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/bench_maps.py --compare --only-compare
+    [--against study --candidate train_stride=20 --candidate max_epochs=150]
+
+With --against study, part 5 compares the study's own maps settings with a candidate (the same
+settings changed by --candidate): is a cheaper setting's Table I as good, same seed, same run?
 """
 
 from __future__ import annotations
@@ -41,6 +45,8 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+from pydantic import ValidationError  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -85,14 +91,30 @@ def main() -> None:
     ap.add_argument("--compare-trials", type=int, default=None,
                     help="part 5 with at most this many trials per network in both variants "
                          "(a quick check of the script, not the measurement)")
+    ap.add_argument("--against", choices=("issue15", "study"), default="issue15",
+                    help="part 5's baseline: the pre-issue-15 AdamW study (BASELINE) or the "
+                    "study's own maps settings")
+    ap.add_argument("--candidate", action="append", default=[], metavar="KEY=VALUE",
+                    help="part 5: change the study's maps setting KEY (dotted, below maps; "
+                    "VALUE in YAML) in the second variant; repeatable")
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results")
     args = ap.parse_args()
+    overrides = {}
+    for item in args.candidate:
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            ap.error(f"--candidate wants KEY=VALUE, got {item!r}")
+        overrides[key] = yaml.safe_load(value)
     ds = read_dataset(args.dataset)
     if args.compare:
         from _maps_compare import compare  # bench/ is on sys.path when run as a script
 
-        compare(ds, args.study, args.results, " ".join(["bench/bench_maps.py", *sys.argv[1:]]),
-                max_trials=args.compare_trials)
+        try:
+            compare(ds, args.study, args.results,
+                    " ".join(["bench/bench_maps.py", *sys.argv[1:]]),
+                    max_trials=args.compare_trials, against=args.against, overrides=overrides)
+        except ValidationError as exc:
+            ap.error(f"--candidate: {exc.errors()[0]['loc']}: {exc.errors()[0]['msg']}")
         if args.only_compare:
             return
     data = prepare(ds)
