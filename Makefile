@@ -7,8 +7,12 @@ BIN := $(VENV)/bin
 STUDY ?= paper
 WORK := data/$(STUDY)
 INSTALLED := $(VENV)/.installed
+# JOBS=n: worker processes of collect, fit-maps and run-install (default: each study's own
+# `jobs`); their outputs do not depend on it. fit-maps takes at most 2 (one per network: with
+# more, trials of one study run at once and the result depends on timing).
 JOBS ?=
 JOBS_OPT := $(if $(JOBS),--jobs $(JOBS),)
+MAPS_JOBS_OPT := $(if $(JOBS),--jobs $(shell j=$(JOBS); echo $$(( j > 2 ? 2 : j ))),)
 
 .PHONY: all smoke install test test-slow lint bench clean collect show eval-composite fit-maps fit-sindy \
 	run-install report stamps FORCE
@@ -30,12 +34,14 @@ smoke:
 	$(MAKE) all STUDY=smoke
 
 # The virtual environment. torch is pinned: on these machines 2.13.0 is a CPU wheel on disk,
-# while an unpinned torch would pull a CUDA build of several GB.
+# while an unpinned torch would pull a CUDA build of several GB. --no-compile: pip would
+# byte-compile all ~13 000 modules (~25 s CPU); Python compiles the ~2 300 a run imports on first
+# use instead (~5 s, once; docs/notes/2026-12-24-speed.md).
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q torch==2.13.0
-	$(BIN)/python -m pip install -q -e '.[models,dev]'
+	$(BIN)/python -m pip install -q --no-compile torch==2.13.0
+	$(BIN)/python -m pip install -q --no-compile -e '.[models,dev]'
 	touch $@
 
 install: $(INSTALLED)
@@ -69,7 +75,7 @@ collect: $(WORK)/dataset.h5
 # storage in maps/ makes an interrupted run resume.
 $(WORK)/maps/metrics.json: $(WORK)/dataset.h5 $(STAMPS)/fit-maps.sha256 \
 		$(wildcard dlonid/maps/*.py)
-	$(BIN)/dlonid fit-maps --study $(STUDY) $(JOBS_OPT)
+	$(BIN)/dlonid fit-maps --study $(STUDY) $(MAPS_JOBS_OPT)
 
 fit-maps: $(WORK)/maps/metrics.json
 
