@@ -1,6 +1,7 @@
 """How sensitive an installation problem is to where its obstacles are: a design scan.
 
-Every obstacle of the problem is shifted by each ``--shift`` (dx, dy, m) and Install-DLON runs
+Every obstacle of the problem (``--move``: or every receptacle, with its goal, or both) is
+shifted by each ``--shift`` (dx, dy, m) and Install-DLON runs
 with each model of the study (the study's install settings, no noise). One line per (shift,
 model): finished, TMs, give-ups, max c(y) between TMs and over all steps. This is how the
 `wall` problem's height was chosen (see dlonid/configs/problems/wall.yaml).
@@ -21,9 +22,23 @@ import yaml
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from dlonid.config import load_study  # noqa: E402
+from dlonid.config import ProblemConfig, load_study  # noqa: E402
 from dlonid.control.install import install_dlon  # noqa: E402
 from dlonid.control.run import load_problem  # noqa: E402
+
+
+def shifted(problem: ProblemConfig, dx: float, dy: float, move: str) -> ProblemConfig:
+    """``problem`` with its obstacles, receptacles (and so their goals) or both moved by
+    (dx, dy), m."""
+    update: dict = {}
+    if move in ("obstacles", "all"):
+        update["obstacles"] = [o.model_copy(update={"x": o.x + dx, "y": o.y + dy})
+                               for o in problem.obstacles]
+    if move in ("receptacles", "all"):
+        update["receptacles"] = [r.model_copy(update={"pose": (r.pose[0] + dx, r.pose[1] + dy,
+                                                                r.pose[2])})
+                                 for r in problem.receptacles]
+    return problem.model_copy(update=update)
 
 
 def main() -> None:
@@ -33,6 +48,9 @@ def main() -> None:
     ap.add_argument("--shift", nargs=2, type=float, action="append", metavar=("DX", "DY"),
                     help="obstacle shift, m (repeatable) [default: 0 0]")
     ap.add_argument("--models", nargs="+", default=None)
+    ap.add_argument("--move", choices=("obstacles", "receptacles", "all"), default="obstacles",
+                    help="which circles a shift moves (receptacles carry their goals) "
+                    "[default: obstacles]")
     ap.add_argument("--json", help="also write the rows to this JSON file")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                     help="override a study setting, as dlonid's --set (repeatable)")
@@ -48,8 +66,7 @@ def main() -> None:
     print(f"{'dx':>6} {'dy':>6} {'model':>10} {'done':>5} {'TMs':>4} {'give-ups':>8} "
           f"{'max c between':>14} {'max c all':>10} {'sim s':>6} {'wall s':>6}")
     for dx, dy in args.shift or [(0.0, 0.0)]:
-        moved = problem.model_copy(update={"obstacles": [
-            o.model_copy(update={"x": o.x + dx, "y": o.y + dy}) for o in problem.obstacles]})
+        moved = shifted(problem, dx, dy, args.move)
         for model in args.models or inst.models:
             t0 = time.perf_counter()
             run = install_dlon(moved, dlon, study.config.sim, inst, model, study.config.seed)

@@ -106,8 +106,11 @@ def test_install_config_is_validated():
         InstallConfig(mpc={"u_low": [0.01, -0.05, -0.3]})
     with pytest.raises(ValueError):
         InstallConfig(modles=["rigid"])
-    assert load_study("paper").config.install.problems == ["easy", "rotated", "obstacles",
+    assert load_study("stiff").config.install.problems == ["easy", "rotated", "obstacles",
                                                            "wall"]
+    assert load_study("paper").config.install.problems == [
+        "paper3_swivel_easy", "paper3_swivel_rotated", "paper3_swivel_obstacles",
+        "paper3_swivel_wall"]
 
 
 def test_shipped_problems_are_valid():
@@ -250,9 +253,9 @@ def test_a_run_being_run_elsewhere_is_refused_and_other_runs_are_not(tmp_path):
 
 
 def test_dlon_from_study_installs_the_problems_with_the_studys_dlon():
-    """``install.dlon_from: study`` (the paper study: its problems name paper3, its models are
-    fitted on paper3_swivel): every job carries the study's DLON; ``problem`` keeps each
-    problem's own; a study DLON that does not fit a problem is refused, naming both."""
+    """``install.dlon_from: study`` (the paper study, here given the stiff study's problems,
+    which name paper3): every job carries the study's DLON; ``problem`` keeps each problem's
+    own; a study DLON that does not fit a problem is refused, naming both."""
     from dlonid.control.run import plan_jobs
 
     paper = load_study("paper")

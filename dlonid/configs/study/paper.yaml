@@ -74,8 +74,11 @@ sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   paper_trial: true          # evaluate the paper's lambda = 0.957, T = 0.108 first
   rollout_s: 11.0            # the figure's rollout; clipped to the 10.5 s trajectories
 install:                     # run-install (Table III): Install-DLON with the TM-MPC, docs/methods.md#install-dlon
-  problems: [easy, rotated, obstacles, wall]   # dlonid/configs/problems/NAME.yaml
-  dlon_from: study           # installed with the study's DLON (the problems name paper3)
+  # the paper's four problems designed for paper3_swivel (named easy, rotated, obstacles,
+  # wall, as in the paper's Table III); the stiff study keeps the paper3 ones:
+  # docs/notes/2026-12-24-problems-swivel.md
+  problems: [paper3_swivel_easy, paper3_swivel_rotated, paper3_swivel_obstacles, paper3_swivel_wall]
+  dlon_from: study           # installed with the study's DLON (the problems name it too)
   # residual and guarded are ours; sindy is fit-sindy's model as a closed-loop baseline (so
   # run-install follows fit-sindy)
   models: [rigid, composite, composite_residual, composite_guarded, sindy]
