@@ -80,8 +80,8 @@ def test_the_designed_tm_makes_a_free_terminals_clearance_bind(ref, tm, held, fr
 @pytest.mark.slow
 def test_table_iii_of_the_paper_study_tells_the_models_apart(tmp_path):
     """run-install of the paper study with the rigid and the composite model (8 runs, about
-    2 CPU-min here): the composite finishes all four problems, and the two models' runs
-    differ in rotated, obstacles and wall (not in easy, the control problem)."""
+    1 CPU-min here): the composite finishes all four problems, and the two models' Table III
+    entries differ in all four (issue #11: in at least 3; measured at 40b55a3, the note)."""
     r = CliRunner().invoke(cli, ["-q", "run-install", "--study", "paper", "--workdir",
                                  str(tmp_path), "--model", "rigid", "--model", "composite"],
                            catch_exceptions=False)
@@ -92,4 +92,4 @@ def test_table_iii_of_the_paper_study_tells_the_models_apart(tmp_path):
     keys = ("n_tms", "max_c_all", "max_c_between", "final_c")
     differ = {p for p in FILES
               if any(m[p]["rigid"][k] != m[p]["composite"][k] for k in keys)}
-    assert differ == {"rotated", "obstacles", "wall"}, {p: m[p] for p in FILES}
+    assert differ == set(FILES), {p: m[p] for p in FILES}
