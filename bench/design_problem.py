@@ -28,8 +28,8 @@ So the free terminal's clearance constraint binds for any model that predicts ro
 the free terminal goes, and models that predict it differently plan different TMs.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/design_problem.py \
-        --problem PROBLEM.yaml --terminal 0 --out NEW.yaml [--depth 0.005] [--end-clear 0.015]
-        [--mirror T | --sbend T SHIFT] [--junction X Y THETA] [--probe PROBE.yaml]
+        --problem PROBLEM --terminal 0 --out NEW.yaml [--depth 0.005] [--end-clear 0.015]
+        [--dlon DLON] [--mirror T | --sbend T SHIFT] [--junction X Y THETA] [--probe PROBE]
 """
 
 from __future__ import annotations
@@ -37,22 +37,30 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 
 import numpy as np
 import yaml
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from dlonid.config import ProblemConfig, load_study  # noqa: E402
+from dlonid.atomic import write_text  # noqa: E402
+from dlonid.config import (  # noqa: E402
+    DlonConfig,
+    ProblemConfig,
+    load_dlon,
+    load_problem_config,
+    load_study,
+)
 from dlonid.control.install import install_dlon  # noqa: E402
-from dlonid.control.run import load_problem  # noqa: E402
-from dlonid.errors import ConfigError  # noqa: E402
+from dlonid.control.recording import InstallRun  # noqa: E402
+from dlonid.errors import ConfigError, InputError, RunError  # noqa: E402
 from dlonid.se2 import compose, inverse  # noqa: E402
-from dlonid.sim.model import sim_model, terminal_poses  # noqa: E402
+from dlonid.sim.model import DlonModel, sim_model, terminal_poses  # noqa: E402
 from dlonid.sim.scene import check_problem  # noqa: E402
 
 
-def free_paths(run, t: int) -> list[tuple[int, int, np.ndarray]]:
+def free_paths(run: InstallRun, t: int) -> list[tuple[int, int, np.ndarray]]:
     """(tm, held, (n, 2) positions of terminal ``t``) for every TM before t's own."""
     out = []
     for k in range(run.n_tms):
@@ -64,8 +72,9 @@ def free_paths(run, t: int) -> list[tuple[int, int, np.ndarray]]:
     return out
 
 
-def place(problem: ProblemConfig, t: int, paths: list, depth: float, end_clear: float,
-          model) -> tuple[ProblemConfig, str] | None:
+def place(problem: ProblemConfig, t: int, paths: list[tuple[int, int, np.ndarray]],
+          depth: float, end_clear: float, model: DlonModel
+          ) -> tuple[ProblemConfig, str] | None:
     """The problem with terminal t's receptacle turned about its goal (module rule, step 2),
     and a line saying where; None when no bearing satisfies the rule."""
     i = next(j for j, r in enumerate(problem.receptacles) if r.terminal == t)
@@ -106,7 +115,7 @@ def place(problem: ProblemConfig, t: int, paths: list, depth: float, end_clear: 
     return None if best is None else (best[1], best[2])
 
 
-def sbend_goal(model, junction: np.ndarray, t: int, shift: float) -> np.ndarray:
+def sbend_goal(model: DlonModel, junction: np.ndarray, t: int, shift: float) -> np.ndarray:
     """Terminal t's pose (m, m, rad) in the DLON's rest shape at junction pose ``junction``
     with branch t S-bent: +a on the first half of its cable joints, -a on the second (so the
     end keeps its rest heading), a solved by bisection so the tip moves ``shift`` m across its
@@ -128,7 +137,8 @@ def sbend_goal(model, junction: np.ndarray, t: int, shift: float) -> np.ndarray:
 
     lo, hi = -0.3, 0.3  # rad per joint, within paper3_swivel's 0.71 rad limits
     if excess(lo) * excess(hi) > 0:
-        raise SystemExit(f"terminal {t}: no S-bend of +-0.3 rad per joint shifts it {shift} m")
+        raise ConfigError(f"--sbend {t} {shift}: no S-bend of +-0.3 rad per joint shifts "
+                          "the terminal that far")
     for _ in range(60):
         mid = (lo + hi) / 2
         if (excess(lo) < 0) == (excess(mid) < 0):
@@ -164,10 +174,13 @@ def with_goal(problem: ProblemConfig, t: int, goal: np.ndarray) -> ProblemConfig
     return problem.model_copy(update={"receptacles": recs})
 
 
-def main() -> None:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", default="paper")
     ap.add_argument("--problem", required=True, help="the base problem (name or path)")
+    ap.add_argument("--dlon", help="install with this DLON (name or path) instead of the "
+                    "problem's own; the written problem names it")
     ap.add_argument("--probe", help="the problem whose rigid run gives the paths (name or "
                     "path) [default: --problem]; e.g. the design before a goal was moved")
     ap.add_argument("--terminal", type=int, action="append", required=True,
@@ -181,27 +194,29 @@ def main() -> None:
                     "branch's axis in the goal shape, the line through --junction at the "
                     "branch's heading (a straight branch's opposite S-bend; repeatable)")
     ap.add_argument("--junction", nargs=3, type=float, metavar=("X", "Y", "THETA"),
-                    help="the goal shape's junction pose, for --sbend (the problem's header)")
+                    help="the goal shape's junction pose, for --sbend and --mirror (the "
+                    "problem's header)")
     ap.add_argument("--depth", type=float, default=0.005, help="cut into the path, m")
     ap.add_argument("--end-clear", type=float, default=0.015,
                     help="end of the TM outside the ring by at least this, m")
     ap.add_argument("--out", required=True, help="the problem file to write")
     ap.add_argument("--name", help="the written problem's name [default: the base's]")
-    args = ap.parse_args()
-    study = load_study(args.study, {})
-    problem, dlon, _ = load_problem(args.problem, base=study.path.parent)
-    model = sim_model(dlon)
-    base = problem
+    args = ap.parse_args(argv)
     if (args.sbend or args.mirror) and args.junction is None:
-        raise SystemExit("--sbend and --mirror need --junction")
+        ap.error("--sbend and --mirror need --junction")
+    return args
+
+
+def moved_goals(problem: ProblemConfig, dlon: DlonConfig, model: DlonModel,
+                args: argparse.Namespace) -> ProblemConfig:
+    """Step 0 of the rule: the goals ``--mirror`` and ``--sbend`` move (receptacles along)."""
     for t in args.mirror:
         branch = dlon.branches[t]
         if branch.rest_curvature != 0 or branch.parent is not None:
-            raise SystemExit(f"--mirror {t}: branch {branch.name} is curved or not at the "
-                             "junction; use --sbend")
+            raise ConfigError(f"--mirror {t}: branch {branch.name} is curved or does not "
+                              "start at the junction; use --sbend")
         jx, jy, jth = args.junction
-        axis = (jx, jy, jth + math.radians(branch.heading_deg))
-        goal = mirrored_goal(problem, t, axis)
+        goal = mirrored_goal(problem, t, (jx, jy, jth + math.radians(branch.heading_deg)))
         problem = with_goal(problem, t, goal)
         print(f"terminal {t}: goal reflected: ({goal[0]:.4f}, {goal[1]:.4f}, {goal[2]:.4f})")
     for t, shift in args.sbend:
@@ -209,8 +224,25 @@ def main() -> None:
         problem = with_goal(problem, int(t), goal)
         print(f"terminal {t}: goal of the S-bend {float(shift):+.3f} m: "
               f"({goal[0]:.4f}, {goal[1]:.4f}, {goal[2]:.4f})")
-    probe_problem = (base if args.probe is None
-                     else load_problem(args.probe, base=study.path.parent)[0])
+    return problem
+
+
+def design(args: argparse.Namespace) -> None:
+    """Steps 0-2 of the rule for the parsed command line; writes ``--out``."""
+    study = load_study(args.study, {})
+
+    def problem_with_dlon(ref: str) -> tuple[ProblemConfig, DlonConfig]:
+        problem, dlon, path = load_problem_config(ref, study.path.parent)
+        if args.dlon is not None:
+            dlon = load_dlon(args.dlon)[0]
+            problem = problem.model_copy(update={"dlon": args.dlon})
+        check_problem(problem, sim_model(dlon), str(path))
+        return problem, dlon
+
+    base, dlon = problem_with_dlon(args.problem)
+    model = sim_model(dlon)
+    problem = moved_goals(base, dlon, model, args)
+    probe_problem = base if args.probe is None else problem_with_dlon(args.probe)[0]
     probe = install_dlon(probe_problem, dlon, study.config.sim, study.config.install, "rigid",
                          study.config.seed)
     print(f"probe (rigid): {probe.metrics()['n_tms']} TMs, held in order "
@@ -218,15 +250,24 @@ def main() -> None:
     for t in args.terminal:
         placed = place(problem, t, free_paths(probe, t), args.depth, args.end_clear, model)
         if placed is None:
-            raise SystemExit(f"terminal {t}: no bearing satisfies the rule")
+            raise RunError(f"terminal {t}: no bearing satisfies the rule (cut {args.depth} m, "
+                           f"end {args.end_clear} m outside)")
         problem, line = placed
         print(line)
     data = problem.model_dump(mode="json")
     if args.name:
         data["name"] = args.name
-    with open(args.out, "w") as f:
-        yaml.safe_dump(data, f, sort_keys=False, default_flow_style=None)
+    write_text(args.out, yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
     print(f"wrote {args.out}")
+
+
+def main() -> None:
+    args = parse_args()
+    try:
+        design(args)
+    except (InputError, RunError) as exc:  # bad input 2, a failure while running 1
+        print(f"design_problem: {exc}", file=sys.stderr)
+        raise SystemExit(2 if isinstance(exc, InputError) else 1) from None
 
 
 if __name__ == "__main__":

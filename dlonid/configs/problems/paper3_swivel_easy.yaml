@@ -10,8 +10,8 @@
 # goal to the bearing where its clearance ring cuts 5 mm into t2's first-TM path in the probe
 # run (`easy`'s rigid run, whose receptacle lay away from the path) while the TM's end stays
 # >= 15 mm outside it:
-#   design_problem.py --problem <easy on paper3_swivel> --sbend 2 0.1 --junction 0.2 0 0
-#       --terminal 2 --depth 0.005
+#   bench/design_problem.py --problem easy --dlon paper3_swivel --sbend 2 0.1
+#       --junction 0.2 0 0 --terminal 2 --depth 0.005 --out FILE
 # So t2's clearance constraint binds while t1 is carried, for any model that predicts t2's
 # motion. With the paper3 rule (receptacles away from the paths) no free terminal's
 # constraint bound in any TM on paper3_swivel, and every model gave the same run.

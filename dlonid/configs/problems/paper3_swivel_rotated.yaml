@@ -11,8 +11,8 @@
 # goal (57.5 mm) and is turned about the goal to the bearing where its clearance ring cuts 5 mm
 # into t0's arc in the probe run (`rotated`'s rigid run, whose receptacle lay away from the
 # arc) while the arc's end stays >= 15 mm outside it:
-#   design_problem.py --problem <rotated on paper3_swivel> --mirror 0
-#       --junction 0.35 0.1 -1.5708 --terminal 0 --depth 0.005
+#   bench/design_problem.py --problem rotated --dlon paper3_swivel --mirror 0
+#       --junction 0.35 0.1 -1.5708 --terminal 0 --depth 0.005 --out FILE
 # So t0's clearance constraint binds during t2's TM for any model that predicts t0's swing.
 # With the paper3 rule no free terminal's constraint bound on paper3_swivel (every model gave
 # the same run); a 10 mm cut made both models give up TMs (the note).
