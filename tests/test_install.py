@@ -252,18 +252,33 @@ def test_a_run_being_run_elsewhere_is_refused_and_other_runs_are_not(tmp_path):
     assert sorted(p.name for p in (wd / "install").glob("*.h5")) == ["tiny.composite.h5"]
 
 
+def test_a_problem_named_like_one_of_the_studys_own_is_refused():
+    """The stiff study's ``easy.yaml`` given to the paper study, whose own easy is
+    ``paper3_swivel_easy`` (also named ``easy``): its runs would replace the study's in
+    ``easy.<model>.h5`` and metrics.json, so run-install refuses it and names the study's
+    file; the study's own file, by its name, runs."""
+    from dlonid.control.run import plan_jobs
+
+    paper = load_study("paper")
+    with pytest.raises(ConfigError, match="paper3_swivel_easy"):
+        plan_jobs(paper, ["easy"], ["rigid"])
+    jobs = plan_jobs(paper, ["paper3_swivel_easy"], ["rigid"])
+    assert [j.key for j in jobs] == ["easy.rigid"]
+    assert [j.key for j in plan_jobs(load_study("stiff"), ["easy"], ["rigid"])] == ["easy.rigid"]
+
+
 def test_dlon_from_study_installs_the_problems_with_the_studys_dlon():
-    """``install.dlon_from: study`` (the paper study, here given the stiff study's problems,
-    which name paper3): every job carries the study's DLON; ``problem`` keeps each problem's
-    own; a study DLON that does not fit a problem is refused, naming both."""
+    """``install.dlon_from: study`` (the paper study, here given problems that name paper3):
+    every job carries the study's DLON; ``problem`` keeps each problem's own; a study DLON
+    that does not fit a problem is refused, naming both."""
     from dlonid.control.run import plan_jobs
 
     paper = load_study("paper")
     assert paper.config.install.dlon_from == "study"
-    jobs = plan_jobs(paper, ["easy", "wall"], ["rigid"])
+    jobs = plan_jobs(paper, ["tiny", "paper3_blocked"], ["rigid"])
     assert {j.dlon.name for j in jobs} == {paper.dlon.name} and paper.dlon.name != "paper3"
     own = paper.model_copy(update={"config": paper.config.model_copy(update={
         "install": paper.config.install.model_copy(update={"dlon_from": "problem"})})})
-    assert {j.dlon.name for j in plan_jobs(own, ["easy"], ["rigid"])} == {"paper3"}
+    assert {j.dlon.name for j in plan_jobs(own, ["tiny"], ["rigid"])} == {"paper3"}
     with pytest.raises(ConfigError, match="with the study's DLON paper3_swivel"):
         plan_jobs(paper, ["star5_stretch"], ["rigid"])  # a 5-terminal problem, a 3-terminal DLON

@@ -31,6 +31,8 @@ from dlonid.config import (
     Study,
     config_sha256,
     load_problem_config,
+    read_yaml,
+    resolve_config_path,
 )
 from dlonid.control.install import InstallRun, install_dlon
 from dlonid.errors import ConfigError, DataError, InputError
@@ -122,6 +124,28 @@ def run_key(dlon: DlonConfig, sim: SimConfig, install: InstallConfig, seed: int)
                           "sim": sim.model_dump(mode="json"), "install": inst, "seed": seed})
 
 
+def check_not_shadowing(study: Study, problem: ProblemConfig, path: Path) -> None:
+    """Refuse (ConfigError) a problem given to a study that has another problem *file* of the
+    same ``name`` in its ``install.problems`` (the paper study's ``paper3_swivel_easy`` is
+    named ``easy`` like the stiff study's ``easy.yaml``): the two would share the run file
+    ``<name>.<model>.h5`` and the metrics entry, so the study's own result would be replaced
+    by another problem's."""
+    base = study.path.parent
+    for ref in study.config.install.problems:
+        own = resolve_config_path(str(ref), "problems", base)
+        if own.resolve() == Path(path).resolve():
+            return
+        try:
+            own_name = read_yaml(own).get("name")
+        except (ConfigError, AttributeError):
+            continue
+        if own_name == problem.name:
+            raise ConfigError(f"{path}: problem {problem.name!r} is named like the study's own "
+                              f"{ref} ({own}), whose runs it would replace "
+                              f"({problem.name}.<model>.h5); give {ref} to run the study's, "
+                              "or rename this one")
+
+
 def plan_jobs(study: Study, problems: list[str] | None = None,
               models: list[str] | None = None, workdir: Path | None = None
               ) -> list[InstallJob]:
@@ -129,17 +153,21 @@ def plan_jobs(study: Study, problems: list[str] | None = None,
 
     Each model's artifact (its spec's ``needs``, e.g. the SINDy model of ``fit-sindy``) is read
     from ``workdir`` once, here: a missing one is a MissingArtifactError naming the command
-    that makes it, before any run starts.
+    that makes it, before any run starts. Problems given explicitly must not be named like
+    another file of the study's own (:func:`check_not_shadowing`).
     """
     cfg = study.config
+    given = bool(problems)
     problems = problems or cfg.install.problems
     models = models or cfg.install.models
     # UnknownModelError / NotInstallableError list the models run-install runs
     specs = {m: registry.get(registry.check_installable(m)) for m in models}
     artifacts = {m: s.load_artifact(workdir) for m, s in specs.items()}
     jobs: dict[str, InstallJob] = {}
+    planned: list[tuple[ProblemConfig, Path]] = []
     for name in problems:
         problem, dlon, path = study_problem(study, name)
+        planned.append((problem, path))
         for m in dict.fromkeys(models):  # a model given twice runs once
             job = InstallJob(problem, dlon, cfg.sim, cfg.install, m, cfg.seed, artifacts[m])
             if job.key not in jobs:
@@ -151,6 +179,8 @@ def plan_jobs(study: Study, problems: list[str] | None = None,
             else:
                 log.info("run-install: problem %s is given twice; running %s once", name,
                          job.key)
+    for problem, path in planned if given else []:
+        check_not_shadowing(study, problem, path)
     return list(jobs.values())
 
 
