@@ -8,56 +8,32 @@ whether the cases install (the `tiny` suite with the smoke study is the slow tes
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
-import yaml
 from click.testing import CliRunner
 
 from dlonid.benchmark.table import classify, project, wilson
 from dlonid.cli import cli
 
-from .conftest import CONFIGS
+from .minigrid import interrupted_then_resumed, mini_grid, run_grid, same_tables_local_and_dask
 
-ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "SOURCE_DATE_EPOCH": "1700000000"}
 TABLES = ("runs.csv", "results.csv")
 
 
 def _mini_suite(folder: Path, n_cases: int = 2, models=("rigid",)) -> Path:
     """A suite file (and its study) in ``folder``: tiny's cases, short TMs."""
-    folder.mkdir(parents=True, exist_ok=True)
-    study = yaml.safe_load((CONFIGS / "study" / "smoke.yaml").read_text())
-    study.update(name="mini")
-    study["install"].update(N_bar=45, max_tms=2)
-    (folder / "mini_study.yaml").write_text(yaml.safe_dump(study))
-    suite = yaml.safe_load((CONFIGS / "suite" / "tiny.yaml").read_text())
-    suite.update(name="mini", n_cases=n_cases, study="mini_study.yaml", models=list(models),
-                 stdlo=None)
-    path = folder / "mini.yaml"
-    path.write_text(yaml.safe_dump(suite))
-    return path
+    return mini_grid(folder, "suite", n_cases=n_cases, models=list(models), stdlo=None)
 
 
 def _bench(suite: Path, wd: Path, *args: str):
-    return CliRunner().invoke(cli, ["-q", "benchmark", "--suite", str(suite), "--workdir",
-                                    str(wd), *args])
+    return run_grid("benchmark", "suite", suite, wd, *args)
 
 
 def test_benchmark_local_and_dask_give_the_same_tables(tmp_path):
-    pytest.importorskip("distributed")
     suite = _mini_suite(tmp_path / "cfg")
     a, b = tmp_path / "data" / "benchmark" / "mini", tmp_path / "dask"
-    res = _bench(suite, a)
-    assert res.exit_code == 0, res.output
-    res = _bench(suite, b, "--executor", "dask", "--jobs", "2")
-    assert res.exit_code == 0, res.output
-    for name in TABLES:
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    same_tables_local_and_dask("benchmark", "suite", suite, a, b, TABLES)
     runs = (a / "runs.csv").read_text().splitlines()
     assert runs[0].startswith("case,model,") and len(runs) == 3  # 2 cases x 1 model
     import json
@@ -80,30 +56,9 @@ def test_benchmark_local_and_dask_give_the_same_tables(tmp_path):
 
 def test_an_interrupted_benchmark_resumes_without_redoing_finished_runs(tmp_path):
     suite = _mini_suite(tmp_path / "cfg", n_cases=3)
-    ref, wd = tmp_path / "ref", tmp_path / "w"
-    assert _bench(suite, ref).exit_code == 0
-    cmd = [sys.executable, "-m", "dlonid.cli", "benchmark", "--suite", str(suite),
-           "--workdir", str(wd)]
-    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    first = wd / "runs" / "c000.rigid.h5"
-    deadline = time.monotonic() + 300
-    while not first.exists() and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    assert first.exists(), proc.communicate()[1]
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err and not (wd / "metrics.json").exists()
-    done = {p.name: p.stat().st_mtime_ns for p in (wd / "runs").glob("*.h5")}
-    assert "c000.rigid.h5" in done and len(done) < 3
-    rerun = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=600)
-    assert rerun.returncode == 0, rerun.stderr
-    assert f"keeping {len(done)} finished run(s)" in rerun.stderr
-    for name, mtime in done.items():  # not run again
-        assert (wd / "runs" / name).stat().st_mtime_ns == mtime
-    for name in TABLES:
-        assert (wd / name).read_bytes() == (ref / name).read_bytes(), name
+    done = interrupted_then_resumed("benchmark", "suite", suite, tmp_path / "ref",
+                                    tmp_path / "w", 3, TABLES)
+    assert "c000.rigid.h5" in done
 
 
 def test_bad_suites_and_models_are_exit_2(tmp_path, monkeypatch):

@@ -9,56 +9,34 @@ run takes a couple of seconds: the machinery is what is tested, not whether it i
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
-import yaml
 from click.testing import CliRunner
 
 from dlonid.cli import cli
 from dlonid.robustness.table import breaks, curves, summarise
 
-from .conftest import CONFIGS
+from .minigrid import interrupted_then_resumed, mini_grid, run_grid, same_tables_local_and_dask
 
-ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "SOURCE_DATE_EPOCH": "1700000000"}
 TABLES = ("runs.csv", "results.csv", "success_vs_noise.png", "violation_vs_noise.png")
 
 
 def _mini_sweep(folder: Path, **update) -> Path:
     """A sweep file (and its study) in ``folder``: the tiny problem, short TMs, 4 runs."""
-    folder.mkdir(parents=True, exist_ok=True)
-    study = yaml.safe_load((CONFIGS / "study" / "smoke.yaml").read_text())
-    study.update(name="mini")
-    study["install"].update(N_bar=45, max_tms=2)
-    (folder / "mini_study.yaml").write_text(yaml.safe_dump(study))
-    sweep = yaml.safe_load((CONFIGS / "robustness" / "tiny.yaml").read_text())
-    sweep.update({"name": "mini", "study": "mini_study.yaml", "models": ["rigid", "composite"],
-                  "estimators": ["rigid_prior"], "seeds": [3], **update})
-    path = folder / "mini.yaml"
-    path.write_text(yaml.safe_dump(sweep))
-    return path
+    return mini_grid(folder, "robustness", **{"models": ["rigid", "composite"],
+                                               "estimators": ["rigid_prior"], "seeds": [3],
+                                               **update})
 
 
 def _sweep(sweep: Path, wd: Path, *args: str):
-    return CliRunner().invoke(cli, ["-q", "robustness", "--sweep", str(sweep), "--workdir",
-                                    str(wd), *args])
+    return run_grid("robustness", "robustness", sweep, wd, *args)
 
 
 def test_sweep_local_and_dask_same_tables_and_the_report_section(tmp_path):
-    pytest.importorskip("distributed")
     sweep = _mini_sweep(tmp_path / "cfg")
     a, b = tmp_path / "data" / "robustness" / "mini", tmp_path / "dask"
-    res = _sweep(sweep, a)
-    assert res.exit_code == 0, res.output
-    res = _sweep(sweep, b, "--executor", "dask", "--jobs", "2")
-    assert res.exit_code == 0, res.output
-    for name in TABLES:
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    same_tables_local_and_dask("robustness", "robustness", sweep, a, b, TABLES)
     runs = (a / "runs.csv").read_text().splitlines()
     assert runs[0].startswith("problem,model,estimator,pos_std_m,") and len(runs) == 5
     assert sorted(p.name for p in (a / "runs").glob("*.h5")) == [
@@ -93,30 +71,8 @@ def test_sweep_local_and_dask_same_tables_and_the_report_section(tmp_path):
 
 def test_an_interrupted_sweep_resumes_without_redoing_finished_runs(tmp_path):
     sweep = _mini_sweep(tmp_path / "cfg", seeds=[3, 4], models=["rigid"])
-    ref, wd = tmp_path / "ref", tmp_path / "w"
-    assert _sweep(sweep, ref).exit_code == 0
-    cmd = [sys.executable, "-m", "dlonid.cli", "robustness", "--sweep", str(sweep),
-           "--workdir", str(wd)]
-    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    runs = wd / "runs"
-    deadline = time.monotonic() + 300
-    while (not runs.is_dir() or not any(runs.glob("*.h5"))) and \
-            time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err and not (wd / "metrics.json").exists()
-    done = {p.name: p.stat().st_mtime_ns for p in runs.glob("*.h5")}
-    assert 1 <= len(done) < 4
-    rerun = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=600)
-    assert rerun.returncode == 0, rerun.stderr
-    assert f"keeping {len(done)} finished run(s), running {4 - len(done)}" in rerun.stderr
-    for name, mtime in done.items():  # not run again
-        assert (runs / name).stat().st_mtime_ns == mtime
-    for name in TABLES:
-        assert (wd / name).read_bytes() == (ref / name).read_bytes(), name
+    interrupted_then_resumed("robustness", "robustness", sweep, tmp_path / "ref",
+                             tmp_path / "w", 4, TABLES)
 
 
 @pytest.mark.parametrize("update, args, words", [
