@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 import optuna
 from optuna.trial import TrialState
+from pydantic import ValidationError
 
 from dlonid.collect import CollectJob, assemble, run_trajectories
 from dlonid.config import (
@@ -42,6 +43,7 @@ from dlonid.config import (
     SimConfig,
     config_sha256,
 )
+from dlonid.config.loading import format_validation
 from dlonid.errors import DivergenceError, InputError, RunError
 from dlonid.locks import exclusive
 from dlonid.paths import check_sqlite, make_dir, sqlite_url
@@ -94,8 +96,9 @@ def protocol_collect(study_collect: CollectConfig, cfg: CalibrateConfig) -> Coll
         d["trim_s"] = p.trim_s
     try:
         return CollectConfig.model_validate(d)
-    except ValueError as exc:
-        raise InputError(f"calibrate protocol: not a valid collection: {exc}") from exc
+    except ValidationError as exc:
+        raise InputError(format_validation(
+            Path("calibrate protocol (the study's collect with protocol.*)"), exc)) from exc
 
 
 def check_targets(problem: CalibrateProblem) -> None:

@@ -201,6 +201,7 @@ def run_calibrate(study: Study, workdir: Path, options: CalibrateOptions
     """Search the base DLON's material for the targets (resuming
     ``WORKDIR/calibrate/optuna.db``) and write ``WORKDIR/calibrate/``."""
     from dlonid.calibrate import CalibrateProblem, calibrate, load_config, protocol_collect
+    from dlonid.collect import CollectJob, check_size
     from dlonid.paths import check_output_dir
     from dlonid.progress import progress
 
@@ -208,6 +209,10 @@ def run_calibrate(study: Study, workdir: Path, options: CalibrateOptions
     base = options.dlon if options.dlon is not None else study.dlon
     problem = CalibrateProblem(base=base, sim=study.config.sim,
                                collect=protocol_collect(study.config.collect, cfg), cfg=cfg)
+    # a trial's collection, refused like collect's before any trial allocates it
+    check_size(CollectJob(dlon=base, sim=study.config.sim, collect=problem.collect,
+                          seed=cfg.seed), problem.collect.jobs, "calibrate",
+               ("protocol.n_trajectories (--n-trajectories)", "protocol.duration_s"))
     folder = check_output_dir(Path(workdir)) / "calibrate"
     # before the first trial, not after an hour of them
     check_final_paths(calibrate_files(folder, cfg.name or f"{base.name}_cal", options.out))

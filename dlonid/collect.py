@@ -115,14 +115,17 @@ def estimate(job: CollectJob, jobs: int = 1) -> tuple[float, float]:
         c.n_trajectories * n_sim * STEP_COST_S
 
 
-def check_size(job: CollectJob, jobs: int = 1, where: str = "collect") -> None:
+def check_size(job: CollectJob, jobs: int = 1, where: str = "collect",
+               fields: tuple[str, str] = ("collect.n_trajectories", "collect.duration_s")
+               ) -> None:
     """Refuse (ConfigError, before anything is allocated) a collection whose memory estimate
-    exceeds :data:`MAX_COLLECT_BYTES`; the message states the estimate."""
+    exceeds :data:`MAX_COLLECT_BYTES`; the message, prefixed ``where``, states the estimate
+    and names the two ``fields`` (count, duration) that set the trajectories' size."""
     need, seconds = estimate(job, jobs)
     if need > MAX_COLLECT_BYTES:
         c = job.collect
         raise ConfigError(
-            f"{where}: collect.n_trajectories ({c.n_trajectories}) x collect.duration_s "
+            f"{where}: {fields[0]} ({c.n_trajectories}) x {fields[1]} "
             f"({c.duration_s:g} s) at sim.rate_hz ({job.sim.rate_hz}) would need about "
             f"{need / 2**30:.3g} GiB of memory (and {seconds / 3600:.3g} core-hours), above "
             f"the limit of {MAX_COLLECT_BYTES / 2**30:.3g} GiB; collect fewer or shorter "

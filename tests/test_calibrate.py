@@ -66,6 +66,30 @@ def test_unsafe_calibrated_name_is_refused_before_any_trial(tmp_path, name):
     assert not (tmp_path / "w").exists()
 
 
+@pytest.mark.parametrize("change, args, words", [
+    # a collection per trial too large to hold: refused with its estimate, not an OOM kill
+    ({}, ["--n-trajectories", "1000000000"], "protocol.n_trajectories (--n-trajectories) "
+                                            "(1000000000)"),
+    ({"protocol": {"n_trajectories": 3, "duration_s": 1e12}}, [], "protocol.duration_s"),
+    # the stiff-DLO check's simulated time and count are bounded (a MemoryError before)
+    ({"stdlo": {"settle_s": 1e12}}, [], "stdlo.settle_s"),
+    ({"stdlo": {"hold_s": 1e12}}, [], "stdlo.hold_s"),
+    ({"stdlo": {"n_perturbations": 10**9}}, [], "stdlo.n_perturbations"),
+    ({"stdlo": {"amplitude_rad": 1e9}}, [], "stdlo.amplitude_rad"),
+    # a protocol that is no collection: the field, in the config message's form
+    ({"protocol": {"n_trajectories": 3, "jobs": 10**6}}, [], "protocol.jobs"),
+    ({"protocol": {"n_trajectories": 3, "trim_s": [3.0, 2.0]}}, [], "trim_s must be"),
+])
+def test_absurd_calibrations_are_refused_before_any_trial(tmp_path, change, args, words):
+    f = tmp_path / "t.yaml"
+    f.write_text(yaml.safe_dump({**TINY, **change}))
+    r = _invoke("--targets", str(f), "--workdir", str(tmp_path / "w"), *args)
+    assert r.exit_code == 2, r.output
+    assert words in r.output and "Traceback" not in r.output
+    assert "pydantic.dev" not in r.output  # one config message, not pydantic's own
+    assert not (tmp_path / "w" / "calibrate" / "optuna.db").exists()
+
+
 def test_out_under_a_file_is_refused_before_any_trial(tmp_path):
     f = tmp_path / "t.yaml"
     f.write_text(yaml.safe_dump(TINY))

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any
 
 from pydantic import Field, model_validator
 
 from dlonid.config.base import (
     FiniteFloat,
+    Jobs,
     NonNegFloat,
     PosFloat,
     PosRange,
@@ -98,20 +100,25 @@ class CalibrateProtocol(Strict):
     duration_s: PosFloat | None = Field(None, description="s (None: the study's)")
     trim_s: tuple[NonNegFloat, NonNegFloat] | None = Field(None, description="None: the "
                                                            "study's")
-    jobs: Annotated[int, Field(ge=1)] = Field(1, description="worker processes per collection")
+    jobs: Jobs = Field(1, description="worker processes per collection")
 
 
 class StDloCheckConfig(Strict):
     """The stiff-DLO constraint (dlonid.stiffness.check_stiff_dlo); the paper's definition."""
 
-    n_perturbations: Annotated[int, Field(ge=1)] = Field(3, description="random joint "
-                                                         "perturbations tried")
-    amplitude_rad: PosFloat = Field(0.15, description="largest perturbation per joint, rad")
-    settle_s: PosFloat = Field(10.0, description="time to return to the rest shape, s")
+    n_perturbations: Annotated[int, Field(ge=1, le=100)] = Field(
+        3, description="random joint perturbations tried (each one simulates settle_s + "
+        "hold_s)")
+    amplitude_rad: Annotated[float, Field(gt=0, le=math.pi, allow_inf_nan=False)] = Field(
+        0.15, description="largest perturbation per joint, rad (clipped to 95 % of the "
+        "joint's limit)")
+    settle_s: Annotated[float, Field(gt=0, le=600, allow_inf_nan=False)] = Field(
+        10.0, description="time to return to the rest shape, s")
     tol_m: PosFloat = Field(0.002, description="terminal distance from rest counted as "
                             "returned, m")
-    hold_s: NonNegFloat | None = Field(None, description="it must stay within tol_m this long "
-                                       "after settle_s, s (None: settle_s / 2)")
+    hold_s: Annotated[float, Field(ge=0, le=600, allow_inf_nan=False)] | None = Field(
+        None, description="it must stay within tol_m this long after settle_s, s (None: "
+        "settle_s / 2)")
     tol_rad: PosFloat | None = Field(
         None, description="if given, every free terminal's heading must also be within this "
         "of the equilibrium's from settle_s on, rad (None: headings are reported, not bounded)")

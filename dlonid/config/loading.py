@@ -14,7 +14,8 @@ from dlonid.errors import ConfigError
 M = TypeVar("M", bound=BaseModel)
 
 
-def _format_validation(path: Path, err: ValidationError) -> str:
+def format_validation(path: Path, err: ValidationError) -> str:
+    """The message of a config that failed validation: ``path``, then one line per field."""
     lines = [f"{path}: invalid config ({err.error_count()} problem(s)):"]
     for e in err.errors():
         field = ".".join(str(x) for x in e["loc"]) or "(top level)"
@@ -54,7 +55,7 @@ def load_model(path: Path, model: type[M], data: Any = None) -> M:
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_validation(path, exc)) from exc
+        raise ConfigError(format_validation(path, exc)) from exc
 
 
 
