@@ -9,9 +9,11 @@ run takes a couple of seconds: the machinery is what is tested, not whether it i
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import pytest
+import yaml
 from click.testing import CliRunner
 
 from dlonid.cli import cli
@@ -100,6 +102,32 @@ def test_bad_sweeps_are_exit_2_and_write_nothing(tmp_path, update, args, words):
             args[1].count(",") == 1:
         assert f"{sweep}: invalid config" in res.output  # the file and the field
     assert not wd.exists() or not any(wd.rglob("*.h5"))
+
+
+def test_a_grid_of_billions_of_runs_is_refused_before_planning_any(tmp_path):
+    # 1000 noise levels x 1000 dropout rates x 1000 seeds x 2 models: 2e9 runs, each an
+    # InstallJob; before the check, planning them ran until memory ran out
+    sweep = _mini_sweep(tmp_path / "cfg", seeds=list(range(1000)),
+                        noise=[{"pos_std_m": i * 1e-5, "rot_std_rad": 0.0} for i in range(1000)],
+                        dropout_rates=[i * 4e-4 for i in range(1000)])
+    t0 = time.process_time()
+    res = _sweep(sweep, tmp_path / "w")
+    assert res.exit_code == 2, res.output
+    assert "2000000000 runs" in res.output and "more than the 100000" in res.output
+    assert time.process_time() - t0 < 30 and not (tmp_path / "w").exists()
+
+
+def test_install_settings_that_clash_with_the_study_are_one_config_message(tmp_path):
+    # valid over the default install, not over this study's (u_high 0 in x)
+    sweep = _mini_sweep(tmp_path / "cfg", install={"mpc.u_low": [0.0, -0.05, -0.15]})
+    study = tmp_path / "cfg" / "mini_study.yaml"
+    data = yaml.safe_load(study.read_text())
+    data["install"].setdefault("mpc", {})["u_high"] = [0.0, 0.05, 0.15]
+    study.write_text(yaml.safe_dump(data))
+    res = _sweep(sweep, tmp_path / "w")
+    assert res.exit_code == 2, res.output
+    assert "sweep mini: its install settings over the study's: invalid config" in res.output
+    assert "u_low must be below u_high" in res.output and "pydantic.dev" not in res.output
 
 
 def test_shipped_names_are_checked(tmp_path, monkeypatch):

@@ -27,6 +27,7 @@ from pydantic import ValidationError
 from dlonid.atomic import records_frame, write_bytes, write_csv, write_json
 from dlonid.benchmark.runs import give_ups, run_keyed
 from dlonid.config import InstallConfig, Study
+from dlonid.config.loading import format_validation
 from dlonid.config.robustness import RobustnessConfig, install_with
 from dlonid.control.run import InstallJob, run_file, run_key, study_problem
 from dlonid.errors import ConfigError, InputError
@@ -115,8 +116,33 @@ def _install(sweep: RobustnessConfig, base: dict[str, Any], grid: dict[str, Any]
     try:
         return InstallConfig.model_validate({**base, **grid})
     except ValidationError as exc:
-        raise ConfigError(f"sweep {sweep.name}: its install settings do not fit study "
-                          f"settings: {exc}") from exc
+        raise ConfigError(format_validation(Path(
+            f"sweep {sweep.name}: its install settings over the study's"), exc)) from exc
+
+
+#: The most runs one sweep may plan (each is a closed-loop run of seconds to minutes): a
+#: larger grid is refused before any run is planned or its job built.
+MAX_RUNS = 100_000
+
+
+def grid_size(sweep: RobustnessConfig, n_problems: int) -> int:
+    """Runs the sweep plans on ``n_problems`` problems: a model that does not adapt runs
+    once per condition, an adaptive one once per estimator."""
+    per_condition = sum(len(sweep.estimators) if "N_e" in registry.get(m).needs else 1
+                        for m in _checked_models(sweep))
+    return (n_problems * per_condition * len(sweep.noise) * len(sweep.latency_periods)
+            * len(sweep.dropout_rates) * len(sweep.seeds))
+
+
+def check_grid_size(sweep: RobustnessConfig, n_problems: int) -> None:
+    """Refuse (ConfigError naming the lists) a sweep of more than :data:`MAX_RUNS` runs."""
+    n = grid_size(sweep, n_problems)
+    if n > MAX_RUNS:
+        raise ConfigError(
+            f"sweep {sweep.name}: {n} runs ({n_problems} problem(s) x models x estimators "
+            f"x {len(sweep.noise)} noise level(s) x {len(sweep.latency_periods)} latency(ies) "
+            f"x {len(sweep.dropout_rates)} dropout rate(s) x {len(sweep.seeds)} seed(s)), "
+            f"more than the {MAX_RUNS} one sweep may run; shorten its lists or split it")
 
 
 def plan(study: Study, sweep: RobustnessConfig) -> list[tuple[str, InstallJob, dict[str, Any]]]:
@@ -126,6 +152,7 @@ def plan(study: Study, sweep: RobustnessConfig) -> list[tuple[str, InstallJob, d
     base = install_with(cfg.install.model_dump(mode="json"), sweep.install)
     out, seen = [], set()
     problems = sweep.problems or cfg.install.problems
+    check_grid_size(sweep, len(problems))
     for name in problems:
         problem, dlon, _ = study_problem(study, name)
         for m in _checked_models(sweep):
@@ -214,5 +241,5 @@ def tables(sweep: RobustnessConfig, study: str, rows: list[dict[str, Any]],
                             figures)
 
 
-__all__ = ["RobustnessOptions", "RobustnessResult", "condition_tag", "plan",
-           "run_robustness", "tables"]
+__all__ = ["MAX_RUNS", "RobustnessOptions", "RobustnessResult", "check_grid_size",
+           "condition_tag", "grid_size", "plan", "run_robustness", "tables"]
