@@ -107,3 +107,35 @@ def test_bad_suite_names_are_exit_2(suite, tmp_path, monkeypatch):
     assert res.exit_code == 2, res.output
     assert "Traceback" not in res.output
     assert not any(tmp_path.iterdir())
+
+
+def _suite_file(folder: Path, base: str) -> Path:
+    """A one-case suite without the stiff-DLO check (a second) on base DLON ``base``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    suite = yaml.safe_load((CONFIGS / "suite" / "tiny.yaml").read_text())
+    suite.update(name="mine", n_cases=1, stdlo=None)
+    suite["dlon"]["base"] = base
+    path = folder / "mine.yaml"
+    path.write_text(yaml.safe_dump(suite))
+    return path
+
+
+def test_a_relative_base_dlon_is_found_beside_the_suite_file(tmp_path, monkeypatch):
+    # README "naming configs": a relative path is looked up against the current directory,
+    # else the folder of the file naming it (here the suite's, not its study's)
+    _suite_file(tmp_path / "mine", "mybase.yaml")
+    dlon = yaml.safe_load((CONFIGS / "dlon" / "paper3.yaml").read_text())
+    (tmp_path / "mine" / "mybase.yaml").write_text(yaml.safe_dump({**dlon, "name": "mybase"}))
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(cli, ["-q", "generate", "--suite", "mine/mine.yaml",
+                                   "--workdir", "w"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "w" / "cases" / "suite.yaml").is_file()
+
+
+def test_a_missing_base_dlon_is_exit_2_and_writes_nothing(tmp_path, monkeypatch):
+    suite = _suite_file(tmp_path / "cfg", "nosuchdlon")
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(cli, ["generate", "--suite", str(suite), "--workdir", "w"])
+    assert res.exit_code == 2 and "nosuchdlon" in res.output, res.output
+    assert not (tmp_path / "w").exists()  # it left an empty w/cases/ before

@@ -27,11 +27,11 @@ def suite_options(f: Any) -> Any:
 
 def load_suite(ref: str) -> tuple[Any, Any]:
     """The suite config and its study (``study:`` resolved against the suite's folder)."""
-    from dlonid.config import load_model, load_study, resolve_config_path
-    from dlonid.config.suite import SuiteConfig
+    from dlonid.config import load_study, resolve_config_path
+    from dlonid.config.suite import load_suite_file
 
     path = resolve_config_path(ref, "suite")
-    suite = load_model(path, SuiteConfig)
+    suite = load_suite_file(path)
     study = load_study(resolve_config_path(suite.study, "study", base=path.parent))
     return suite, study
 

@@ -3,9 +3,10 @@ problems are drawn, and which study's settings (physics, Install-DLON, planner) 
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field, model_validator
+from pydantic import Field, PrivateAttr, model_validator
 
 from dlonid.config.base import NonNegFloat, PosFloat, PosRange, SafeName, Strict
 from dlonid.config.calibrate import StDloCheckConfig
@@ -114,3 +115,20 @@ class SuiteConfig(Strict):
     stdlo: StDloCheckConfig | None = Field(
         StDloCheckConfig(), description="the stiff-DLO check every generated DLON must pass "
         "(dlonid.stiffness.check_stiff_dlo; null: skip it)")
+    _origin: Path | None = PrivateAttr(None)
+
+    @property
+    def origin(self) -> Path | None:
+        """The folder of the suite file (:func:`load_suite_file`), against which a relative
+        ``dlon.base`` path missing from the current directory is looked up (None: a suite
+        made in code; only the current directory)."""
+        return self._origin
+
+
+def load_suite_file(path: Path) -> SuiteConfig:
+    """The suite at ``path`` (errors name the file and field), knowing its folder."""
+    from dlonid.config.loading import load_model
+
+    suite = load_model(path, SuiteConfig)
+    suite._origin = Path(path).parent
+    return suite

@@ -80,9 +80,10 @@ class GenerateResult:
                 f"({self.drawn} drawn now, {self.wall_s:.0f} s)")
 
 
-def base_dlon(suite: SuiteConfig, origin: Path | None) -> DlonConfig:
-    """The suite's base DLON (a name, or a path against the suite file's folder)."""
-    return load_dlon(suite.dlon.base, base=origin)[0]
+def base_dlon(suite: SuiteConfig) -> DlonConfig:
+    """The suite's base DLON (a name, or a path: relative, against the current directory,
+    else the suite file's folder, :attr:`SuiteConfig.origin`)."""
+    return load_dlon(suite.dlon.base, base=suite.origin)[0]
 
 
 def run_generate(study: Study, workdir: Path, options: GenerateOptions) -> GenerateResult:
@@ -91,11 +92,11 @@ def run_generate(study: Study, workdir: Path, options: GenerateOptions) -> Gener
     if suite is None:
         raise ValueError("run_generate needs options.suite")
     wd = check_output_dir(Path(workdir))
+    base = base_dlon(suite)  # a bad base is refused before any write
+    sha = suite_sha256(suite, base)
+    check_final_paths([wd / "cases" / MANIFEST])
     out = make_dir(wd / "cases", "cases folder")
     partial = out / ".partial"
-    base = base_dlon(suite, study.path.parent)
-    sha = suite_sha256(suite, base)
-    check_final_paths([out / MANIFEST])
     with exclusive(out / ".generate.lock", "generate"):
         t0 = time.monotonic()
         old = read_manifest(out)
