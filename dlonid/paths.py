@@ -149,8 +149,15 @@ def _sqlite_problem(con: sqlite3.Connection) -> str | None:
 def check_sqlite(path: Path | str, command: str) -> None:
     """Refuse (DataError) an existing ``path`` that is not a readable SQLite database with
     Optuna's tables (an Optuna storage; an empty database is fine); the message says to
-    delete or move it. A missing file is fine (it is created)."""
+    delete or move it. A missing file is fine (it is created). A symbolic link that leads
+    out of its folder is refused too (InputError): SQLite would write through it, outside
+    the work directory."""
     path = Path(path)
+    if path.is_symlink() and not inside(path.parent, path):
+        raise InputError(f"{path}: a symbolic link to {os.path.realpath(path)}, outside "
+                         f"{path.parent}; the Optuna database is written there, so it must "
+                         f"stay inside the work directory: remove the link and run "
+                         f"`{command}` again")
     if not path.exists():
         return
     # A hot journal (a writer killed mid-transaction, e.g. kill -9) is rolled back by the next

@@ -195,6 +195,21 @@ def test_a_corrupt_optuna_db_is_exit_2_saying_to_delete_it(tmp_path, smoke_datas
     assert files(w) == before
 
 
+@pytest.mark.parametrize("stage", ["fit-sindy", "fit-maps", "calibrate"])
+def test_an_optuna_db_linked_out_of_the_workdir_is_refused(tmp_path, smoke_dataset, stage):
+    # SQLite writes through a symbolic link: the study (and its journal) would land outside
+    w, outside = tmp_path / "w", tmp_path / "outside"
+    sub = w / {"fit-sindy": "sindy", "fit-maps": "maps", "calibrate": "calibrate"}[stage]
+    sub.mkdir(parents=True)
+    outside.mkdir()
+    shutil.copy(smoke_dataset, w / "dataset.h5")
+    (sub / "optuna.db").symlink_to(outside / "x.db")
+    extra = ["--targets", "tiny"] if stage == "calibrate" else []
+    refused(run(stage, "--study", CONFIGS / "study" / "smoke.yaml", "--workdir", w, *extra),
+            str(sub / "optuna.db"), "symbolic link", "remove the link")
+    assert not any(outside.iterdir())
+
+
 # ----------------------------------------------------------------------------- item 5: datasets
 def _corrupt(src: Path, dst: Path, how: str) -> Path:
     shutil.copy(src, dst)
