@@ -56,6 +56,10 @@ def _usage() -> list[Probe]:
          None),
         ("dlon-dotdot", ["--r2-trans", "0.9", "--r2-rot", "0.4", "--dlon", "../../x"], "x",
          None),
+        ("ntraj-billion", ["--r2-trans", "0.9", "--r2-rot", "0.4", "--n-trajectories",
+                           "1000000000"], "--n-trajectories", None),
+        ("dlon-absolute-foreign", ["--r2-trans", "0.9", "--r2-rot", "0.4", "--dlon",
+                                   "/etc/passwd"], "passwd", None),
     ]
     out = [cli(f"cal-{pid}", "calibrate", f"calibrate {' '.join(a) or '(no targets)'}: exit 2 "
                f"naming {m!r}", [*C, "--workdir", "work", *a], 2, mention=[m], setup=s)
@@ -70,6 +74,22 @@ def _usage() -> list[Probe]:
         ("name-dotdot", _with(name="../escape"), "name"),
         ("name-dot", _with(name="a.b"), "name"),
         ("list-top", [1, 2], "mapping"),
+        # absurd sizes: refused before any trial, not a MemoryError or an OOM kill
+        ("protocol-duration-huge", _with(protocol__duration_s=1e12), "protocol.duration_s"),
+        ("protocol-ntraj-huge", _with(protocol__n_trajectories=10**9),
+         "protocol.n_trajectories"),
+        ("protocol-jobs-huge", _with(protocol__jobs=10**6), "protocol.jobs"),
+        ("protocol-trim-reversed", _with(protocol__trim_s=[3.0, 2.0]), "trim_s"),
+        ("stdlo-settle-huge", _with(stdlo__settle_s=1e12), "stdlo.settle_s"),
+        ("stdlo-hold-huge", _with(stdlo__hold_s=1e12), "stdlo.hold_s"),
+        ("stdlo-perturbations-huge", _with(stdlo__n_perturbations=10**9),
+         "stdlo.n_perturbations"),
+        ("stdlo-amplitude-nan", _with(stdlo__amplitude_rad=float("nan")), "amplitude_rad"),
+        ("stdlo-tol-rad-inf", _with(stdlo__tol_rad=float("inf")), "tol_rad"),
+        ("search-unknown-lever", _with(search__swivel_damping=[0.1, 1.0]), "swivel_damping"),
+        ("search-tip-links-reversed", _with(search__tip_links=[4, 2]), "tip_links"),
+        ("search-tip-scale-above-1", _with(search__tip_stiffness_scale=[0.5, 2.0]),
+         "tip_stiffness_scale"),
     ]
     out += [cli(f"cal-file-{pid}", "calibrate", f"calibrate --targets with {pid}: exit 2 naming "
                 f"{m!r}", T, 2, mention=[m], setup=lambda sb, d=d: _targets(sb, d))
@@ -85,6 +105,12 @@ def _usage() -> list[Probe]:
         cli("cal-out-under-file", "calibrate", "calibrate --out under a file: exit 2 before any "
             "trial", [*T, "--out", "f/x.yaml"], 2, mention=["f"],
             setup=lambda sb: (_targets(sb), sb.write("f", "x"))),
+        cli("cal-db-symlink-out", "calibrate", "calibrate with optuna.db a link out of the "
+            "work dir: exit 2, nothing written through it", T, 2, mention=["symbolic link"],
+            setup=lambda sb: (_targets(sb), sb.write("outside/keep", "x"),
+                              (sb.work / "calibrate").mkdir(parents=True),
+                              (sb.work / "calibrate" / "optuna.db").symlink_to(
+                                  sb.cwd / "outside" / "x.db"))),
         cli("cal-db-junk", "calibrate", "calibrate with a corrupt optuna.db: exit 2 naming it",
             T, 2, mention=["optuna.db"],
             setup=lambda sb: (_targets(sb), sb.write("work/calibrate/optuna.db", "junk" * 100))),

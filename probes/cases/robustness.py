@@ -3,10 +3,13 @@ nothing written outside the work directory; a good one-run sweep writes only the
 
 from __future__ import annotations
 
+import signal
+
 from probes.cases.common import altered, dump, load, setter
 from probes.cases.names import BAD
-from probes.checks import cli
-from probes.harness import Probe, Sandbox
+from probes.cases.signals import CODES
+from probes.checks import cli, expect
+from probes.harness import Probe, Result, Sandbox, failed, file_count, passed
 
 W = ["--workdir", "work"]
 RUN = ["robustness", "--sweep", "evil", *W]
@@ -25,6 +28,62 @@ def _one_run(d: dict) -> None:
     d.update(study="probe", models=["rigid"], estimators=["raw"], seeds=[0],
              noise=[{"pos_std_m": 0.0005, "rot_std_rad": 0.005}],
              install={"N_bar": 30, "max_tms": 1})
+
+
+def _four_runs(d: dict) -> None:
+    """Four short runs of the probe study (two seeds x two noise levels): seconds each."""
+    _one_run(d)
+    d.update(seeds=[0, 1], noise=[{"pos_std_m": 0.0, "rot_std_rad": 0.0},
+                                  {"pos_std_m": 0.0005, "rot_std_rad": 0.005}])
+
+
+def _huge(d: dict) -> None:
+    """10^9 runs: 1000 noise levels x 1000 dropout rates x 1000 seeds, one model."""
+    _one_run(d)
+    d.update(seeds=list(range(1000)),
+             noise=[{"pos_std_m": i * 1e-5, "rot_std_rad": 0.0} for i in range(1000)],
+             dropout_rates=[i * 4e-4 for i in range(1000)])
+
+
+#: what a resumed sweep must reproduce byte for byte (the plots carry no clock either)
+TABLES = ("runs.csv", "results.csv")
+
+
+def _interrupt(sig: int) -> Probe:
+    name = {signal.SIGINT: "sigint", signal.SIGTERM: "sigterm"}[sig]
+
+    def fn(sb: Sandbox) -> Result:
+        _sweep(_four_runs)(sb)
+        sb.allow("cwd/work")
+        sb.rebase()
+        ref = sb.run("robustness", "--sweep", "evil", "--workdir", "work/ref")
+        r = expect(ref, 0, sb)
+        if not r.ok:
+            return failed(f"uninterrupted run: {r.reason}")
+        args = ["robustness", "--sweep", "evil", "--workdir", "work/run"]
+        p = sb.run_signalled(args, sig, file_count("work/run/runs/*.h5", 1))
+        if not p.signalled:
+            return failed(f"finished (exit {p.rc}) before the signal could be sent")
+        if p.rc not in CODES[sig]:
+            return failed(f"{p.signalled} gave exit {p.rc}: {p.tail()[:160]}")
+        if "Traceback (most recent call last)" in p.stderr:
+            return failed(f"{p.signalled}: a traceback: {p.error_line()}")
+        if (sb.work / "run/metrics.json").exists():
+            return failed(f"{p.signalled} but metrics.json was written")
+        done = len(list((sb.work / "run/runs").glob("*.h5")))
+        q = sb.run(*args)
+        r = expect(q, 0, sb)
+        if not r.ok:
+            return failed(f"rerun: {r.reason}")
+        if f"keeping {done} finished run(s)" not in q.stderr:
+            return failed(f"the rerun did not keep the {done} finished run(s)")
+        for t in TABLES:
+            if (sb.work / "ref" / t).read_bytes() != (sb.work / "run" / t).read_bytes():
+                return failed(f"rerun's {t} differs from an uninterrupted run's")
+        return passed(f"interrupted after {done} run(s), resumed, same tables")
+    return Probe(f"robust-{name}", "robustness", f"{signal.Signals(sig).name} during a "
+                 "four-run sweep: clean exit, rerun keeps the finished runs and gives the "
+                 "uninterrupted tables", fn, heavy=True)
 
 
 def probes() -> list[Probe]:
@@ -74,8 +133,26 @@ def probes() -> list[Probe]:
         cli("robust-scheduler-local", "robustness", "robustness --scheduler without "
             "--executor dask is exit 2", ["robustness", "--sweep", "tiny", "--scheduler",
                                           "tcp://127.0.0.1:1", *W], 2),
+        cli("robust-grid-billion", "robustness", "a sweep of 10^9 runs is refused before any "
+            "is planned (exit 2), not planned until memory runs out", RUN, 2,
+            mention=["more than the 100000"], setup=_sweep(_huge), timeout=60),
+        cli("robust-problem-missing", "robustness", "a sweep naming a missing problem is "
+            "exit 2 naming it", RUN, 2, mention=["nosuchproblem"],
+            setup=_sweep(setter("problems", ["nosuchproblem"]))),
+        cli("robust-model-missing", "robustness", "a sweep naming an unknown model is exit 2 "
+            "naming it", RUN, 2, mention=["nosuchmodel"],
+            setup=_sweep(setter("models", ["nosuchmodel"]))),
+        cli("robust-study-clash", "robustness", "sweep install settings valid alone but not "
+            "over the study's: one config message (exit 2)", RUN, 2, mention=["u_low"],
+            setup=lambda sb: (sb.write("configs/study/clash.yaml", dump(altered(
+                load("study/smoke.yaml"), lambda d: d["install"].setdefault("mpc", {}).update(
+                    u_high=[0.0, 0.05, 0.15]))).replace("name: smoke", "name: clash")),
+                _sweep(lambda d: d.update(study="clash",
+                                          install={"mpc.u_low": [0.0, -0.05, -0.15]}))(sb)),
+            extra=lambda sb, p: failed("pydantic's raw text") if "pydantic.dev" in p.stderr
+            else None),
         cli("robust-one-run-ok", "robustness", "a one-run sweep writes its runs and tables "
             "under the work directory only", RUN, 0, setup=_sweep(_one_run),
             allow=["cwd/work"]),
     ]
-    return out
+    return out + [_interrupt(s) for s in (signal.SIGINT, signal.SIGTERM)]

@@ -7,7 +7,7 @@ from __future__ import annotations
 from probes.cases.common import altered, dump, load, setter
 from probes.cases.names import BAD
 from probes.checks import cli
-from probes.harness import Probe, Sandbox
+from probes.harness import Probe, Sandbox, failed
 
 W = ["--workdir", "work"]
 
@@ -46,6 +46,26 @@ def probes() -> list[Probe]:
         cli("suite-study-missing", "suite", "a suite naming a missing study is exit 2",
             ["generate", "--suite", "evil", *W], 2, mention=["not found"],
             setup=_suite(setter("study", "../../nowhere.yaml"))),
+        cli("suite-base-missing", "suite", "a suite whose base DLON is missing: exit 2 "
+            "naming it, nothing written (not even cases/)", ["generate", "--suite", "evil", *W],
+            2, mention=["nosuchdlon"], setup=_suite(setter("dlon.base", "nosuchdlon")),
+            extra=lambda sb, p: failed("made work/cases/") if (sb.work / "cases").exists()
+            else None),
+        cli("suite-base-foreign", "suite", "a suite whose base DLON is /etc/passwd: exit 2",
+            ["generate", "--suite", "evil", *W], 2, mention=["passwd"],
+            setup=_suite(setter("dlon.base", "/etc/passwd"))),
+        cli("suite-model-missing", "suite", "a suite naming an unknown model: exit 2 naming "
+            "it", ["benchmark", "--suite", "evil", *W], 2, mention=["nosuchmodel"],
+            setup=_suite(setter("models", ["nosuchmodel"]))),
+        cli("suite-base-beside-suite", "suite", "a relative dlon.base beside a suite file "
+            "given by path is found (README naming rule)", ["generate", "--suite",
+                                                            "mine/mine.yaml", *W], 0,
+            setup=lambda sb: (sb.write("mine/mybase.yaml", dump({**load("dlon/paper3.yaml"),
+                                                                 "name": "mybase"})),
+                              sb.write("mine/mine.yaml", dump(altered(load("suite/tiny.yaml"),
+                                       lambda d: (_cheap(d), d["dlon"].update(
+                                           base="mybase.yaml")))))),
+            allow=["cwd/work"]),
         cli("suite-workdir-under-file", "suite", "benchmark --workdir under a regular file: "
             "exit 2, nothing written", ["benchmark", "--suite", "tiny", "--workdir",
                                          "afile/sub"], 2, mention=["afile"],
