@@ -56,6 +56,15 @@ STUDY_VALUES = [
     ("segment-neg", "collect.u_segment_s", -1.0, "u_segment_s"),
     ("segment-short", "collect.u_segment_s", 0.01, "u_segment_s"),
     ("c-estimate", "sindy.c_estimate", "bilinear", "c_estimate"),
+    ("c-estimate-type", "sindy.c_estimate", 3, "c_estimate"),
+    ("segment-inf", "collect.u_segment_s", float("inf"), "u_segment_s"),
+    ("spread-short", "collect.initial_pose_spread", [0.1, 0.1], "initial_pose_spread"),
+    ("dlon-from", "install.dlon_from", "both", "dlon_from"),
+    ("stall-window-nan", "install.stall.window_s", float("nan"), "window_s"),
+    ("stall-failures-zero", "install.stall.max_failures", 0, "max_failures"),
+    ("stall-give-ups-type", "install.stall.max_give_ups", "two", "max_give_ups"),
+    ("detour-neg", "install.stall.detour_m", -0.08, "detour_m"),
+    ("detour-via-zero", "install.stall.via_tol_m", 0.0, "via_tol_m"),
 ]
 #: absurd sizes that must be refused by collect before it allocates or simulates anything.
 ABSURD = [
@@ -175,6 +184,26 @@ def _dlons() -> list[Probe]:
                     setter("branches.1.swivel", {"stiffness": float("nan")}), "stiffness"),
         _dlon_probe("terminal-drag-neg", "DLON negative terminal drag: exit 2",
                     setter("terminal.drag", {"angular": -1.0}), "angular"),
+        _dlon_probe("terminal-drag-nan", "DLON terminal drag NaN: exit 2",
+                    setter("terminal.drag", {"linear": float("nan")}), "linear"),
+        _dlon_probe("terminal-drag-unknown", "DLON terminal drag with an unknown key: exit 2",
+                    setter("terminal.drag", {"quadratic": 1.0}), "quadratic"),
+        _dlon_probe("tip-zero-links", "DLON soft lead of 0 links: exit 2",
+                    setter("defaults.tip", {"links": 0, "bending_stiffness_scale": 0.5}),
+                    "links"),
+        _dlon_probe("tip-unknown", "DLON soft lead with an unknown key: exit 2",
+                    setter("branches.1.tip", {"links": 1, "bending_stiffness_scale": 0.5,
+                                              "damping": 1}), "damping"),
+        _dlon_probe("swivel-limit-zero", "DLON swivel limit 0 degrees: exit 2",
+                    setter("branches.1.swivel", {"stiffness": 1.0, "limit_deg": 0}),
+                    "limit_deg"),
+        _dlon_probe("swivel-limit-over", "DLON swivel limit 200 degrees: exit 2",
+                    setter("branches.1.swivel", {"stiffness": 1.0, "limit_deg": 200}),
+                    "limit_deg"),
+        _dlon_probe("swivel-no-stiffness", "DLON swivel without its stiffness: exit 2",
+                    setter("branches.1.swivel", {"damping": 0.1}), "stiffness"),
+        _dlon_probe("swivel-scalar", "DLON swivel a number: exit 2",
+                    setter("branches.1.swivel", 3.0), "swivel"),
     ]
 
 
