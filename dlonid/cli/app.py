@@ -129,10 +129,20 @@ def cli(ctx: click.Context) -> None:
       show            draw a DLON (and a problem) from above, to check a config
       import          a measured log (CSV/Parquet) -> dataset.h5 (no state)
       export          any dataset -> a log in the import format
+      inspect         summarise any dataset file
+
+    and three on a suite or sweep file, whose work directory defaults to
+    data/benchmark/<suite>/ or data/robustness/<sweep>/:
+
+    \b
+      generate        a suite's random DLONs and problems -> cases/
+      benchmark       Install-DLON on every case x model of a suite -> results.csv
+      robustness      Install-DLON under noise, latency, dropout x seeds -> results.csv
 
     A study is one YAML file: --study NAME means the shipped dlonid/configs/study/NAME.yaml
     ($DLONID_CONFIGS/study/NAME.yaml when that is set), anything else is a path; options given
-    on the command line override it.
+    on the command line override it. Exit codes: 0 success, 1 a failure while running, 2 bad
+    usage or input, 130 interrupted (SIGINT), 143 terminated (SIGTERM).
     """
     obj = ctx.ensure_object(dict)
     obj.setdefault("verbose", 0)
@@ -285,8 +295,9 @@ def config_hash(study_name: str, workdir: Path | None, stages: tuple[str, ...],
 @click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path),
               help="Write the page here (e.g. docs/configuration.md) [default: print it].")
 def config_reference(out: Path | None) -> None:
-    """Print (or write) the configuration reference: every key of the study, DLON, problem
-    and calibration files with its type, bounds, default and description."""
+    """Print (or write) the configuration reference: every key of the study, DLON, problem,
+    calibration, suite and robustness files with its type, bounds, default and
+    description."""
     from dlonid.atomic import write_text
     from dlonid.config.reference import render
     from dlonid.paths import check_output_dir

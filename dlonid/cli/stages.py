@@ -50,7 +50,9 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
     """Simulate the study's DLON and write WORKDIR/dataset.h5 (schema dlonid.dataset v1).
 
     Each trajectory holds one terminal and drives it with a constant velocity drawn from the
-    box U, filters, differentiates and downsamples (paper SIII-A). The result does not depend
+    box U (piecewise constant with collect.u_segment_s; from a per-trajectory start pose with
+    collect.initial_pose_spread), filters, differentiates and downsamples (paper SIII-A),
+    then runs the stiff-DLO check on the DLON for the report. The result does not depend
     on --jobs. Finished trajectories are kept in WORKDIR/.collect-partial/, so an interrupted
     run continues when the same command is run again; the dataset appears only when complete.
     With --executor dask the same per-trajectory function runs on a Dask cluster (every
@@ -272,8 +274,11 @@ def report(ctx: click.Context, study_name: str, workdir: Path | None, out: Path 
 
     Tables I-III with the paper's value beside ours in every cell, the trajectory figure, the
     SINDy coefficients (rigid-body terms highlighted) and C estimates, the gamma sweep and
-    error-vs-horizon figures, each install problem from above with an animation of each run,
-    the benchmark ratios when --bench holds results, and provenance. Reads only what the
+    error-vs-horizon figures, the regime (rigid-body R², excursion, the stiff-DLO check),
+    each install problem from above with an animation of each run, a section per benchmark
+    suite and robustness sweep run with this study (data/benchmark/*/ and data/robustness/*/
+    beside WORKDIR), the benchmark ratios when --bench holds results, and provenance. Reads
+    only what the
     stages wrote (it never re-fits); a stage that has not run gets a "not run yet" section.
     Same artifacts, same bytes.
     """
