@@ -74,7 +74,8 @@ class ProblemRanges(Strict):
                                           "cube and its receptacle's cylinder, m")
     r_eps: NonNegFloat = Field(0.02, description="grasping clearance r_epsilon, m")
     obstacle_fraction: Annotated[float, Field(ge=0, le=1)] = Field(
-        0.33, description="fraction of the cases with obstacles (a narrowing or a wall)")
+        0.33, description="probability that a case has obstacles (a narrowing or a wall), "
+        "drawn per case from its seed: the expected fraction, not an exact count")
     obstacle_r: PosRange = Field((0.03, 0.05), description="obstacle radius range, m")
     path_clearance_m: NonNegFloat = Field(0.02, description="extra distance, beyond r_o + "
                                           "r_t + r_eps, between an obstacle and every "

@@ -5,9 +5,9 @@ every branch bent by up to ``bend_rad`` (spread evenly over its joints, within 9
 limits). Every terminal gets a receptacle beside its goal: the cylinder touches neither the
 goal's cube (``receptacle_gap_m`` between them, across the cube's side) nor any other goal's
 clearance ring; of the cube's two sides, the one farther from the goal shape's junction and
-the other goals is taken. Obstacles, in ``obstacle_fraction`` of the cases, are a narrowing
-(one cylinder on each side of the junction's straight start-goal path) or a wall (three in a
-row beside it), each as close to the path as the rule allows:
+the other goals is taken. Obstacles, in a case with probability ``obstacle_fraction``, are a
+narrowing (one cylinder on each side of the junction's straight start-goal path) or a wall
+(three in a row beside it), each as close to the path as the rule allows:
 
     every obstacle is at least r_o + r_t + r_eps + ``path_clearance_m`` from every
     terminal's straight start-goal segment and from every goal,

@@ -1,4 +1,5 @@
-# A tiny suite for the tests: two small cases (3 terminals, short moves, one with obstacles)
+# A tiny suite for the tests: two small cases (3 terminals, short moves, each with obstacles
+# with probability 0.5; seed 7 draws none)
 # installed with the smoke study's short limits; seconds per case.
 name: tiny
 description: two small random cases, for the tests
