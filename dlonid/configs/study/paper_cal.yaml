@@ -1,5 +1,7 @@
 # The paper study on the calibrated DLON paper3_cal (`dlonid calibrate --targets paper3`,
-# issue #11): identical to paper.yaml but its DLON. `make all STUDY=paper_cal`.
+# issue #11): the paper study as it was then, on this DLON (paper.yaml has since moved to
+# paper3_swivel, L-BFGS maps with successive halving, the sindy model in run-install and the
+# rti_hpipm MPC backend; this file keeps AdamW maps and the rti backend). `make all STUDY=paper_cal`.
 name: paper_cal
 description: Toner et al. simulated study, full scale, on the calibrated DLON paper3_cal
 seed: 0

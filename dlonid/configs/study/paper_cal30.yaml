@@ -1,6 +1,7 @@
 # The paper study on paper3_cal30 (`dlonid calibrate --targets paper3_settle30`, issue #11):
-# calibrated for the paper's R² under a 30 s stiff-DLO settle; identical to paper.yaml but its
-# DLON. `make all STUDY=paper_cal30`.
+# calibrated for the paper's R² under a 30 s stiff-DLO settle; the paper study as it was then,
+# on this DLON (as paper_cal.yaml: AdamW maps, the rti backend, no sindy model in run-install).
+# `make all STUDY=paper_cal30`.
 name: paper_cal30
 description: Toner et al. simulated study, full scale, on paper3_cal30 (calibrated for the paper's R², 30 s StDLO settle)
 seed: 0

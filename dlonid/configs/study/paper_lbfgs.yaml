@@ -1,6 +1,8 @@
-# The paper study with fit-maps by full-batch L-BFGS (maps.solver: lbfgs): identical to
-# paper.yaml but its maps section. `make all STUDY=paper_lbfgs`; docs/notes/2026-12-15-maps-speed.md
-# compares it with paper.yaml's AdamW training (faster per trial, worse Table I errors there).
+# The first L-BFGS variant of the paper study (maps.solver: lbfgs, median pruner), on paper3 and
+# the rti MPC backend as the paper study then was. `make all STUDY=paper_lbfgs`;
+# docs/notes/2026-12-15-maps-speed.md compares it with the AdamW training of that time (faster
+# per trial, worse Table I errors there). paper.yaml now trains with L-BFGS too, with successive
+# halving and a narrower search (docs/notes/2026-12-15-maps-halving.md).
 name: paper_lbfgs
 description: Toner et al. simulated study, full scale, fit-maps by full-batch L-BFGS
 seed: 0
