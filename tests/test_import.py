@@ -96,6 +96,23 @@ def test_bad_log_exit_2_named_nothing_written(tmp_path, kind):
     assert not (tmp_path / "w").exists()
 
 
+@pytest.mark.parametrize("cut, words", [
+    # a file cut inside its last row: that row's last cells are missing
+    (lambda text: text[:text.rindex(",", 0, len(text) - 40)], "a missing value is not one "
+                                                                "terminal index"),
+    # an infinite pose: shown as the cell's value, not numpy's repr
+    (lambda text: text.replace("0.3,", "inf,", 1), "'x1': inf is not a finite number"),
+])
+def test_a_truncated_or_infinite_log_names_the_cell_plainly(tmp_path, cut, words):
+    full = write(small_log(), tmp_path / "full.csv").read_text()
+    log = tmp_path / "bad.csv"
+    log.write_text(cut(full))
+    code, out = run("import", str(log), "--study", SMOKE, "--workdir", str(tmp_path / "w"))
+    assert code == 2 and words in out, out
+    assert "np.float64" not in out and "Traceback" not in out
+    assert not (tmp_path / "w").exists()
+
+
 @pytest.mark.parametrize("content", ["", "trajectory,t,x0,y0,theta0,held\n"])
 def test_empty_log_exit_2(tmp_path, content):
     (tmp_path / "e.csv").write_text(content)

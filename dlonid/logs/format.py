@@ -128,9 +128,23 @@ def _numeric(df: pd.DataFrame, col: str, where: str, allow_nan: bool) -> np.ndar
         bad = np.isinf(vals) | (nan & ~blank) | (nan if not allow_nan else False)
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
-        raise DataError(f"{where}: row {i + 1}, column {col!r}: {raw.iloc[i]!r} is not a "
-                        f"finite number{'' if allow_nan else ' (it may not be missing)'}")
+        shown = cell_text(raw.iloc[i])
+        raise DataError(f"{where}: row {i + 1}, column {col!r}: {shown} is not a finite "
+                        f"number{MISSING_HINT if shown == 'a missing value' else ''}")
     return vals
+
+
+#: what a refusal of a missing cell adds: where such cells come from
+MISSING_HINT = (" (it may not be missing; a row cut short, as in a truncated file, has its "
+                "last cells missing)")
+
+
+def cell_text(cell: object) -> str:
+    """A log cell as a message shows it: ``a missing value`` for an empty or NaN cell, else
+    the value's repr as Python writes it (``inf``, ``'abc'``; not ``np.float64(inf)``)."""
+    if cell is None or isinstance(cell, float | np.floating) and math.isnan(cell):
+        return "a missing value"
+    return repr(cell.item() if isinstance(cell, np.generic) else cell)
 
 
 def _terminals(text: object, n_t: int, col: str, row: int, where: str) -> list[int]:
@@ -194,8 +208,9 @@ def _roles(df: pd.DataFrame, fmt: LogFormat, idx: np.ndarray, n_t: int, where: s
         r = int(idx[k]) + 1
         h = _terminals(held_col[k], n_t, fmt.held, r, where)
         if len(h) != 1:
-            raise DataError(f"{where}: row {r}, column {fmt.held!r}: {held_col[k]!r} is not "
-                            f"one terminal index (0..{n_t - 1})")
+            raise DataError(f"{where}: row {r}, column {fmt.held!r}: {cell_text(held_col[k])} "
+                            f"is not one terminal index (0..{n_t - 1})"
+                            f"{MISSING_HINT if not h else ''}")
         s = frozenset(_terminals(static_col[k], n_t, fmt.static, r, where))
         if h[0] in s:
             raise DataError(f"{where}: row {r}: terminal {h[0]} is both held and static")
