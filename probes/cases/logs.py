@@ -57,6 +57,10 @@ BAD_LOGS = [  # (id, file name, content, what the message must name)
     ("nan-time", "nt.csv", HEADER + "0,nan,0,0,0,0,0,0,0,\n" + _rows(), "'t'"),
     ("too-short", "ts.csv", HEADER + _rows(), "no segment"),
     ("quote-bomb", "q.csv", HEADER + '"' * 5000 + "\n", "q.csv"),
+    # a file cut inside its last row: named plainly, not as numpy's np.float64(nan)
+    ("truncated-row", "tr.csv", HEADER + _rows() + "0,0.5,0.1,0", "a missing value"),
+    ("inf-pose", "inf.csv", HEADER + _rows().replace("0.3,", "inf,", 1), "'x1': inf"),
+    ("truncated-parquet", "tp.parquet", b"PAR1" + bytes(100), "tp.parquet"),
 ]
 
 
