@@ -55,7 +55,8 @@ def _noise_levels(ctx: click.Context, param: click.Parameter, values: tuple[str,
 @click.option("--problem", "problems", multiple=True, help="Run only this problem "
               "(repeatable; a name or path) [default: the sweep's].")
 @click.option("--model", "models", multiple=True, type=click.Choice(registry.installable()),
-              help="Run only this model (repeatable) [default: the sweep's].")
+              help="Run only this model (repeatable; not one that reads a fitted artifact, "
+              "sindy) [default: the sweep's].")
 @click.option("--estimator", "estimators", multiple=True,
               help="Run the adaptive models with only this estimator (repeatable: raw, "
               "rigid_prior) [default: the sweep's].")

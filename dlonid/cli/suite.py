@@ -77,7 +77,8 @@ def generate(ctx: click.Context, suite_name: str, workdir: Path | None, jobs: in
 @suite_options
 @jobs_option
 @click.option("--model", "models", multiple=True, type=click.Choice(registry.installable()),
-              help="Run only this model (repeatable) [default: the suite's models].")
+              help="Run only this model (repeatable; not one that reads a fitted artifact, "
+              "sindy: it is fitted to one DLON) [default: the suite's models].")
 @click.option("--cases", "n_cases", type=click.IntRange(1), help="Only the suite's first N "
               "cases (a partial benchmark; the tables count them) [default: all].")
 @executor_options
