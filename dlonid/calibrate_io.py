@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +17,7 @@ from dlonid.atomic import write_csv, write_json, write_text
 from dlonid.calibrate import CalibrateResult
 from dlonid.config import CalibrateConfig, DlonConfig, Study
 from dlonid.paths import check_final_paths
+from dlonid.provenance import created_utc
 from dlonid.stages import StageOptions
 
 log = logging.getLogger("dlonid.calibrate")
@@ -53,7 +53,7 @@ def header(result: CalibrateResult, command: str) -> str:
     lines = [
         f"Calibrated DLON {result.dlon.name}: made by `dlonid calibrate` from {p.base.name}.",
         f"command: {command}",
-        f"date: {datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}; seed "
+        f"date: {created_utc()}; seed "
         f"{p.cfg.seed}; best of {len(_complete(result))} trials (trial {b['number']}, "
         f"D = {b['value']:.3g})",
         f"protocol: {c.n_trajectories} trajectories x {c.duration_s:g} s (trim "

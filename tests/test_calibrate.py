@@ -162,7 +162,9 @@ def tiny_run(tmp_path_factory):
     cfg = work / "tiny.yaml"
     cfg.write_text(yaml.safe_dump(TINY))
     out = work / "out" / "tiny_cal.yaml"
-    first = _invoke("--targets", str(cfg), "--workdir", str(work), "--out", str(out))
+    with pytest.MonkeyPatch.context() as mp:  # the header's date, as every artifact's
+        mp.setenv("SOURCE_DATE_EPOCH", "86400")
+        first = _invoke("--targets", str(cfg), "--workdir", str(work), "--out", str(out))
     assert first.exit_code == 0, first.output
     trials_2 = (work / "calibrate" / "trials.csv").read_text()
     again = _invoke("--targets", str(cfg), "--workdir", str(work), "--trials", "3")
@@ -209,6 +211,8 @@ def test_written_dlon_is_valid_and_says_what_it_is(tiny_run):
                   "stiff DLO", "base paper3 on the same protocol", "parameters: "):
         assert words in joined, words
     assert load_dlon(out)[0].name == "tiny_cal"  # --out wrote the first run's best
+    # dated by SOURCE_DATE_EPOCH (README: the same command gives the same bytes)
+    assert "date: 1970-01-02T00:00:00Z;" in out.read_text()
     m = json.loads((work / "calibrate" / "metrics.json").read_text())
     scale = m["best"]["rounded_params"]["stiffness_scale"]
     assert dlon.branches[0].bending_stiffness == pytest.approx(0.015 * scale, rel=1e-3)
