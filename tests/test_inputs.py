@@ -321,6 +321,16 @@ def test_absurd_sizes_are_refused_with_the_estimate_before_allocating(tmp_path):
     assert not (tmp_path / "w").exists()
 
 
+@pytest.mark.parametrize("key", ["install.control_rate_hz", "collect.sample_rate_hz"])
+def test_a_rate_that_does_not_divide_the_simulation_rate_is_a_study_error(tmp_path, key):
+    # refused with the study file and the field by any command, config-hash too; run-install
+    # refused it only from inside its first run, after its progress had started
+    out = refused(run("config-hash", "--study", CONFIGS / "study" / "smoke.yaml", "--set",
+                      f"{key}=7", "--workdir", tmp_path / "w"),
+                  "smoke.yaml: invalid config", f"{key} (7) must divide sim.rate_hz (240)")
+    assert f"--set {key}=" in out
+
+
 # ----------------------------------------------------------------------------- item 5: --set
 def test_set_on_a_scalar_parent_is_exit_2_naming_the_key(tmp_path, tiny_study):
     refused(run("collect", "--study", tiny_study, "--workdir", tmp_path / "w", "--set",

@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from dlonid.config.base import SafeName, Strict
 from dlonid.config.collect import CollectConfig
@@ -45,6 +45,17 @@ class StudyConfig(Strict):
         if not v.strip():
             raise ValueError("must name a DLON")
         return v
+
+    @model_validator(mode="after")
+    def _rates_divide(self) -> StudyConfig:
+        # the stored and control rates step the simulation in whole steps; refused here, in
+        # the file's message, not by the stage that first simulates (after work has started)
+        for key, rate in (("collect.sample_rate_hz", self.collect.sample_rate_hz),
+                          ("install.control_rate_hz", self.install.control_rate_hz)):
+            if self.sim.rate_hz % rate:
+                raise ValueError(f"{key} ({rate}) must divide sim.rate_hz "
+                                 f"({self.sim.rate_hz})")
+        return self
 
 
 class Study(BaseModel):
