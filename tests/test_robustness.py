@@ -130,6 +130,14 @@ def test_install_settings_that_clash_with_the_study_are_one_config_message(tmp_p
     assert "u_low must be below u_high" in res.output and "pydantic.dev" not in res.output
 
 
+def test_a_control_rate_that_does_not_divide_the_studys_is_refused_before_any_run(tmp_path):
+    sweep = _mini_sweep(tmp_path / "cfg", install={"control_rate_hz": 7})
+    res = _sweep(sweep, tmp_path / "w")
+    assert res.exit_code == 2, res.output
+    assert "sweep mini: install.control_rate_hz (7) must divide" in res.output
+    assert not (tmp_path / "w").exists()  # it left a lock file per run in w/runs/
+
+
 def test_shipped_names_are_checked(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     for args in (["--sweep", "../../etc/passwd"], ["--sweep", "nope"],

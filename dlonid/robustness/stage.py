@@ -165,6 +165,10 @@ def plan(study: Study, sweep: RobustnessConfig) -> list[tuple[str, InstallJob, d
                     "sensing": {**base["sensing"], "latency_periods": lat,
                                 "dropout_rate": drop, "dropout_burst": sweep.dropout_burst,
                                 "latency_compensation": sweep.latency_compensation}})
+                if cfg.sim.rate_hz % install.control_rate_hz:  # before any run is claimed
+                    raise ConfigError(f"sweep {sweep.name}: install.control_rate_hz "
+                                      f"({install.control_rate_hz}) must divide the study's "
+                                      f"sim.rate_hz ({cfg.sim.rate_hz})")
                 label = est if adapts else "-"
                 tag = (f"{est if adapts else 'fixed'}-"
                        f"{condition_tag(noise.pos_std_m, noise.rot_std_rad, lat, drop)}-s{seed}")
