@@ -151,6 +151,11 @@ def probes() -> list[Probe]:
                                           install={"mpc.u_low": [0.0, -0.05, -0.15]}))(sb)),
             extra=lambda sb, p: failed("pydantic's raw text") if "pydantic.dev" in p.stderr
             else None),
+        cli("robust-control-rate", "robustness", "a sweep install.control_rate_hz that does "
+            "not divide the study's sim rate: exit 2 before any run is claimed", RUN, 2,
+            mention=["control_rate_hz"], setup=_sweep(setter("install", {"control_rate_hz": 7})),
+            extra=lambda sb, p: failed("made work/runs/") if (sb.work / "runs").exists()
+            else None),
         cli("robust-one-run-ok", "robustness", "a one-run sweep writes its runs and tables "
             "under the work directory only", RUN, 0, setup=_sweep(_one_run),
             allow=["cwd/work"]),
