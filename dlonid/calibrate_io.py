@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +17,7 @@ from dlonid.atomic import write_csv, write_json, write_text
 from dlonid.calibrate import CalibrateResult
 from dlonid.config import CalibrateConfig, DlonConfig, Study
 from dlonid.paths import check_final_paths
+from dlonid.provenance import created_utc
 from dlonid.stages import StageOptions
 
 log = logging.getLogger("dlonid.calibrate")
@@ -53,7 +53,7 @@ def header(result: CalibrateResult, command: str) -> str:
     lines = [
         f"Calibrated DLON {result.dlon.name}: made by `dlonid calibrate` from {p.base.name}.",
         f"command: {command}",
-        f"date: {datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}; seed "
+        f"date: {created_utc()}; seed "
         f"{p.cfg.seed}; best of {len(_complete(result))} trials (trial {b['number']}, "
         f"D = {b['value']:.3g})",
         f"protocol: {c.n_trajectories} trajectories x {c.duration_s:g} s (trim "
@@ -201,6 +201,7 @@ def run_calibrate(study: Study, workdir: Path, options: CalibrateOptions
     """Search the base DLON's material for the targets (resuming
     ``WORKDIR/calibrate/optuna.db``) and write ``WORKDIR/calibrate/``."""
     from dlonid.calibrate import CalibrateProblem, calibrate, load_config, protocol_collect
+    from dlonid.collect import CollectJob, check_size
     from dlonid.paths import check_output_dir
     from dlonid.progress import progress
 
@@ -208,6 +209,10 @@ def run_calibrate(study: Study, workdir: Path, options: CalibrateOptions
     base = options.dlon if options.dlon is not None else study.dlon
     problem = CalibrateProblem(base=base, sim=study.config.sim,
                                collect=protocol_collect(study.config.collect, cfg), cfg=cfg)
+    # a trial's collection, refused like collect's before any trial allocates it
+    check_size(CollectJob(dlon=base, sim=study.config.sim, collect=problem.collect,
+                          seed=cfg.seed), problem.collect.jobs, "calibrate",
+               ("protocol.n_trajectories (--n-trajectories)", "protocol.duration_s"))
     folder = check_output_dir(Path(workdir)) / "calibrate"
     # before the first trial, not after an hour of them
     check_final_paths(calibrate_files(folder, cfg.name or f"{base.name}_cal", options.out))

@@ -66,6 +66,30 @@ def test_unsafe_calibrated_name_is_refused_before_any_trial(tmp_path, name):
     assert not (tmp_path / "w").exists()
 
 
+@pytest.mark.parametrize("change, args, words", [
+    # a collection per trial too large to hold: refused with its estimate, not an OOM kill
+    ({}, ["--n-trajectories", "1000000000"], "protocol.n_trajectories (--n-trajectories) "
+                                            "(1000000000)"),
+    ({"protocol": {"n_trajectories": 3, "duration_s": 1e12}}, [], "protocol.duration_s"),
+    # the stiff-DLO check's simulated time and count are bounded (a MemoryError before)
+    ({"stdlo": {"settle_s": 1e12}}, [], "stdlo.settle_s"),
+    ({"stdlo": {"hold_s": 1e12}}, [], "stdlo.hold_s"),
+    ({"stdlo": {"n_perturbations": 10**9}}, [], "stdlo.n_perturbations"),
+    ({"stdlo": {"amplitude_rad": 1e9}}, [], "stdlo.amplitude_rad"),
+    # a protocol that is no collection: the field, in the config message's form
+    ({"protocol": {"n_trajectories": 3, "jobs": 10**6}}, [], "protocol.jobs"),
+    ({"protocol": {"n_trajectories": 3, "trim_s": [3.0, 2.0]}}, [], "trim_s must be"),
+])
+def test_absurd_calibrations_are_refused_before_any_trial(tmp_path, change, args, words):
+    f = tmp_path / "t.yaml"
+    f.write_text(yaml.safe_dump({**TINY, **change}))
+    r = _invoke("--targets", str(f), "--workdir", str(tmp_path / "w"), *args)
+    assert r.exit_code == 2, r.output
+    assert words in r.output and "Traceback" not in r.output
+    assert "pydantic.dev" not in r.output  # one config message, not pydantic's own
+    assert not (tmp_path / "w" / "calibrate" / "optuna.db").exists()
+
+
 def test_out_under_a_file_is_refused_before_any_trial(tmp_path):
     f = tmp_path / "t.yaml"
     f.write_text(yaml.safe_dump(TINY))
@@ -138,7 +162,9 @@ def tiny_run(tmp_path_factory):
     cfg = work / "tiny.yaml"
     cfg.write_text(yaml.safe_dump(TINY))
     out = work / "out" / "tiny_cal.yaml"
-    first = _invoke("--targets", str(cfg), "--workdir", str(work), "--out", str(out))
+    with pytest.MonkeyPatch.context() as mp:  # the header's date, as every artifact's
+        mp.setenv("SOURCE_DATE_EPOCH", "86400")
+        first = _invoke("--targets", str(cfg), "--workdir", str(work), "--out", str(out))
     assert first.exit_code == 0, first.output
     trials_2 = (work / "calibrate" / "trials.csv").read_text()
     again = _invoke("--targets", str(cfg), "--workdir", str(work), "--trials", "3")
@@ -185,6 +211,8 @@ def test_written_dlon_is_valid_and_says_what_it_is(tiny_run):
                   "stiff DLO", "base paper3 on the same protocol", "parameters: "):
         assert words in joined, words
     assert load_dlon(out)[0].name == "tiny_cal"  # --out wrote the first run's best
+    # dated by SOURCE_DATE_EPOCH (README: the same command gives the same bytes)
+    assert "date: 1970-01-02T00:00:00Z;" in out.read_text()
     m = json.loads((work / "calibrate" / "metrics.json").read_text())
     scale = m["best"]["rounded_params"]["stiffness_scale"]
     assert dlon.branches[0].bending_stiffness == pytest.approx(0.015 * scale, rel=1e-3)

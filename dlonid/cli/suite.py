@@ -27,11 +27,11 @@ def suite_options(f: Any) -> Any:
 
 def load_suite(ref: str) -> tuple[Any, Any]:
     """The suite config and its study (``study:`` resolved against the suite's folder)."""
-    from dlonid.config import load_model, load_study, resolve_config_path
-    from dlonid.config.suite import SuiteConfig
+    from dlonid.config import load_study, resolve_config_path
+    from dlonid.config.suite import load_suite_file
 
     path = resolve_config_path(ref, "suite")
-    suite = load_model(path, SuiteConfig)
+    suite = load_suite_file(path)
     study = load_study(resolve_config_path(suite.study, "study", base=path.parent))
     return suite, study
 
@@ -77,7 +77,8 @@ def generate(ctx: click.Context, suite_name: str, workdir: Path | None, jobs: in
 @suite_options
 @jobs_option
 @click.option("--model", "models", multiple=True, type=click.Choice(registry.installable()),
-              help="Run only this model (repeatable) [default: the suite's models].")
+              help="Run only this model (repeatable; not one that reads a fitted artifact, "
+              "sindy: it is fitted to one DLON) [default: the suite's models].")
 @click.option("--cases", "n_cases", type=click.IntRange(1), help="Only the suite's first N "
               "cases (a partial benchmark; the tables count them) [default: all].")
 @executor_options

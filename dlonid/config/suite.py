@@ -3,9 +3,10 @@ problems are drawn, and which study's settings (physics, Install-DLON, planner) 
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field, model_validator
+from pydantic import Field, PrivateAttr, model_validator
 
 from dlonid.config.base import NonNegFloat, PosFloat, PosRange, SafeName, Strict
 from dlonid.config.calibrate import StDloCheckConfig
@@ -73,7 +74,8 @@ class ProblemRanges(Strict):
                                           "cube and its receptacle's cylinder, m")
     r_eps: NonNegFloat = Field(0.02, description="grasping clearance r_epsilon, m")
     obstacle_fraction: Annotated[float, Field(ge=0, le=1)] = Field(
-        0.33, description="fraction of the cases with obstacles (a narrowing or a wall)")
+        0.33, description="probability that a case has obstacles (a narrowing or a wall), "
+        "drawn per case from its seed: the expected fraction, not an exact count")
     obstacle_r: PosRange = Field((0.03, 0.05), description="obstacle radius range, m")
     path_clearance_m: NonNegFloat = Field(0.02, description="extra distance, beyond r_o + "
                                           "r_t + r_eps, between an obstacle and every "
@@ -114,3 +116,20 @@ class SuiteConfig(Strict):
     stdlo: StDloCheckConfig | None = Field(
         StDloCheckConfig(), description="the stiff-DLO check every generated DLON must pass "
         "(dlonid.stiffness.check_stiff_dlo; null: skip it)")
+    _origin: Path | None = PrivateAttr(None)
+
+    @property
+    def origin(self) -> Path | None:
+        """The folder of the suite file (:func:`load_suite_file`), against which a relative
+        ``dlon.base`` path missing from the current directory is looked up (None: a suite
+        made in code; only the current directory)."""
+        return self._origin
+
+
+def load_suite_file(path: Path) -> SuiteConfig:
+    """The suite at ``path`` (errors name the file and field), knowing its folder."""
+    from dlonid.config.loading import load_model
+
+    suite = load_model(path, SuiteConfig)
+    suite._origin = Path(path).parent
+    return suite
