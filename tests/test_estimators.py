@@ -5,8 +5,10 @@ raw differencing, and a dropped sample (absent from the buffer) does not bias it
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from dlonid.config import InstallConfig
+from dlonid.errors import ConfigError
 from dlonid.models.estimators import IntegralPrior, RawDifferences, make_estimator
 
 from .test_sensing import _synthetic
@@ -38,3 +40,16 @@ def test_integral_prior_recovers_B_better_than_raw_differences_from_noisy_sample
     assert np.mean(int_err) < 0.25 * np.mean(raw_err)
     assert np.all(np.less(int_err, raw_err))
     assert np.mean(gap_err) < 0.25 * np.mean(raw_err) and np.all(np.isfinite(gap_err))
+
+
+def test_estimators_and_sensing_stages_are_registry_parts():
+    from dlonid.control import sensing
+    from dlonid.models import estimators
+
+    assert estimators.names()[:3] == ("raw", "rigid_prior", "integral_prior")
+    assert list(sensing.stages()) == ["dropout", "latency"]  # the order the stages act in
+    with pytest.raises(ValueError, match="already registered"):
+        estimators.register(estimators.EstimatorSpec("raw", lambda c: None))
+    with pytest.raises(ConfigError, match="registered: raw, rigid_prior"):
+        estimators.get("nope")
+    assert isinstance(make_estimator(InstallConfig(estimator="integral_prior")), IntegralPrior)

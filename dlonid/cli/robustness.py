@@ -11,6 +11,7 @@ from typing import Any
 import click
 
 from dlonid.cli.app import cli, executor_options, jobs_option
+from dlonid.models import estimators as estimator_registry
 from dlonid.models import registry
 
 log = logging.getLogger("dlonid")
@@ -57,8 +58,8 @@ def _noise_levels(ctx: click.Context, param: click.Parameter, values: tuple[str,
 @click.option("--model", "models", multiple=True, type=click.Choice(registry.installable()),
               help="Run only this model (repeatable) [default: the sweep's].")
 @click.option("--estimator", "estimators", multiple=True,
-              help="Run the adaptive models with only this estimator (repeatable: raw, "
-              "rigid_prior) [default: the sweep's].")
+              help="Run the adaptive models with only this estimator (repeatable: "
+              f"{', '.join(estimator_registry.names())}) [default: the sweep's].")
 @click.option("--seed", "seeds", multiple=True, type=click.IntRange(0, 2**32 - 1),
               help="Run only this seed (repeatable) [default: the sweep's].")
 @click.option("--noise", "noise", multiple=True, callback=_noise_levels,

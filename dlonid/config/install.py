@@ -235,10 +235,10 @@ class SensingConfig(Strict):
 
 
 def _registered_estimator(name: str) -> str:
-    from dlonid.models.estimators import ESTIMATORS
+    from dlonid.models.estimators import names
 
-    if name not in ESTIMATORS:
-        raise ValueError(f"unknown estimator {name!r}; registered: {', '.join(ESTIMATORS)}")
+    if name not in names():
+        raise ValueError(f"unknown estimator {name!r}; registered: {', '.join(names())}")
     return name
 
 

@@ -12,8 +12,13 @@ A measurement passes through three stages, in the order a marker tracker produce
 3. **latency** (:class:`Latency`) — the measurement reaches the controller ``periods`` control
    periods after it was taken.
 
-The stages are a small registry (:data:`SENSOR_MODELS`, name -> builder from the config); a
-stage whose setting is off is not built, so it draws no random numbers.
+The stages are parts of a :class:`~dlonid.registry.Registry` like the models and the MPC
+backends (:class:`SensingSpec`, :func:`register`, :data:`SENSING_MODULES`): adding one is a
+module defining the stage (``apply(y, valid) -> (y, valid)``) and a builder from the sensing
+config, one :func:`register` call, its path in :data:`SENSING_MODULES`, and the setting that
+turns it on in :class:`~dlonid.config.install.SensingConfig`. The stages act in registry
+order; a stage whose setting is off is not built (its builder returns None), so it draws no
+random numbers.
 
 :class:`PoseTracker` turns what arrives into what the controller reads (the same for every
 model):
@@ -37,9 +42,11 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+
+from dlonid.registry import Registry
 
 if TYPE_CHECKING:
     from dlonid.config.install import SensingConfig
@@ -113,20 +120,64 @@ class Latency:
         return self.queue_[0]
 
 
-Stage = GilbertDropout | Latency
-#: sensing stages in the order they act; each builder returns None when its setting is off
-SENSOR_MODELS: dict[str, Callable[[SensingConfig, int, np.random.Generator], Stage | None]] = {
-    "dropout": lambda c, n, rng: (GilbertDropout(n, c.dropout_rate, c.dropout_burst, rng)
-                                  if c.dropout_rate > 0 else None),
-    "latency": lambda c, n, rng: Latency(c.latency_periods) if c.latency_periods else None,
-}
+class Stage(Protocol):
+    """A sensing stage: what it does to one period's measurement."""
+
+    def apply(self, y: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(y (n_t, 3), valid (n_t,) bool) -> the same as the next stage receives them."""
+        ...
+
+
+#: The modules that register the shipped sensing stages, in the order the stages act.
+SENSING_MODULES: tuple[str, ...] = ("dlonid.control.sensing",)
+
+
+@dataclass(frozen=True)
+class SensingSpec:
+    """One registered sensing stage.
+
+    Attributes
+    ----------
+    name : what the stage is called in listings.
+    build : ``build(sensing_cfg, n_terminals, rng)`` -> the stage, or None when its setting
+        is off (then it is not built and draws nothing from the sensing stream).
+    description : one line for listings.
+    """
+
+    name: str
+    build: Callable[[SensingConfig, int, np.random.Generator], Stage | None]
+    description: str = ""
+
+
+_REGISTRY: Registry[SensingSpec] = Registry("sensing stage", SENSING_MODULES)
+#: Add a SensingSpec (its module calls this once, at import); ValueError for a taken name.
+register = _REGISTRY.register
+
+
+def stages() -> dict[str, SensingSpec]:
+    """Every registered stage by name, in the order the stages act."""
+    return _REGISTRY.loaded()
+
+
+def _dropout(c: SensingConfig, n: int, rng: np.random.Generator) -> Stage | None:
+    return GilbertDropout(n, c.dropout_rate, c.dropout_burst, rng) if c.dropout_rate > 0 \
+        else None
+
+
+def _latency(c: SensingConfig, n: int, rng: np.random.Generator) -> Stage | None:
+    return Latency(c.latency_periods) if c.latency_periods else None
+
+
+register(SensingSpec("dropout", _dropout, "marker dropout in bursts (sensing.dropout_rate, "
+                     "dropout_burst)"))
+register(SensingSpec("latency", _latency, "measurements late by sensing.latency_periods"))
 
 
 def build_stages(cfg: SensingConfig, n_terminals: int, seed: int) -> list[Stage]:
     """The enabled sensing stages after the noise, in order, on their own rng stream."""
     rng = np.random.default_rng([seed, SENSING_STREAM])
-    stages = (build(cfg, n_terminals, rng) for build in SENSOR_MODELS.values())
-    return [s for s in stages if s is not None]
+    built = (spec.build(cfg, n_terminals, rng) for spec in stages().values())
+    return [s for s in built if s is not None]
 
 
 class PoseTracker:

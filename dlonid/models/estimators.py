@@ -31,9 +31,12 @@
 Total least squares (errors in variables) was considered and left out: it assumes noise in u
 as well, but u is the commanded input, known exactly; the noise is in ydot only.
 
-An estimator is built once per model from the install section (:func:`make_estimator`); the
-registry :data:`ESTIMATORS` maps a name to its builder and is what ``install.estimator``
-validates against.
+An estimator is built once per model from the install section (:func:`make_estimator`). The
+estimators are parts of a :class:`~dlonid.registry.Registry` like the models and the MPC
+backends: adding one is a module that calls :func:`register` with an :class:`EstimatorSpec`
+once, at import, and its path in :data:`ESTIMATOR_MODULES`; ``install.estimator``, the
+robustness sweep's ``estimators`` and the CLI's ``--estimator`` help are validated against /
+listed from :func:`names`.
 """
 
 from __future__ import annotations
@@ -45,7 +48,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dlonid.errors import ConfigError
 from dlonid.models.lstsq import fit_B_ls
+from dlonid.registry import Registry
 
 if TYPE_CHECKING:
     from dlonid.config import InstallConfig
@@ -135,28 +140,69 @@ class IntegralPrior(RigidPrior):
         return B
 
 
+#: The modules that register the shipped estimators, in listing order.
+ESTIMATOR_MODULES: tuple[str, ...] = ("dlonid.models.estimators",)
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    """One registered estimator.
+
+    Attributes
+    ----------
+    name : the ``install.estimator`` value.
+    build : ``build(install)`` -> the :class:`Estimator` of B the adaptive models fit with.
+    description : one line for listings.
+    """
+
+    name: str
+    build: Callable[[InstallConfig], Estimator]
+    description: str = ""
+
+
+_REGISTRY: Registry[EstimatorSpec] = Registry("estimator", ESTIMATOR_MODULES)
+#: Add an EstimatorSpec (its module calls this once, at import); ValueError for a taken name.
+register = _REGISTRY.register
+
+
+def names() -> tuple[str, ...]:
+    """The registered estimator names, in :data:`ESTIMATOR_MODULES` order."""
+    return tuple(_REGISTRY.loaded())
+
+
+def get(name: str) -> EstimatorSpec:
+    """The spec of estimator ``name``; an unknown name is a ConfigError listing the others."""
+    reg = _REGISTRY.loaded()
+    if name not in reg:
+        raise ConfigError(f"unknown estimator {name!r}; registered: {', '.join(reg)}")
+    return reg[name]
+
+
 def _raw(c: InstallConfig) -> Estimator:
     return RawDifferences(c.ls_rcond, c.ls_lam)
 
 
-def _rigid_prior(c: InstallConfig, cls: type[RigidPrior] = RigidPrior) -> Estimator:
+def _rigid_prior(c: InstallConfig) -> Estimator:
+    return _prior_estimator(c, RigidPrior)
+
+
+def _prior_estimator(c: InstallConfig, cls: type[RigidPrior]) -> Estimator:
     u = tuple(max(abs(lo), abs(hi)) for lo, hi in zip(c.mpc.u_low, c.mpc.u_high, strict=True))
     return cls(c.noise.pos_std_m, c.noise.rot_std_rad, 1.0 / c.control_rate_hz,
                (u[0], u[1], u[2]), c.estimator_prior_frac, c.ls_rcond)
 
 
 def _integral_prior(c: InstallConfig) -> Estimator:
-    return _rigid_prior(c, IntegralPrior)
+    return _prior_estimator(c, IntegralPrior)
 
 
-#: name -> builder from the install section; ``raw`` is the paper's
-ESTIMATORS: dict[str, Callable[[InstallConfig], Estimator]] = {
-    "raw": _raw,
-    "rigid_prior": _rigid_prior,
-    "integral_prior": _integral_prior,
-}
+register(EstimatorSpec("raw", _raw, "the paper's least squares on raw finite differences"))
+register(EstimatorSpec("rigid_prior", _rigid_prior, "posterior mean with B_rb as prior mean, "
+                       "weighted by install.noise"))
+register(EstimatorSpec("integral_prior", _integral_prior, "rigid_prior on the integrated "
+                       "samples (pose displacements)"))
 
 
 def make_estimator(c: InstallConfig) -> Estimator:
     """The estimator ``c.estimator`` names, built from the install section."""
-    return ESTIMATORS[c.estimator](c)
+    return get(c.estimator).build(c)
