@@ -301,10 +301,16 @@ class InstallConfig(Strict):
         "raw", description="how the adaptive models estimate B from the measured samples "
         "(dlonid/models/estimators.py): raw: the paper's least squares on finite differences; "
         "rigid_prior: the posterior mean with B_rb as prior mean, weighted by install.noise; "
-        "integral_prior: the same fitted to the integrated samples (pose displacements)")
+        "integral_prior: the same fitted to the integrated samples (pose displacements); "
+        "kalman: a Kalman filter on the terminal poses (process model: the current output "
+        "model) gives the controller's state and the samples of the paper's least squares")
     estimator_prior_frac: PosFloat = Field(
         1.0, description="rigid_prior, integral_prior: prior std of the response to a "
         "full-scale input, as a fraction of the held terminal's full-scale speed")
+    kalman_q_frac: PosFloat = Field(
+        0.1, description="kalman: process noise std per control period, as a fraction of the "
+        "held terminal's full-scale displacement per period (speed or turn rate times 1 / "
+        "control_rate_hz); the measurement noise is install.noise")
     release: Literal["immediate", "settled", "predicted"] = Field(
         "immediate", description="immediate: the paper's, mate and release as soon as the "
         "goal is reached; settled: keep the terminal held at its goal under the TM-MPC until "

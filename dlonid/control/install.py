@@ -59,6 +59,7 @@ from dlonid.errors import ConfigError, SimulationError
 from dlonid.interrupts import raise_if_interrupted
 from dlonid.models import registry
 from dlonid.models.base import OutputModel
+from dlonid.models.estimators import make_state_filter
 from dlonid.sim.model import sim_model
 from dlonid.sim.scene import problem_scene
 from dlonid.sim.simulator import DlonSim
@@ -149,7 +150,8 @@ class _Loop:
                                    st.ratio, st.min_command_m)
         self.rng = np.random.default_rng(seed)
         # latency and dropout (off: the measurement is the controller's pose estimate)
-        self.tracker = PoseTracker(cfg.sensing, self.n_t, self.dt, seed)
+        self.tracker = PoseTracker(cfg.sensing, self.n_t, self.dt, seed,
+                                   make_state_filter(cfg, self.n_t))
         self.gate = ReleaseGate(cfg.release, cfg.settle_tol,
                                 round(cfg.release_max_s * cfg.control_rate_hz), self.dt,
                                 cfg.release_tau_s, cfg.mpc.clearance_margin)

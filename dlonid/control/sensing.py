@@ -35,6 +35,13 @@ model):
   is skipped (its difference is undefined), so the model never learns from a prediction;
 - :attr:`PoseTracker.valid` says which terminals were measured in the current estimate: the
   loop takes no mate decision on a missing held-terminal pose.
+
+With a **state filter** (:class:`StateFilter`, from the estimator's registry spec: ``kalman``,
+:mod:`dlonid.models.kalman`) the delivered captures go through it instead: it predicts over
+the input applied between two captures with the current model and corrects with the seen
+terminals (none seen: predict only); the controller's estimate is the filtered capture
+(predicted forward over the latency as above) and the online sample is the difference of two
+filtered captures, skipped as above when either capture missed a terminal.
 """
 
 from __future__ import annotations
@@ -180,6 +187,29 @@ def build_stages(cfg: SensingConfig, n_terminals: int, seed: int) -> list[Stage]
     return [s for s in built if s is not None]
 
 
+class StateFilter(Protocol):
+    """A filter of the stacked poses (d = 3 n_t) at capture time (:mod:`dlonid.models.kalman`).
+
+    Attributes
+    ----------
+    x_ : (d,) the current estimate.
+    """
+
+    x_: np.ndarray
+
+    def start(self, z: np.ndarray) -> None:
+        """Initialise on the first, complete capture z (d,)."""
+        ...
+
+    def predict(self, step: Callable[[np.ndarray], np.ndarray]) -> None:
+        """Advance over one period; ``step`` maps a state (d,) to the model's next one."""
+        ...
+
+    def update(self, z: np.ndarray, seen: np.ndarray) -> None:
+        """Correct with the components ``seen`` (d,) bool of the capture z (d,)."""
+        ...
+
+
 class PoseTracker:
     """What the controller reads, from what the sensor delivers (see the module docstring).
 
@@ -189,6 +219,8 @@ class PoseTracker:
     n_terminals : terminals of the DLON.
     dt : control period, s.
     seed : the run seed (the sensing stream is derived from it).
+    state_filter : a filter of the delivered captures (module docstring), or None: the
+        measurement is the estimate (the paper's).
 
     Attributes
     ----------
@@ -199,10 +231,13 @@ class PoseTracker:
     n_periods_, n_incomplete_ : periods ingested, and those with a marker missing.
     """
 
-    def __init__(self, cfg: SensingConfig, n_terminals: int, dt: float, seed: int) -> None:
+    def __init__(self, cfg: SensingConfig, n_terminals: int, dt: float, seed: int,
+                 state_filter: StateFilter | None = None) -> None:
         self.cfg, self.n_t, self.dt, self.seed = cfg, n_terminals, dt, seed
         self.stages: list[Stage] = []
-        self.active = cfg.latency_periods > 0 or cfg.dropout_rate > 0
+        self.filter = state_filter
+        self.active = cfg.latency_periods > 0 or cfg.dropout_rate > 0 or \
+            state_filter is not None
         self.y_ = np.zeros((n_terminals, 3))
         self.valid = np.ones(n_terminals, bool)
         self.sample_: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -220,6 +255,8 @@ class PoseTracker:
                 s.apply(y, valid)
         self._prev = (y, valid)
         self.y_, self.valid = y, valid
+        if self.filter is not None:
+            self.filter.start(y.ravel())
         return y
 
     def ingest(self, y: np.ndarray, u: np.ndarray, model: OutputModel | None) -> np.ndarray:
@@ -241,6 +278,8 @@ class PoseTracker:
         # the input applied between the previous delivered capture and this one
         L = self.cfg.latency_periods
         u_cap = self._u[-1 - L]
+        if self.filter is not None:
+            return self._filtered(self.filter, meas, valid, u_cap, model)
         prev_y, prev_valid = self._prev if self._prev is not None else (meas, valid)
         self.sample_ = (((meas - prev_y) / self.dt).ravel(), u_cap, prev_y.ravel()) if (
             valid.all() and prev_valid.all()) else None
@@ -253,6 +292,28 @@ class PoseTracker:
                 fresh = self._step(fresh, uj, model)
         self.y_ = np.where(valid[:, None], fresh, pred)
         self.valid = valid
+        self.n_incomplete_ += int(not valid.all())
+        return self.y_
+
+    def _filtered(self, f: StateFilter, meas: np.ndarray, valid: np.ndarray,
+                  u_cap: np.ndarray, model: OutputModel | None) -> np.ndarray:
+        """:meth:`ingest` with the state filter ``f``: ``meas`` (n_t, 3) the delivered
+        capture, ``valid`` its seen terminals, ``u_cap`` the input applied since the previous
+        one."""
+        n = self.n_t
+        x_prev = f.x_.reshape(n, 3).copy()
+        f.predict(lambda x: self._step(x.reshape(n, 3), u_cap, model).ravel())
+        f.update(meas.ravel(), np.repeat(valid, 3))
+        x = f.x_.reshape(n, 3).copy()
+        prev_valid = self._prev[1] if self._prev is not None else valid
+        self.sample_ = (((x - x_prev) / self.dt).ravel(), u_cap, x_prev.ravel()) if (
+            valid.all() and prev_valid.all()) else None
+        self._prev = (meas, valid)
+        L = self.cfg.latency_periods
+        if L and self.cfg.latency_compensation == "model":
+            for uj in list(self._u)[-L:]:  # inputs applied since the capture, oldest first
+                x = self._step(x, uj, model)
+        self.y_, self.valid = x, valid
         self.n_incomplete_ += int(not valid.all())
         return self.y_
 

@@ -54,6 +54,7 @@ from dlonid.registry import Registry
 
 if TYPE_CHECKING:
     from dlonid.config import InstallConfig
+    from dlonid.control.sensing import StateFilter
 
 
 class Estimator(ABC):
@@ -141,7 +142,7 @@ class IntegralPrior(RigidPrior):
 
 
 #: The modules that register the shipped estimators, in listing order.
-ESTIMATOR_MODULES: tuple[str, ...] = ("dlonid.models.estimators",)
+ESTIMATOR_MODULES: tuple[str, ...] = ("dlonid.models.estimators", "dlonid.models.kalman")
 
 
 @dataclass(frozen=True)
@@ -153,11 +154,16 @@ class EstimatorSpec:
     name : the ``install.estimator`` value.
     build : ``build(install)`` -> the :class:`Estimator` of B the adaptive models fit with.
     description : one line for listings.
+    state_filter : ``state_filter(install, n_terminals)`` -> a filter of the measured poses
+        the pose tracker runs (:class:`~dlonid.control.sensing.StateFilter`; None from it: no
+        filter for this run), or None: the estimator fits B only (the paper's measured poses
+        are the controller's state).
     """
 
     name: str
     build: Callable[[InstallConfig], Estimator]
     description: str = ""
+    state_filter: Callable[[InstallConfig, int], StateFilter | None] | None = None
 
 
 _REGISTRY: Registry[EstimatorSpec] = Registry("estimator", ESTIMATOR_MODULES)
@@ -206,3 +212,9 @@ register(EstimatorSpec("integral_prior", _integral_prior, "rigid_prior on the in
 def make_estimator(c: InstallConfig) -> Estimator:
     """The estimator ``c.estimator`` names, built from the install section."""
     return get(c.estimator).build(c)
+
+
+def make_state_filter(c: InstallConfig, n_terminals: int) -> StateFilter | None:
+    """The pose filter of estimator ``c.estimator`` for a run (None: it has none)."""
+    build = get(c.estimator).state_filter
+    return None if build is None else build(c, n_terminals)
