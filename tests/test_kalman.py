@@ -133,3 +133,21 @@ def test_a_dropout_burst_during_a_tm_feeds_the_kalman_loop_finite_values(tiny): 
     assert np.all(np.isfinite(run.alpha[ctl]))
     assert np.all(np.isfinite(loop.tracker.filter.P_))
     assert run.reason in ("installed", "") or "TM limit" in run.reason, run.reason
+
+
+@pytest.mark.parametrize("feeds", ["both", "state", "samples"])
+def test_feeds_gives_the_filtered_poses_to_the_state_or_the_samples_or_both(feeds):
+    Z, U, _ = _synthetic(5e-4, 0, 20)
+    c = InstallConfig(noise={"pos_std_m": 5e-4, "rot_std_rad": 5e-3})
+    tr = PoseTracker(SensingConfig(), 2, DT, 0, PoseKalman(*covariances(c, 2), feeds=feeds))
+    tr.start(Z[0].reshape(2, 3))
+    for k, (z, u) in enumerate(zip(Z[1:], U, strict=True)):
+        x_prev = tr.filter.x_.copy()
+        est = tr.ingest(z.reshape(2, 3), u, RigidBodyModel(2, held=0))
+        raw_diff, kf_diff = (z - Z[k]) / DT, (tr.filter.x_ - x_prev) / DT
+        assert tr.sample_ is not None
+        np.testing.assert_array_equal(tr.sample_[0], raw_diff if feeds == "state" else kf_diff)
+        np.testing.assert_array_equal(est.ravel(), z if feeds == "samples" else tr.filter.x_)
+    assert not np.array_equal(tr.filter.x_, Z[-1])  # the filter did filter
+    with pytest.raises(ValueError, match="feeds"):
+        PoseKalman(np.ones(3), np.ones(3), feeds="mpc")

@@ -311,6 +311,10 @@ class InstallConfig(Strict):
         0.1, description="kalman: process noise std per control period, as a fraction of the "
         "held terminal's full-scale displacement per period (speed or turn rate times 1 / "
         "control_rate_hz); the measurement noise is install.noise")
+    kalman_feeds: Literal["both", "state", "samples"] = Field(
+        "both", description="kalman: what reads the filtered poses: both: the controller's "
+        "state and the adaptive least squares' samples; state: the state only (the samples "
+        "are raw differences); samples: the samples only (the state is the measurement)")
     release: Literal["immediate", "settled", "predicted"] = Field(
         "immediate", description="immediate: the paper's, mate and release as soon as the "
         "goal is reached; settled: keep the terminal held at its goal under the TM-MPC until "

@@ -41,7 +41,8 @@ With a **state filter** (:class:`StateFilter`, from the estimator's registry spe
 the input applied between two captures with the current model and corrects with the seen
 terminals (none seen: predict only); the controller's estimate is the filtered capture
 (predicted forward over the latency as above) and the online sample is the difference of two
-filtered captures, skipped as above when either capture missed a terminal.
+filtered captures, skipped as above when either capture missed a terminal (the filter's
+``feeds`` may restrict it to one of the two; the other is then as without a filter).
 """
 
 from __future__ import annotations
@@ -193,9 +194,13 @@ class StateFilter(Protocol):
     Attributes
     ----------
     x_ : (d,) the current estimate.
+    feeds : what reads the filtered poses: ``both`` (the controller's state and the model's
+        online samples), ``state`` (the state only; the samples are raw differences) or
+        ``samples`` (the samples only; the state is the measurement, as without a filter).
     """
 
     x_: np.ndarray
+    feeds: str
 
     def start(self, z: np.ndarray) -> None:
         """Initialise on the first, complete capture z (d,)."""
@@ -278,44 +283,41 @@ class PoseTracker:
         # the input applied between the previous delivered capture and this one
         L = self.cfg.latency_periods
         u_cap = self._u[-1 - L]
-        if self.filter is not None:
-            return self._filtered(self.filter, meas, valid, u_cap, model)
         prev_y, prev_valid = self._prev if self._prev is not None else (meas, valid)
-        self.sample_ = (((meas - prev_y) / self.dt).ravel(), u_cap, prev_y.ravel()) if (
-            valid.all() and prev_valid.all()) else None
+        both_seen = valid.all() and prev_valid.all()
         self._prev = (meas, valid)
-        # missing terminals: one model step from the previous estimate
-        pred = self._step(self.y_, self._u[-1], model)
-        fresh = meas
+        f = self.filter
+        feeds = f.feeds if f is not None else "state"
+        # the difference the model learns from: of two filtered captures, or of the raw ones
+        a, b = self._filter_step(f, meas, valid, u_cap, model) if f is not None else (
+            prev_y, meas)
+        learn_from = (a, b) if f is not None and feeds != "state" else (prev_y, meas)
+        self.sample_ = (((learn_from[1] - learn_from[0]) / self.dt).ravel(), u_cap,
+                        learn_from[0].ravel()) if both_seen else None
+        fresh = b if f is not None and feeds != "samples" else meas
         if L and self.cfg.latency_compensation == "model":
             for uj in list(self._u)[-L:]:  # inputs applied since the capture, oldest first
                 fresh = self._step(fresh, uj, model)
-        self.y_ = np.where(valid[:, None], fresh, pred)
+        if f is not None and feeds != "samples":
+            self.y_ = fresh  # a missing terminal: the filter's prediction
+        else:  # missing terminals: one model step from the previous estimate
+            pred = self._step(self.y_, self._u[-1], model)
+            self.y_ = np.where(valid[:, None], fresh, pred)
         self.valid = valid
         self.n_incomplete_ += int(not valid.all())
         return self.y_
 
-    def _filtered(self, f: StateFilter, meas: np.ndarray, valid: np.ndarray,
-                  u_cap: np.ndarray, model: OutputModel | None) -> np.ndarray:
-        """:meth:`ingest` with the state filter ``f``: ``meas`` (n_t, 3) the delivered
-        capture, ``valid`` its seen terminals, ``u_cap`` the input applied since the previous
-        one."""
+    def _filter_step(self, f: StateFilter, meas: np.ndarray, valid: np.ndarray,
+                     u_cap: np.ndarray, model: OutputModel | None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Advance the state filter ``f`` by one capture: predict over ``u_cap`` (the input
+        applied since the previous capture), correct with the seen terminals ``valid`` of
+        ``meas`` (n_t, 3). Returns the filtered previous and current captures, (n_t, 3) each."""
         n = self.n_t
         x_prev = f.x_.reshape(n, 3).copy()
         f.predict(lambda x: self._step(x.reshape(n, 3), u_cap, model).ravel())
         f.update(meas.ravel(), np.repeat(valid, 3))
-        x = f.x_.reshape(n, 3).copy()
-        prev_valid = self._prev[1] if self._prev is not None else valid
-        self.sample_ = (((x - x_prev) / self.dt).ravel(), u_cap, x_prev.ravel()) if (
-            valid.all() and prev_valid.all()) else None
-        self._prev = (meas, valid)
-        L = self.cfg.latency_periods
-        if L and self.cfg.latency_compensation == "model":
-            for uj in list(self._u)[-L:]:  # inputs applied since the capture, oldest first
-                x = self._step(x, uj, model)
-        self.y_, self.valid = x, valid
-        self.n_incomplete_ += int(not valid.all())
-        return self.y_
+        return x_prev, f.x_.reshape(n, 3).copy()
 
     def _step(self, y: np.ndarray, u: np.ndarray, model: OutputModel | None) -> np.ndarray:
         if model is None or not np.any(u):

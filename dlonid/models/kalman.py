@@ -28,16 +28,18 @@ updates with the delivered capture; the controller's current pose is the filtere
 predicted forward over the inputs applied since (``latency_compensation = "model"``) or the
 filtered capture itself (``"none"``).
 
-**What it feeds**: both the MPC's current state (and SELECT, the stall and settle tests) and
-the adaptive least squares: the model's online sample is ydot = (x_k - x_{k-1}) / dt of two
-filtered captures, fitted by the paper's least squares (``raw``). Both, because the least
-squares is where the noise hurts (a raw difference has noise sqrt(2) sigma / dt, 21 mm/s at
-0.5 mm and 30 Hz against full-scale inputs of 50 mm/s), and a filtered pose is also the
-better current state. A sample whose captures missed a terminal is skipped as with ``raw``
-(the filtered pose of a missing terminal is a prediction; the model does not learn from it).
-For a slowly varying input the filtered differences are unbiased after about 1 / K periods
-(the filter's error settles to a constant); faster input changes are smoothed towards the
-model's own prediction.
+**What it feeds** (``install.kalman_feeds``; default ``both``): both the MPC's current state
+(and SELECT, the stall and settle tests) and the adaptive least squares: the model's online
+sample is ydot = (x_k - x_{k-1}) / dt of two filtered captures, fitted by the paper's least
+squares (``raw``). Both, because the least squares is where the noise hurts (a raw difference
+has noise sqrt(2) sigma / dt, 21 mm/s at 0.5 mm and 30 Hz against full-scale inputs of 50
+mm/s), and a filtered pose is also the better current state. A sample whose captures missed a
+terminal is skipped as with ``raw`` (the filtered pose of a missing terminal is a prediction;
+the model does not learn from it). For a slowly varying input the filtered differences are
+unbiased after about 1 / K periods (the filter's error settles to a constant); faster input
+changes are smoothed towards the model's own prediction. ``state`` and ``samples`` give the
+filtered poses to one of the two only (the other reads the measurements as without a filter),
+to tell the two effects apart.
 
 **Without noise** (R = 0) the optimal gain is the identity and the filtered pose is the
 measurement: no filter is built and the runs are the ``raw`` runs, bit for bit.
@@ -64,6 +66,8 @@ class PoseKalman:
     ----------
     r : (d,) measurement noise variances, m^2 / rad^2 (d = 3 n_t, pose order x, y, theta).
     q : (d,) process noise variances per control period, m^2 / rad^2; > 0.
+    feeds : ``both``, ``state`` or ``samples``: what the pose tracker gives the filtered poses
+        to (:class:`~dlonid.control.sensing.StateFilter`).
 
     Attributes
     ----------
@@ -72,7 +76,10 @@ class PoseKalman:
     K_ : (d, m) the gain of the last update (m the measured components), for inspection.
     """
 
-    def __init__(self, r: np.ndarray, q: np.ndarray) -> None:
+    def __init__(self, r: np.ndarray, q: np.ndarray, feeds: str = "both") -> None:
+        if feeds not in ("both", "state", "samples"):
+            raise ValueError(f"feeds must be both, state or samples, got {feeds!r}")
+        self.feeds = feeds
         self.r, self.q = np.asarray(r, float), np.asarray(q, float)
         if self.r.shape != self.q.shape or self.r.ndim != 1:
             raise ValueError(f"r and q must be (d,), got {self.r.shape}, {self.q.shape}")
@@ -124,7 +131,7 @@ def state_filter(c: InstallConfig, n_terminals: int) -> PoseKalman | None:
     """The filter of a run, None without noise (then the measurement is the estimate)."""
     if c.noise.pos_std_m == 0 and c.noise.rot_std_rad == 0:
         return None
-    return PoseKalman(*covariances(c, n_terminals))
+    return PoseKalman(*covariances(c, n_terminals), feeds=c.kalman_feeds)
 
 
 def _raw_on_filtered(c: InstallConfig) -> RawDifferences:
