@@ -303,7 +303,8 @@ class InstallConfig(Strict):
         "rigid_prior: the posterior mean with B_rb as prior mean, weighted by install.noise; "
         "integral_prior: the same fitted to the integrated samples (pose displacements); "
         "kalman: a Kalman filter on the terminal poses (process model: the current output "
-        "model) gives the controller's state and the samples of the paper's least squares")
+        "model) gives the paper's least squares its samples (and, by install.kalman_feeds, "
+        "the controller its state)")
     estimator_prior_frac: PosFloat = Field(
         1.0, description="rigid_prior, integral_prior: prior std of the response to a "
         "full-scale input, as a fraction of the held terminal's full-scale speed")
@@ -312,9 +313,10 @@ class InstallConfig(Strict):
         "held terminal's full-scale displacement per period (speed or turn rate times 1 / "
         "control_rate_hz); the measurement noise is install.noise")
     kalman_feeds: Literal["both", "state", "samples"] = Field(
-        "both", description="kalman: what reads the filtered poses: both: the controller's "
-        "state and the adaptive least squares' samples; state: the state only (the samples "
-        "are raw differences); samples: the samples only (the state is the measurement)")
+        "samples", description="kalman: what reads the filtered poses: samples: the adaptive "
+        "least squares' samples only (the controller's state is the measurement, as with raw); "
+        "both: also the controller's state; state: the state only (the samples are raw "
+        "differences). Why samples: docs/notes/2026-12-24-kalman.md")
     release: Literal["immediate", "settled", "predicted"] = Field(
         "immediate", description="immediate: the paper's, mate and release as soon as the "
         "goal is reached; settled: keep the terminal held at its goal under the TM-MPC until "

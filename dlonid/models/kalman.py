@@ -28,18 +28,21 @@ updates with the delivered capture; the controller's current pose is the filtere
 predicted forward over the inputs applied since (``latency_compensation = "model"``) or the
 filtered capture itself (``"none"``).
 
-**What it feeds** (``install.kalman_feeds``; default ``both``): both the MPC's current state
-(and SELECT, the stall and settle tests) and the adaptive least squares: the model's online
-sample is ydot = (x_k - x_{k-1}) / dt of two filtered captures, fitted by the paper's least
-squares (``raw``). Both, because the least squares is where the noise hurts (a raw difference
-has noise sqrt(2) sigma / dt, 21 mm/s at 0.5 mm and 30 Hz against full-scale inputs of 50
-mm/s), and a filtered pose is also the better current state. A sample whose captures missed a
-terminal is skipped as with ``raw`` (the filtered pose of a missing terminal is a prediction;
-the model does not learn from it). For a slowly varying input the filtered differences are
-unbiased after about 1 / K periods (the filter's error settles to a constant); faster input
-changes are smoothed towards the model's own prediction. ``state`` and ``samples`` give the
-filtered poses to one of the two only (the other reads the measurements as without a filter),
-to tell the two effects apart.
+**What it feeds** (``install.kalman_feeds``): by default (``samples``) the adaptive least
+squares only: the model's online sample is ydot = (x_k - x_{k-1}) / dt of two filtered
+captures, fitted by the paper's least squares (``raw``), because the least squares is where the
+noise hurts (a raw difference has noise sqrt(2) sigma / dt, 21 mm/s at 0.5 mm and 30 Hz against
+full-scale inputs of 50 mm/s), while the controller's state (the MPC, SELECT, the stall and
+settle tests) reads the measurements as with ``raw``. ``both`` also gives the filtered poses to
+the controller and ``state`` to the controller only: measured on the paper study
+(docs/notes/2026-12-24-kalman.md), a filtered state lags the free terminals whenever the model
+mispredicts them (the steady error of a constant misprediction e per period is (1 - K) e / K,
+several periods' worth at K of about 0.3), and that lag cost more clearance than the 0.5 mm of
+noise it removes. A sample whose captures missed a terminal is skipped as with ``raw`` (the
+filtered pose of a missing terminal is a prediction; the model does not learn from it). For a
+slowly varying input the filtered differences are unbiased after about 1 / K periods (the
+filter's error settles to a constant); faster input changes are smoothed towards the model's
+own prediction.
 
 **Without noise** (R = 0) the optimal gain is the identity and the filtered pose is the
 measurement: no filter is built and the runs are the ``raw`` runs, bit for bit.
@@ -76,7 +79,7 @@ class PoseKalman:
     K_ : (d, m) the gain of the last update (m the measured components), for inspection.
     """
 
-    def __init__(self, r: np.ndarray, q: np.ndarray, feeds: str = "both") -> None:
+    def __init__(self, r: np.ndarray, q: np.ndarray, feeds: str = "samples") -> None:
         if feeds not in ("both", "state", "samples"):
             raise ValueError(f"feeds must be both, state or samples, got {feeds!r}")
         self.feeds = feeds
@@ -140,6 +143,7 @@ def _raw_on_filtered(c: InstallConfig) -> RawDifferences:
 
 register(EstimatorSpec("kalman", _raw_on_filtered, "Kalman filter on the terminal poses "
                        "(process model: the current output model); the paper's least squares "
-                       "on the filtered differences", state_filter=state_filter))
+                       "on the filtered differences (install.kalman_feeds: also the state)",
+                       state_filter=state_filter))
 
 __all__ = ["PoseKalman", "covariances", "state_filter"]
