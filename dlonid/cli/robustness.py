@@ -11,6 +11,7 @@ from typing import Any
 import click
 
 from dlonid.cli.app import cli, executor_options, jobs_option
+from dlonid.models import estimators as estimator_registry
 from dlonid.models import registry
 
 log = logging.getLogger("dlonid")
@@ -49,7 +50,7 @@ def _noise_levels(ctx: click.Context, param: click.Parameter, values: tuple[str,
 
 @cli.command()
 @click.option("--sweep", "sweep_name", required=True, help="Sweep config: a shipped NAME "
-              "(dlonid/configs/robustness/: paper, tiny) or a path.")
+              "(dlonid/configs/robustness/: paper, kalman, tiny) or a path.")
 @click.option("--workdir", type=click.Path(file_okay=False, path_type=Path),
               help="Where the runs and tables go [default: data/robustness/<sweep name>].")
 @click.option("--problem", "problems", multiple=True, help="Run only this problem "
@@ -58,8 +59,8 @@ def _noise_levels(ctx: click.Context, param: click.Parameter, values: tuple[str,
               help="Run only this model (repeatable; not one that reads a fitted artifact, "
               "sindy) [default: the sweep's].")
 @click.option("--estimator", "estimators", multiple=True,
-              help="Run the adaptive models with only this estimator (repeatable: raw, "
-              "rigid_prior) [default: the sweep's].")
+              help="Run the adaptive models with only this estimator (repeatable: "
+              f"{', '.join(estimator_registry.names())}) [default: the sweep's].")
 @click.option("--seed", "seeds", multiple=True, type=click.IntRange(0, 2**32 - 1),
               help="Run only this seed (repeatable) [default: the sweep's].")
 @click.option("--noise", "noise", multiple=True, callback=_noise_levels,

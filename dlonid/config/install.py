@@ -235,10 +235,10 @@ class SensingConfig(Strict):
 
 
 def _registered_estimator(name: str) -> str:
-    from dlonid.models.estimators import ESTIMATORS
+    from dlonid.models.estimators import names
 
-    if name not in ESTIMATORS:
-        raise ValueError(f"unknown estimator {name!r}; registered: {', '.join(ESTIMATORS)}")
+    if name not in names():
+        raise ValueError(f"unknown estimator {name!r}; registered: {', '.join(names())}")
     return name
 
 
@@ -301,10 +301,22 @@ class InstallConfig(Strict):
         "raw", description="how the adaptive models estimate B from the measured samples "
         "(dlonid/models/estimators.py): raw: the paper's least squares on finite differences; "
         "rigid_prior: the posterior mean with B_rb as prior mean, weighted by install.noise; "
-        "integral_prior: the same fitted to the integrated samples (pose displacements)")
+        "integral_prior: the same fitted to the integrated samples (pose displacements); "
+        "kalman: a Kalman filter on the terminal poses (process model: the current output "
+        "model) gives the paper's least squares its samples (and, by install.kalman_feeds, "
+        "the controller its state)")
     estimator_prior_frac: PosFloat = Field(
         1.0, description="rigid_prior, integral_prior: prior std of the response to a "
         "full-scale input, as a fraction of the held terminal's full-scale speed")
+    kalman_q_frac: PosFloat = Field(
+        0.1, description="kalman: process noise std per control period, as a fraction of the "
+        "held terminal's full-scale displacement per period (speed or turn rate times 1 / "
+        "control_rate_hz); the measurement noise is install.noise")
+    kalman_feeds: Literal["both", "state", "samples"] = Field(
+        "samples", description="kalman: what reads the filtered poses: samples: the adaptive "
+        "least squares' samples only (the controller's state is the measurement, as with raw); "
+        "both: also the controller's state; state: the state only (the samples are raw "
+        "differences). Why samples: docs/notes/2026-12-24-kalman.md")
     release: Literal["immediate", "settled", "predicted"] = Field(
         "immediate", description="immediate: the paper's, mate and release as soon as the "
         "goal is reached; settled: keep the terminal held at its goal under the TM-MPC until "

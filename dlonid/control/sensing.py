@@ -12,8 +12,13 @@ A measurement passes through three stages, in the order a marker tracker produce
 3. **latency** (:class:`Latency`) — the measurement reaches the controller ``periods`` control
    periods after it was taken.
 
-The stages are a small registry (:data:`SENSOR_MODELS`, name -> builder from the config); a
-stage whose setting is off is not built, so it draws no random numbers.
+The stages are parts of a :class:`~dlonid.registry.Registry` like the models and the MPC
+backends (:class:`SensingSpec`, :func:`register`, :data:`SENSING_MODULES`): adding one is a
+module defining the stage (``apply(y, valid) -> (y, valid)``) and a builder from the sensing
+config, one :func:`register` call, its path in :data:`SENSING_MODULES`, and the setting that
+turns it on in :class:`~dlonid.config.install.SensingConfig`. The stages act in registry
+order; a stage whose setting is off is not built (its builder returns None), so it draws no
+random numbers.
 
 :class:`PoseTracker` turns what arrives into what the controller reads (the same for every
 model):
@@ -30,6 +35,14 @@ model):
   is skipped (its difference is undefined), so the model never learns from a prediction;
 - :attr:`PoseTracker.valid` says which terminals were measured in the current estimate: the
   loop takes no mate decision on a missing held-terminal pose.
+
+With a **state filter** (:class:`StateFilter`, from the estimator's registry spec: ``kalman``,
+:mod:`dlonid.models.kalman`) the delivered captures go through it instead: it predicts over
+the input applied between two captures with the current model and corrects with the seen
+terminals (none seen: predict only); the controller's estimate is the filtered capture
+(predicted forward over the latency as above) and the online sample is the difference of two
+filtered captures, skipped as above when either capture missed a terminal (the filter's
+``feeds`` may restrict it to one of the two; the other is then as without a filter).
 """
 
 from __future__ import annotations
@@ -37,9 +50,11 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+
+from dlonid.registry import Registry
 
 if TYPE_CHECKING:
     from dlonid.config.install import SensingConfig
@@ -113,20 +128,91 @@ class Latency:
         return self.queue_[0]
 
 
-Stage = GilbertDropout | Latency
-#: sensing stages in the order they act; each builder returns None when its setting is off
-SENSOR_MODELS: dict[str, Callable[[SensingConfig, int, np.random.Generator], Stage | None]] = {
-    "dropout": lambda c, n, rng: (GilbertDropout(n, c.dropout_rate, c.dropout_burst, rng)
-                                  if c.dropout_rate > 0 else None),
-    "latency": lambda c, n, rng: Latency(c.latency_periods) if c.latency_periods else None,
-}
+class Stage(Protocol):
+    """A sensing stage: what it does to one period's measurement."""
+
+    def apply(self, y: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(y (n_t, 3), valid (n_t,) bool) -> the same as the next stage receives them."""
+        ...
+
+
+#: The modules that register the shipped sensing stages, in the order the stages act.
+SENSING_MODULES: tuple[str, ...] = ("dlonid.control.sensing",)
+
+
+@dataclass(frozen=True)
+class SensingSpec:
+    """One registered sensing stage.
+
+    Attributes
+    ----------
+    name : what the stage is called in listings.
+    build : ``build(sensing_cfg, n_terminals, rng)`` -> the stage, or None when its setting
+        is off (then it is not built and draws nothing from the sensing stream).
+    description : one line for listings.
+    """
+
+    name: str
+    build: Callable[[SensingConfig, int, np.random.Generator], Stage | None]
+    description: str = ""
+
+
+_REGISTRY: Registry[SensingSpec] = Registry("sensing stage", SENSING_MODULES)
+#: Add a SensingSpec (its module calls this once, at import); ValueError for a taken name.
+register = _REGISTRY.register
+
+
+def stages() -> dict[str, SensingSpec]:
+    """Every registered stage by name, in the order the stages act."""
+    return _REGISTRY.loaded()
+
+
+def _dropout(c: SensingConfig, n: int, rng: np.random.Generator) -> Stage | None:
+    return GilbertDropout(n, c.dropout_rate, c.dropout_burst, rng) if c.dropout_rate > 0 \
+        else None
+
+
+def _latency(c: SensingConfig, n: int, rng: np.random.Generator) -> Stage | None:
+    return Latency(c.latency_periods) if c.latency_periods else None
+
+
+register(SensingSpec("dropout", _dropout, "marker dropout in bursts (sensing.dropout_rate, "
+                     "dropout_burst)"))
+register(SensingSpec("latency", _latency, "measurements late by sensing.latency_periods"))
 
 
 def build_stages(cfg: SensingConfig, n_terminals: int, seed: int) -> list[Stage]:
     """The enabled sensing stages after the noise, in order, on their own rng stream."""
     rng = np.random.default_rng([seed, SENSING_STREAM])
-    stages = (build(cfg, n_terminals, rng) for build in SENSOR_MODELS.values())
-    return [s for s in stages if s is not None]
+    built = (spec.build(cfg, n_terminals, rng) for spec in stages().values())
+    return [s for s in built if s is not None]
+
+
+class StateFilter(Protocol):
+    """A filter of the stacked poses (d = 3 n_t) at capture time (:mod:`dlonid.models.kalman`).
+
+    Attributes
+    ----------
+    x_ : (d,) the current estimate.
+    feeds : what reads the filtered poses: ``both`` (the controller's state and the model's
+        online samples), ``state`` (the state only; the samples are raw differences) or
+        ``samples`` (the samples only; the state is the measurement, as without a filter).
+    """
+
+    x_: np.ndarray
+    feeds: str
+
+    def start(self, z: np.ndarray) -> None:
+        """Initialise on the first, complete capture z (d,)."""
+        ...
+
+    def predict(self, step: Callable[[np.ndarray], np.ndarray]) -> None:
+        """Advance over one period; ``step`` maps a state (d,) to the model's next one."""
+        ...
+
+    def update(self, z: np.ndarray, seen: np.ndarray) -> None:
+        """Correct with the components ``seen`` (d,) bool of the capture z (d,)."""
+        ...
 
 
 class PoseTracker:
@@ -138,6 +224,8 @@ class PoseTracker:
     n_terminals : terminals of the DLON.
     dt : control period, s.
     seed : the run seed (the sensing stream is derived from it).
+    state_filter : a filter of the delivered captures (module docstring), or None: the
+        measurement is the estimate (the paper's).
 
     Attributes
     ----------
@@ -148,10 +236,13 @@ class PoseTracker:
     n_periods_, n_incomplete_ : periods ingested, and those with a marker missing.
     """
 
-    def __init__(self, cfg: SensingConfig, n_terminals: int, dt: float, seed: int) -> None:
+    def __init__(self, cfg: SensingConfig, n_terminals: int, dt: float, seed: int,
+                 state_filter: StateFilter | None = None) -> None:
         self.cfg, self.n_t, self.dt, self.seed = cfg, n_terminals, dt, seed
         self.stages: list[Stage] = []
-        self.active = cfg.latency_periods > 0 or cfg.dropout_rate > 0
+        self.filter = state_filter
+        self.active = cfg.latency_periods > 0 or cfg.dropout_rate > 0 or \
+            state_filter is not None
         self.y_ = np.zeros((n_terminals, 3))
         self.valid = np.ones(n_terminals, bool)
         self.sample_: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -169,6 +260,8 @@ class PoseTracker:
                 s.apply(y, valid)
         self._prev = (y, valid)
         self.y_, self.valid = y, valid
+        if self.filter is not None:
+            self.filter.start(y.ravel())
         return y
 
     def ingest(self, y: np.ndarray, u: np.ndarray, model: OutputModel | None) -> np.ndarray:
@@ -191,19 +284,40 @@ class PoseTracker:
         L = self.cfg.latency_periods
         u_cap = self._u[-1 - L]
         prev_y, prev_valid = self._prev if self._prev is not None else (meas, valid)
-        self.sample_ = (((meas - prev_y) / self.dt).ravel(), u_cap, prev_y.ravel()) if (
-            valid.all() and prev_valid.all()) else None
+        both_seen = valid.all() and prev_valid.all()
         self._prev = (meas, valid)
-        # missing terminals: one model step from the previous estimate
-        pred = self._step(self.y_, self._u[-1], model)
-        fresh = meas
+        f = self.filter
+        feeds = f.feeds if f is not None else "state"
+        # the difference the model learns from: of two filtered captures, or of the raw ones
+        a, b = self._filter_step(f, meas, valid, u_cap, model) if f is not None else (
+            prev_y, meas)
+        learn_from = (a, b) if f is not None and feeds != "state" else (prev_y, meas)
+        self.sample_ = (((learn_from[1] - learn_from[0]) / self.dt).ravel(), u_cap,
+                        learn_from[0].ravel()) if both_seen else None
+        fresh = b if f is not None and feeds != "samples" else meas
         if L and self.cfg.latency_compensation == "model":
             for uj in list(self._u)[-L:]:  # inputs applied since the capture, oldest first
                 fresh = self._step(fresh, uj, model)
-        self.y_ = np.where(valid[:, None], fresh, pred)
+        if f is not None and feeds != "samples":
+            self.y_ = fresh  # a missing terminal: the filter's prediction
+        else:  # missing terminals: one model step from the previous estimate
+            pred = self._step(self.y_, self._u[-1], model)
+            self.y_ = np.where(valid[:, None], fresh, pred)
         self.valid = valid
         self.n_incomplete_ += int(not valid.all())
         return self.y_
+
+    def _filter_step(self, f: StateFilter, meas: np.ndarray, valid: np.ndarray,
+                     u_cap: np.ndarray, model: OutputModel | None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Advance the state filter ``f`` by one capture: predict over ``u_cap`` (the input
+        applied since the previous capture), correct with the seen terminals ``valid`` of
+        ``meas`` (n_t, 3). Returns the filtered previous and current captures, (n_t, 3) each."""
+        n = self.n_t
+        x_prev = f.x_.reshape(n, 3).copy()
+        f.predict(lambda x: self._step(x.reshape(n, 3), u_cap, model).ravel())
+        f.update(meas.ravel(), np.repeat(valid, 3))
+        return x_prev, f.x_.reshape(n, 3).copy()
 
     def _step(self, y: np.ndarray, u: np.ndarray, model: OutputModel | None) -> np.ndarray:
         if model is None or not np.any(u):
