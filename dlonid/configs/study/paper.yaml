@@ -29,7 +29,7 @@ collect:
   filter: {cutoff_hz: 5.0, order: 4}
   noise: {pos_std_m: 0.0, rot_std_rad: 0.0}
   splits: [0.70, 0.15, 0.15]
-  jobs: 1
+  jobs: 2                    # both cores; the dataset does not depend on it
 composite:                   # eval-composite (Table II)
   n_e_s: 1.0                 # N_e = F_c samples (one second)
   horizon_s: 5.0             # 5 F_c steps
@@ -64,7 +64,7 @@ maps:                        # fit-maps (Table I rows 1-3): full-batch L-BFGS, s
     lr: [1.0e-3, 2.0e-2]             # (AdamW only)
     weight_decay: [1.0e-8, 1.0e-3]   # (AdamW only)
     batch_sizes: [256, 512, 1024]    # (AdamW only)
-  jobs: 1
+  jobs: 2                    # ĥ and Ĥ at once; the same trials as jobs 1
 sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   degree: 2                  # polynomial library on [y, u]
   optimizer: stlasso         # the paper's LS + lambda*L1 with minimum magnitude T (or stlsq)
@@ -89,6 +89,7 @@ install:                     # run-install (Table III): Install-DLON with the TM
   gamma: 0.99                # alpha_{k+1} = gamma alpha_k
   n_e_s: 1.0                 # N_e = F_c samples
   hold_max_force: 20.0       # gripper / mating force limit, N
+  jobs: 2                    # runs in parallel; the runs do not depend on it
   mpc:
     N: 20                    # horizon, steps (0.67 s)
     Q: [0.25, 0.25, 0.0125]
