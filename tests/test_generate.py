@@ -11,7 +11,7 @@ import yaml
 from click.testing import CliRunner
 
 from dlonid.cli import cli
-from dlonid.config import DlonConfig, SimConfig, load_dlon, load_model
+from dlonid.config import DlonConfig, ProblemConfig, SimConfig, load_dlon, load_model
 from dlonid.config.suite import SuiteConfig
 from dlonid.control.constraints import cable_lengths
 from dlonid.control.run import load_problem
@@ -107,3 +107,77 @@ def test_bad_suite_names_are_exit_2(suite, tmp_path, monkeypatch):
     assert res.exit_code == 2, res.output
     assert "Traceback" not in res.output
     assert not any(tmp_path.iterdir())
+
+
+def _receptacle_geometry(case) -> tuple[list[float], list[float]]:
+    """Per receptacle: the cosine between its terminal's straight start-goal travel and the
+    goal -> receptacle direction, and the least surface distance of the receptacle's clearance
+    ring (r + r_t + r_eps) from another terminal's straight start-goal segment, m."""
+    problem = ProblemConfig.model_validate(case.problem)
+    model = sim_model(DlonConfig.model_validate(case.dlon))
+    start = terminal_poses(model, np.array(problem.initial_pose), model.rest_q)[:, :2]
+    cosines, gaps = [], []
+    for rc in problem_scene(problem).receptacles:
+        t, c, g = rc.terminal, np.array([rc.circle.x, rc.circle.y]), np.array(rc.goal[:2])
+        travel, side = g - start[t], c - g
+        cosines.append(float(travel @ side / np.hypot(*travel) / np.hypot(*side)))
+        ring = rc.circle.r + problem.r_t + problem.r_eps
+        for k in range(model.n_terminals):
+            if k != t:
+                gk = np.array(next(r.goal for r in problem_scene(problem).receptacles
+                                   if r.terminal == k)[:2])
+                ab = gk - start[k]
+                s = np.clip((c - start[k]) @ ab / (ab @ ab), 0.0, 1.0)
+                gaps.append(float(np.hypot(*(start[k] + s * ab - c))) - ring)
+    return cosines, gaps
+
+
+def test_receptacles_sit_beyond_their_goals_and_off_the_other_paths():
+    """The paper's design rule (receptacle_side: travel): every terminal's straight path meets
+    its receptacle only at its goal, and no clearance ring lies on another terminal's path.
+    The 2026-12-15 rule (spread) put receptacles between start and goal on the same draws."""
+    base = load_dlon("paper3")[0]
+    suite = load_model(CONFIGS / "suite" / "random50.yaml", SuiteConfig)
+    travel = suite.model_copy(update={"stdlo": None})
+    spread = travel.model_copy(update={"problem": travel.problem.model_copy(
+        update={"receptacle_side": "spread"})})
+    behind_spread = 0
+    for i in range(6):
+        case = generate_case(travel, base, SimConfig(), i)
+        cosines, gaps = _receptacle_geometry(case)
+        assert min(cosines) >= 0.0 and min(gaps) >= 0.0, (case.name, cosines, gaps)
+        assert "problem_rejected" in case.info
+        cosines, _ = _receptacle_geometry(generate_case(spread, base, SimConfig(), i))
+        behind_spread += sum(c < 0 for c in cosines)
+    assert behind_spread > 0
+
+
+def test_the_suite_hash_covers_the_simulator(monkeypatch):
+    """Cases made by another simulator (its code or the study's physics) are stale: their
+    hash differs, so the benchmark regenerates them (docs/benchmark.md)."""
+    import dlonid.generate.suite as gs
+
+    suite, base = _suite(), load_dlon("paper3")[0]
+    h = gs.suite_sha256(suite, base, SimConfig())
+    assert gs.suite_sha256(suite, base, SimConfig()) == h
+    assert gs.suite_sha256(suite, base, SimConfig(rate_hz=480)) != h
+    monkeypatch.setattr(gs, "code_sha256", lambda: "another simulator")
+    assert gs.suite_sha256(suite, base, SimConfig()) != h
+
+
+def test_the_problem_checks_refuse_goals_out_of_the_cables_reach(tmp_path):
+    """check_problem's reach check: two goals farther apart than the cable between them."""
+    from dlonid.errors import ConfigError
+    from dlonid.sim.scene import check_problem
+
+    problem, dlon, _ = load_problem("easy")
+    model = sim_model(dlon)
+    check_problem(problem, model, "easy")  # the shipped problem is within reach
+    data = problem.model_dump(mode="json")
+    cable = cable_lengths(model)
+    rec = data["receptacles"][1]
+    far = rec["pose"][0] + cable.max()  # terminal 1's goal moved beyond every cable
+    rec["pose"][0] = far
+    data["workspace"]["x_max"] = far + 0.2
+    with pytest.raises(ConfigError, match="out of reach"):
+        check_problem(ProblemConfig.model_validate(data), model, "moved")

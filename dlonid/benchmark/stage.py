@@ -106,7 +106,8 @@ def _cases(study: Study, wd: Path, suite: SuiteConfig, options: BenchmarkOptions
            ) -> list[dict[str, Any]]:
     """The manifest's cases, generating them first when missing or stale."""
     cases_dir = wd / "cases"
-    sha = suite_sha256(suite, base_dlon(suite, study.path.parent))
+    sha = suite_sha256(suite, base_dlon(suite, study.path.parent),
+                       study.config.sim)
     manifest = read_manifest(cases_dir)
     if manifest is None or manifest.get("suite_sha256") != sha:
         log.info("benchmark: generating the cases of suite %s first", suite.name)

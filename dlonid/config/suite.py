@@ -3,7 +3,7 @@ problems are drawn, and which study's settings (physics, Install-DLON, planner) 
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
@@ -71,6 +71,15 @@ class ProblemRanges(Strict):
     receptacle_r: PosFloat = Field(0.02, description="receptacle cylinder radius, m")
     receptacle_gap_m: NonNegFloat = Field(0.012, description="clearance between a goal's "
                                           "cube and its receptacle's cylinder, m")
+    receptacle_side: Literal["travel", "spread"] = Field(
+        "travel", description="which side of its goal's cube a receptacle sits on. travel "
+        "(the paper's design rule): beyond the goal along its terminal's straight start-goal "
+        "travel, so the terminal meets the receptacle only at its goal, and a draw whose "
+        "receptacle's clearance ring (r + r_t + r_eps, + 5 mm) lies on another terminal's "
+        "straight start-goal segment is redrawn; spread (the 2026-12-15 rule): "
+        "the side farther from the goal shape's junction and the other goals, whatever the "
+        "travel (about half its receptacles stood between their terminal's start and goal: "
+        "docs/notes/2026-12-24-random50.md)")
     r_eps: NonNegFloat = Field(0.02, description="grasping clearance r_epsilon, m")
     obstacle_fraction: Annotated[float, Field(ge=0, le=1)] = Field(
         0.33, description="fraction of the cases with obstacles (a narrowing or a wall)")

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dlonid.sim.model import DlonModel
+from dlonid.sim.model import cable_lengths as cable_lengths  # its home is the model
 from dlonid.sim.scene import Scene, Workspace
 
 
@@ -147,28 +147,3 @@ def d_beta(rho: np.ndarray, rho_goal: np.ndarray, beta: float) -> np.ndarray:
     dc = np.cos(rho[..., 2]) - np.cos(g[..., 2])
     ds = np.sin(rho[..., 2]) - np.sin(g[..., 2])
     return (dp ** 2).sum(-1) + beta * (dc ** 2 + ds ** 2)
-
-
-def cable_lengths(model: DlonModel) -> np.ndarray:
-    """(n_t, n_t) length of cable between terminal centres along the DLON's tree, m: an
-    upper bound on their distance (the DLON cannot stretch)."""
-    depth = np.zeros(len(model.links))
-    for i, ln in enumerate(model.links):
-        depth[i] = (0.0 if ln.parent < 0 else depth[ln.parent]) + float(np.hypot(*ln.offset))
-
-    def ancestors(i: int) -> list[int]:
-        out = []
-        while i >= 0:
-            out.append(i)
-            i = model.links[i].parent
-        return out
-
-    tl = model.terminal_links
-    L = np.zeros((len(tl), len(tl)))
-    for a, la in enumerate(tl):
-        anc_a = ancestors(la)
-        for b, lb in enumerate(tl):
-            common = [i for i in ancestors(lb) if i in set(anc_a)]
-            lca_depth = depth[common[0]] if common else 0.0
-            L[a, b] = depth[la] + depth[lb] - 2 * lca_depth
-    return L

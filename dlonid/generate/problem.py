@@ -4,8 +4,20 @@ The goal shape is the DLON's rest shape moved by ``move_m``, turned by ``turn_ra
 every branch bent by up to ``bend_rad`` (spread evenly over its joints, within 90 % of their
 limits). Every terminal gets a receptacle beside its goal: the cylinder touches neither the
 goal's cube (``receptacle_gap_m`` between them, across the cube's side) nor any other goal's
-clearance ring; of the cube's two sides, the one farther from the goal shape's junction and
-the other goals is taken. Obstacles, in ``obstacle_fraction`` of the cases, are a narrowing
+clearance ring. Of the cube's two sides (``receptacle_side``):
+
+- ``travel`` (the paper's design rule for its problems: each receptacle beside its goal, on
+  the side away from where its terminal comes from): the side beyond the goal along the
+  terminal's straight start-goal travel, so that path meets the cylinder only at its end,
+  and the draw is redrawn when a receptacle is closer than r + r_t + r_eps (+5 mm, the
+  start's margin) to another terminal's straight start-goal segment: no terminal, held or
+  free, has another receptacle's clearance ring across its straight path (the obstacles'
+  rule below without its ``path_clearance_m``: with it, 6-terminal cases needed more than
+  ``max_problem_attempts`` draws);
+- ``spread`` (the 2026-12-15 rule): the side farther from the goal shape's junction and the
+  other goals, whatever the travel.
+
+Obstacles, in ``obstacle_fraction`` of the cases, are a narrowing
 (one cylinder on each side of the junction's straight start-goal path) or a wall (three in a
 row beside it), each as close to the path as the rule allows:
 
@@ -17,12 +29,14 @@ press on the cable, never block a terminal. No terminal starts within r + r_t + 
 of a receptacle or an obstacle, so c(y) < 0 when the run starts. The workspace is the box
 around the start terminals, the goals and the receptacles plus ``workspace_margin_m``. The
 caller validates the result with the problem checks (:func:`dlonid.sim.scene.check_problem`)
-and redraws on failure.
+and redraws on failure. A rejected draw names the rule that rejected it (:data:`RULES`), so
+generation can count them.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -41,6 +55,17 @@ REACH_FRACTION = 0.99
 START_MARGIN_M = 0.005
 #: Lateral offsets tried for an obstacle beside the path, m (the first that obeys the rule).
 LATERAL_M = np.arange(0.05, 0.8, 0.01)
+#: The rules a problem draw can fail, in the order they are checked (``Draw.rejected``;
+#: ``problem checks`` is the caller's :func:`dlonid.sim.scene.check_problem`).
+RULES = ("reach", "receptacle on a path", "obstacles", "start clearance", "problem checks")
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One problem draw: the config mapping, or None and the rule (:data:`RULES`) it broke."""
+
+    problem: dict[str, Any] | None
+    rejected: str = ""
 
 
 def _r(v: float) -> float:
@@ -106,19 +131,46 @@ def _obstacles(rng: np.random.Generator, ranges: ProblemRanges, start: np.ndarra
     return kind, out
 
 
-def _receptacle(goal: np.ndarray, others: np.ndarray, junction: np.ndarray,
-                ranges: ProblemRanges, size: float) -> dict[str, Any]:
-    """The receptacle beside ``goal``: on the side of the cube farther from the junction and
-    the other goals; ``offset`` is the goal in the receptacle's frame."""
+def _receptacle(goal: np.ndarray, start: np.ndarray, others: np.ndarray,
+                junction: np.ndarray, ranges: ProblemRanges, size: float) -> dict[str, Any]:
+    """The receptacle beside ``goal`` (3,), the goal of a terminal starting at ``start`` (2,):
+    on the side of the cube given by ``ranges.receptacle_side`` (module docstring; ``spread``
+    also when the travel is along the cube's side, so neither side is beyond the goal);
+    ``offset`` is the goal in the receptacle's frame."""
     d = ranges.receptacle_r + size / 2 + ranges.receptacle_gap_m
     c, s = math.cos(goal[2]), math.sin(goal[2])
     lateral = np.array([-s, c])
-    near = np.vstack([others[:, :2], junction[None, :2]])
-    best = max((1.0, -1.0), key=lambda side: float(
-        np.hypot(*(near - (goal[:2] + side * d * lateral)).T).min()))
+    along = float((goal[:2] - start[:2]) @ lateral)
+    if ranges.receptacle_side == "travel" and abs(along) > 1e-9:
+        best = 1.0 if along > 0 else -1.0
+    else:
+        near = np.vstack([others[:, :2], junction[None, :2]])
+        best = max((1.0, -1.0), key=lambda side: float(
+            np.hypot(*(near - (goal[:2] + side * d * lateral)).T).min()))
     pose = goal[:2] + best * d * lateral
     return {"pose": [_r(pose[0]), _r(pose[1]), _r(goal[2])], "r": _r(ranges.receptacle_r),
             "offset": [0.0, _r(-best * d), 0.0]}
+
+
+def rings_on_paths(recs: list[dict[str, Any]], start: np.ndarray, goals: np.ndarray,
+                   need: float, clearance: float) -> list[tuple[int, int]]:
+    """(receptacle's terminal, other terminal) pairs where the receptacle is closer than
+    r + ``need`` + ``clearance`` to the other terminal's straight start-goal segment.
+
+    Parameters
+    ----------
+    recs : receptacles (``terminal``, ``pose``, ``r``), m.
+    start, goals : (n_t, 2+) start and goal positions, m.
+    need : r_t + r_eps, m; ``clearance`` the extra distance (``path_clearance_m``), m.
+    """
+    out = []
+    for rc in recs:
+        centre = np.array(rc["pose"][:2], float)
+        dist = _segment_distance(centre, start[:, :2], goals[:, :2])
+        for t in np.flatnonzero(dist < rc["r"] + need + clearance):
+            if int(t) != rc["terminal"]:
+                out.append((int(rc["terminal"]), int(t)))
+    return out
 
 
 def _start_clear(start: np.ndarray, recs: list[dict[str, Any]],
@@ -132,9 +184,9 @@ def _start_clear(start: np.ndarray, recs: list[dict[str, Any]],
 
 
 def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConfig,
-                 name: str, dlon_ref: str, with_obstacles: bool) -> dict[str, Any] | None:
-    """One random problem as a config mapping, or None when this draw breaks the reach rule
-    or could not place its obstacles (the caller redraws).
+                 name: str, dlon_ref: str, with_obstacles: bool) -> Draw:
+    """One random problem as a config mapping, or the rule (:data:`RULES`) this draw broke
+    (the caller redraws).
 
     Parameters
     ----------
@@ -153,27 +205,31 @@ def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConf
     lengths = cable_lengths(model)
     gap = np.hypot(*(goals[:, None, :2] - goals[None, :, :2]).transpose(2, 0, 1))
     if (gap > REACH_FRACTION * lengths + 1e-9).any():
-        return None
+        return Draw(None, "reach")
     start = terminal_poses(model, start_pose, model.rest_q)
     r_t = terminal_radius(dlon)
+    need = r_t + ranges.r_eps
     recs = []
     for t in range(model.n_terminals):
         others = np.delete(goals, t, axis=0)
-        recs.append({"terminal": t, **_receptacle(goals[t], others, goal_pose, ranges,
-                                                  dlon.terminal.size)})
+        recs.append({"terminal": t, **_receptacle(goals[t], start[t], others, goal_pose,
+                                                  ranges, dlon.terminal.size)})
+    if ranges.receptacle_side == "travel" and rings_on_paths(
+            recs, start, goals, need, START_MARGIN_M):
+        return Draw(None, "receptacle on a path")
     kind, obstacles = "none", list[dict[str, float]]()
     if with_obstacles:
         kind, obstacles = _obstacles(rng, ranges, start[:, :2], goals[:, :2],
-                                     (start_pose[:2], goal_pose[:2]), r_t + ranges.r_eps)
+                                     (start_pose[:2], goal_pose[:2]), need)
         if not obstacles:
-            return None
-    if not _start_clear(start[:, :2], recs, obstacles, r_t + ranges.r_eps):
-        return None
+            return Draw(None, "obstacles")
+    if not _start_clear(start[:, :2], recs, obstacles, need):
+        return Draw(None, "start clearance")
     pts = np.vstack([start[:, :2], goals[:, :2]] + [
         np.array(rc["pose"][:2]) + np.array([[ranges.receptacle_r] * 2, [-ranges.receptacle_r] * 2])
         for rc in recs])
     lo, hi = pts.min(0) - ranges.workspace_margin_m, pts.max(0) + ranges.workspace_margin_m
-    return {
+    return Draw({
         "name": name,
         "description": f"random problem for {dlon.name}: {model.n_terminals} terminals, "
                        f"obstacles: {kind}",
@@ -183,4 +239,4 @@ def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConf
                       "y_min": math.floor(lo[1] * 100) / 100,
                       "y_max": math.ceil(hi[1] * 100) / 100},
         "r_t": r_t, "r_eps": _r(ranges.r_eps), "receptacles": recs, "obstacles": obstacles,
-    }
+    })

@@ -94,7 +94,7 @@ def run_generate(study: Study, workdir: Path, options: GenerateOptions) -> Gener
     out = make_dir(wd / "cases", "cases folder")
     partial = out / ".partial"
     base = base_dlon(suite, study.path.parent)
-    sha = suite_sha256(suite, base)
+    sha = suite_sha256(suite, base, study.config.sim)
     check_final_paths([out / MANIFEST])
     with exclusive(out / ".generate.lock", "generate"):
         t0 = time.monotonic()

@@ -30,7 +30,7 @@ from dlonid.config import DlonConfig, ProblemConfig, SimConfig, config_sha256
 from dlonid.config.suite import SuiteConfig
 from dlonid.errors import ConfigError, RunError
 from dlonid.generate.dlon import draw_dlon, rest_shape_gap
-from dlonid.generate.problem import draw_problem
+from dlonid.generate.problem import RULES, draw_problem
 from dlonid.sim.model import sim_model
 from dlonid.sim.scene import check_problem
 
@@ -63,11 +63,38 @@ def case_name(i: int) -> str:
     return f"c{i:03d}"
 
 
-def suite_sha256(cfg: SuiteConfig, base: DlonConfig) -> str:
-    """What the cases depend on: the suite's generation settings and the base DLON (not the
-    study nor the models, which only the benchmark reads)."""
+#: The code a case depends on, as paths under the ``dlonid`` package: the generator, and the
+#: simulator that its stiff-DLO check and problem checks run (folders: every ``.py`` in them).
+CODE_PATHS = ("generate", "sim", "stiffness.py")
+
+
+def code_sha256() -> str:
+    """SHA-256 of the source of :data:`CODE_PATHS` (file by file, in name order) and of the
+    installed PyBullet's version: a change of the simulator or the generator changes it."""
+    from importlib import metadata
+
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for rel in CODE_PATHS:
+        p = root / rel
+        for f in sorted(p.glob("*.py")) if p.is_dir() else [p]:
+            h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    try:
+        h.update(metadata.version("pybullet").encode())
+    except metadata.PackageNotFoundError:
+        h.update(b"no pybullet")
+    return h.hexdigest()
+
+
+def suite_sha256(cfg: SuiteConfig, base: DlonConfig, sim: SimConfig) -> str:
+    """What the cases depend on: the suite's generation settings, the base DLON, the study's
+    physics ``sim`` (the stiff-DLO check simulates with it) and the generator's and
+    simulator's code (:func:`code_sha256`), not the study's install settings nor the models,
+    which only the benchmark reads. Stale cases (made by another simulator) have another
+    hash, so the benchmark regenerates them."""
     gen = cfg.model_dump(mode="json", exclude={"study", "models", "description"})
     return config_sha256({"suite": gen, "base": base.model_dump(mode="json"),
+                          "sim": sim.model_dump(mode="json"), "code": code_sha256(),
                           "schema_version": SCHEMA_VERSION})
 
 
@@ -105,17 +132,23 @@ def generate_case(cfg: SuiteConfig, base: DlonConfig, sim: SimConfig, i: int) ->
                        "max_attempts")
     with_obstacles = bool(rng.random() < cfg.problem.obstacle_fraction)
     model = sim_model(dlon[0], sim)
+    rejected = dict.fromkeys(RULES, 0)
     for p_tries in range(1, cfg.max_problem_attempts + 1):
-        prob = draw_problem(rng, cfg.problem, dlon[0], name, f"{name}.dlon.yaml",
+        draw = draw_problem(rng, cfg.problem, dlon[0], name, f"{name}.dlon.yaml",
                             with_obstacles)
+        prob = draw.problem
         if prob is None:
+            rejected[draw.rejected] += 1
             continue
         try:
             check_problem(ProblemConfig.model_validate(prob), model, name)
         except (ValueError, ConfigError):
+            rejected["problem checks"] += 1
             continue
         info = {"n_terminals": dlon[0].n_terminals, "obstacles": _kind(prob),
-                "dlon_attempts": tries, "problem_attempts": p_tries, "stdlo": stiff}
+                "dlon_attempts": tries, "problem_attempts": p_tries,
+                "problem_rejected": {k: v for k, v in rejected.items() if v},
+                "stdlo": stiff}
         # as plain JSON values, so a case read back from .partial/ is the same mapping
         return Case(name, *json.loads(json.dumps([dlon[1], prob, info])))
     raise RunError(f"suite {cfg.name}: case {name}: no problem drawn in "

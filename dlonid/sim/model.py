@@ -289,3 +289,28 @@ def base_pose_holding(
     """The junction pose (3,) that puts ``terminal`` at ``terminal_pose`` for joint angles ``q``."""
     in_base = terminal_poses(model, np.zeros(3), q)[terminal]
     return compose(np.asarray(terminal_pose, dtype=float), inverse(in_base))
+
+
+def cable_lengths(model: DlonModel) -> np.ndarray:
+    """(n_t, n_t) length of cable between terminal centres along the DLON's tree, m: an
+    upper bound on their distance (the DLON cannot stretch)."""
+    depth = np.zeros(len(model.links))
+    for i, ln in enumerate(model.links):
+        depth[i] = (0.0 if ln.parent < 0 else depth[ln.parent]) + float(np.hypot(*ln.offset))
+
+    def ancestors(i: int) -> list[int]:
+        out = []
+        while i >= 0:
+            out.append(i)
+            i = model.links[i].parent
+        return out
+
+    tl = model.terminal_links
+    L = np.zeros((len(tl), len(tl)))
+    for a, la in enumerate(tl):
+        anc_a = ancestors(la)
+        for b, lb in enumerate(tl):
+            common = [i for i in ancestors(lb) if i in set(anc_a)]
+            lca_depth = depth[common[0]] if common else 0.0
+            L[a, b] = depth[la] + depth[lb] - 2 * lca_depth
+    return L

@@ -9,7 +9,7 @@ import numpy as np
 from dlonid.config import ProblemConfig
 from dlonid.errors import ConfigError
 from dlonid.se2 import compose
-from dlonid.sim.model import DlonModel, forward_kinematics, terminal_poses
+from dlonid.sim.model import DlonModel, cable_lengths, forward_kinematics, terminal_poses
 
 
 @dataclass(frozen=True)
@@ -171,6 +171,25 @@ def _check_receptacles(scene: Scene, w: Workspace, path: str) -> None:
                                   "move one of them")
 
 
+def _check_reach(scene: Scene, model: DlonModel, path: str) -> None:
+    """Every two goals no farther apart than the cable between their terminals
+    (:func:`~dlonid.sim.model.cable_lengths`, along the tree): otherwise, once one is mated,
+    the other cannot reach its goal."""
+    cable = cable_lengths(model)
+    recs = scene.receptacles
+    for i, a in enumerate(recs):
+        for j in range(i):
+            b = recs[j]
+            gap = float(np.hypot(a.goal[0] - b.goal[0], a.goal[1] - b.goal[1]))
+            length = float(cable[a.terminal, b.terminal])
+            if gap > length:
+                raise ConfigError(
+                    f"{path}: receptacles.{i}: terminal {a.terminal}'s goal is {gap:.4g} m "
+                    f"from terminal {b.terminal}'s (receptacles.{j}), but the cable between "
+                    f"them is {length:.4g} m: out of reach once either is mated (the MPC "
+                    "keeps mpc.reach_fraction of it); move the goals closer")
+
+
 def _check_goals(problem: ProblemConfig, model: DlonModel, scene: Scene, w: Workspace,
                  path: str) -> None:
     """Every goal reachable as the controller sees it (:mod:`dlonid.control.constraints`):
@@ -209,8 +228,10 @@ def check_problem(problem: ProblemConfig, model: DlonModel, path: str) -> None:
     or receptacle or a terminal outside the workspace; a receptacle outside the workspace or
     overlapping another cylinder; a goal outside the workspace, too close to an obstacle or
     another receptacle for the controller's clearance, inside its own receptacle, or
-    overlapping another goal. Terminals and links are their true footprints from above
-    (:func:`link_footprints`: a cube's square turned by its heading, not a circle)."""
+    overlapping another goal; two goals farther apart than the cable between them (both
+    mated, the cable would have to stretch). Terminals and links are their true footprints
+    from above (:func:`link_footprints`: a cube's square turned by its heading, not a
+    circle)."""
     nt = model.n_terminals
     for i, r in enumerate(problem.receptacles):
         if r.terminal >= nt:
@@ -220,3 +241,4 @@ def check_problem(problem: ProblemConfig, model: DlonModel, path: str) -> None:
     _check_start(problem, model, scene, w, path)
     _check_receptacles(scene, w, path)
     _check_goals(problem, model, scene, w, path)
+    _check_reach(scene, model, path)
