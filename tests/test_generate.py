@@ -141,15 +141,42 @@ def test_receptacles_sit_beyond_their_goals_and_off_the_other_paths():
     travel = suite.model_copy(update={"stdlo": None})
     spread = travel.model_copy(update={"problem": travel.problem.model_copy(
         update={"receptacle_side": "spread"})})
-    behind_spread = 0
+    behind_spread, no_first_spread = 0, 0
     for i in range(6):
         case = generate_case(travel, base, SimConfig(), i)
         cosines, gaps = _receptacle_geometry(case)
         assert min(cosines) >= 0.0 and min(gaps) >= 0.0, (case.name, cosines, gaps)
         assert "problem_rejected" in case.info
-        cosines, _ = _receptacle_geometry(generate_case(spread, base, SimConfig(), i))
+        assert _first_mates(case), case.name
+        old = generate_case(spread, base, SimConfig(), i)
+        cosines, _ = _receptacle_geometry(old)
         behind_spread += sum(c < 0 for c in cosines)
-    assert behind_spread > 0
+        no_first_spread += not _first_mates(old)
+    assert behind_spread > 0 and no_first_spread > 0
+
+
+def _first_mates(case) -> list[int]:
+    return _first_mates_of(ProblemConfig.model_validate(case.problem),
+                           sim_model(DlonConfig.model_validate(case.dlon)))
+
+
+def _first_mates_of(problem, model) -> list[int]:
+    from dlonid.generate.problem import first_mates
+
+    scene = problem_scene(problem)
+    goals = np.array([next(r.goal for r in scene.receptacles if r.terminal == t)
+                      for t in range(model.n_terminals)])
+    circles = [(r.circle.x, r.circle.y, r.circle.r) for r in scene.receptacles]
+    circles += [(o.x, o.y, o.r) for o in scene.obstacles]
+    return first_mates(model, goals, circles, problem.r_t + problem.r_eps)
+
+
+@pytest.mark.parametrize("name", ["easy", "rotated", "obstacles", "wall"])
+def test_the_paper_problems_have_a_first_mate(name):
+    """The paper's problems were designed so that the cable, settled after the first mate,
+    leaves the other terminals clear (the rule generated problems must now pass)."""
+    problem, dlon, _ = load_problem(name)
+    assert _first_mates_of(problem, sim_model(dlon))
 
 
 def test_the_suite_hash_covers_the_simulator(monkeypatch):

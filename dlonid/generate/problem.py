@@ -13,7 +13,12 @@ clearance ring. Of the cube's two sides (``receptacle_side``):
   start's margin) to another terminal's straight start-goal segment: no terminal, held or
   free, has another receptacle's clearance ring across its straight path (the obstacles'
   rule below without its ``path_clearance_m``: with it, 6-terminal cases needed more than
-  ``max_problem_attempts`` draws);
+  ``max_problem_attempts`` draws), or when a receptacle's cylinder comes within 1 cm of the
+  cable swept from the start shape to the goal shape (:func:`swept_gap`: the installation
+  sketched as one linear sweep of the junction pose and the joint angles; the cable caught
+  on receptacles was the first cause of stalls once the receptacles sat beyond their goals),
+  or when no terminal can be mated first without the cable, settling to its rest shape
+  pinned there, leaving another terminal inside a clearance ring (:func:`first_mates`);
 - ``spread`` (the 2026-12-15 rule): the side farther from the goal shape's junction and the
   other goals, whatever the travel.
 
@@ -44,7 +49,8 @@ import numpy as np
 from dlonid.config import DlonConfig
 from dlonid.config.suite import ProblemRanges
 from dlonid.control.constraints import cable_lengths
-from dlonid.sim.model import DlonModel, sim_model, terminal_poses
+from dlonid.sim.model import DlonModel, base_pose_holding, sim_model, terminal_poses
+from dlonid.sim.scene import circle_rect_distance, link_footprints
 
 #: Decimal places of every drawn number (the file holds exactly what was validated).
 DIGITS = 4
@@ -57,7 +63,12 @@ START_MARGIN_M = 0.005
 LATERAL_M = np.arange(0.05, 0.8, 0.01)
 #: The rules a problem draw can fail, in the order they are checked (``Draw.rejected``;
 #: ``problem checks`` is the caller's :func:`dlonid.sim.scene.check_problem`).
-RULES = ("reach", "receptacle on a path", "obstacles", "start clearance", "problem checks")
+RULES = ("reach", "receptacle on a path", "receptacle on the swept cable", "obstacles",
+         "start clearance", "no first mate", "problem checks")
+#: Samples of the start -> goal sweep of the whole DLON (:func:`swept_gap`).
+SWEEP_SAMPLES = 24
+#: Least distance of a receptacle's cylinder from the swept cable (segments and junction), m.
+SWEEP_CLEARANCE_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -183,6 +194,55 @@ def _start_clear(start: np.ndarray, recs: list[dict[str, Any]],
                for x, y, r in circles)
 
 
+def swept_gap(model: DlonModel, start_pose: np.ndarray, goal_pose: np.ndarray,
+              goal_q: np.ndarray, circles: list[tuple[float, float, float]],
+              n: int = SWEEP_SAMPLES) -> np.ndarray:
+    """(n_circles,) least distance, m, of each circle (x, y, r) from the DLON's cable
+    segments (their true footprints; terminal cubes left out: the ring rules cover them) over
+    the installation sketched as one sweep: the junction pose and the joint angles moved
+    linearly from the start (rest shape at ``start_pose``) to the goal shape (``goal_q`` at
+    ``goal_pose``), ``n`` + 1 samples. A receptacle the swept cable runs through catches the
+    cable when the terminals are moved there (measured: docs/notes/2026-12-24-random50.md)."""
+    out = np.full(len(circles), np.inf)
+    segs = [i for i, ln in enumerate(model.links) if ln.kind == "segment"]
+    for s in np.linspace(0.0, 1.0, n + 1):
+        base = (1 - s) * np.asarray(start_pose, float) + s * np.asarray(goal_pose, float)
+        q = (1 - s) * model.rest_q + s * np.asarray(goal_q, float)
+        feet = link_footprints(model, base, q)
+        for k, (cx, cy, r) in enumerate(circles):
+            d = min(circle_rect_distance(cx, cy, *feet[i][1:]) for i in segs) - r
+            out[k] = min(out[k], d)
+    return out
+
+
+def first_mates(model: DlonModel, goals: np.ndarray, circles: list[tuple[float, float, float]],
+                need: float, margin: float = START_MARGIN_M) -> list[int]:
+    """The terminals that can be mated first: with terminal i fixed at its goal and the stiff
+    DLON settled to its rest shape (the rest shape pinned at ``goals[i]``, which is where the
+    cable relaxes to after the first mate), every other terminal keeps c < -``margin`` from
+    every circle (x, y, r; clearance r + ``need``). Where none can, the first mate drags the
+    others into clearance rings (their goals lie inside their own receptacles' rings), so the
+    free-terminal constraints block every later TM: the deadlock measured on random50
+    (docs/notes/2026-12-24-random50.md); the paper's own problems all have one.
+
+    Parameters
+    ----------
+    goals : (n_t, 3) goal poses (m, m, rad), in terminal order.
+    circles : receptacles and obstacles, m; ``need`` = r_t + r_eps, m.
+    """
+    out = []
+    xy = np.array([c[:2] for c in circles], float).reshape(-1, 2)
+    radius = np.array([c[2] for c in circles], float) + need
+    for i in range(model.n_terminals):
+        y = terminal_poses(model, base_pose_holding(model, i, goals[i], model.rest_q),
+                           model.rest_q)[:, :2]
+        c = (radius[None, :] - np.hypot(*(y[:, None, :] - xy[None]).transpose(2, 0, 1)))
+        others = np.delete(c, i, axis=0)
+        if not others.size or float(others.max()) < -margin:
+            out.append(i)
+    return out
+
+
 def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConfig,
                  name: str, dlon_ref: str, with_obstacles: bool) -> Draw:
     """One random problem as a config mapping, or the rule (:data:`RULES`) this draw broke
@@ -201,7 +261,8 @@ def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConf
     phi, dist = rng.uniform(-math.pi, math.pi), rng.uniform(*ranges.move_m)
     goal_pose = np.array([dist * math.cos(phi), dist * math.sin(phi),
                           theta0 + rng.uniform(*ranges.turn_rad)])
-    goals = terminal_poses(model, goal_pose, bent_q(model, rng, ranges.bend_rad))
+    goal_q = bent_q(model, rng, ranges.bend_rad)
+    goals = terminal_poses(model, goal_pose, goal_q)
     lengths = cable_lengths(model)
     gap = np.hypot(*(goals[:, None, :2] - goals[None, :, :2]).transpose(2, 0, 1))
     if (gap > REACH_FRACTION * lengths + 1e-9).any():
@@ -217,6 +278,10 @@ def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConf
     if ranges.receptacle_side == "travel" and rings_on_paths(
             recs, start, goals, need, START_MARGIN_M):
         return Draw(None, "receptacle on a path")
+    if ranges.receptacle_side == "travel" and (swept_gap(
+            model, start_pose, goal_pose, goal_q,
+            [(*rc["pose"][:2], rc["r"]) for rc in recs]) < SWEEP_CLEARANCE_M).any():
+        return Draw(None, "receptacle on the swept cable")
     kind, obstacles = "none", list[dict[str, float]]()
     if with_obstacles:
         kind, obstacles = _obstacles(rng, ranges, start[:, :2], goals[:, :2],
@@ -225,6 +290,10 @@ def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConf
             return Draw(None, "obstacles")
     if not _start_clear(start[:, :2], recs, obstacles, need):
         return Draw(None, "start clearance")
+    circles = [(*rc["pose"][:2], rc["r"]) for rc in recs] + [
+        (o["x"], o["y"], o["r"]) for o in obstacles]
+    if ranges.receptacle_side == "travel" and not first_mates(model, goals, circles, need):
+        return Draw(None, "no first mate")
     pts = np.vstack([start[:, :2], goals[:, :2]] + [
         np.array(rc["pose"][:2]) + np.array([[ranges.receptacle_r] * 2, [-ranges.receptacle_r] * 2])
         for rc in recs])

@@ -18,6 +18,9 @@ dlon:
   # they fail the stiff-DLO check (docs/notes/2026-12-15-random50.md)
   bending_stiffness_scale: [1.2, 2.5]
   drag_scale: [0.5, 1.0]
+# problem draws need no simulation (about 5 ms each); the receptacle rules of 2026-12-24
+# (receptacle_side: travel) reject most draws of 5-6 terminal cases, some need over 400
+max_problem_attempts: 4000
 problem:
   obstacle_fraction: 0.34
 # the paper's StDLO definition (settle within 2 mm in 10 s), one perturbation per DLON (each
