@@ -4,10 +4,27 @@ The goal shape is the DLON's rest shape moved by ``move_m``, turned by ``turn_ra
 every branch bent by up to ``bend_rad`` (spread evenly over its joints, within 90 % of their
 limits). Every terminal gets a receptacle beside its goal: the cylinder touches neither the
 goal's cube (``receptacle_gap_m`` between them, across the cube's side) nor any other goal's
-clearance ring; of the cube's two sides, the one farther from the goal shape's junction and
-the other goals is taken. Obstacles, in a case with probability ``obstacle_fraction``, are a
-narrowing (one cylinder on each side of the junction's straight start-goal path) or a wall
-(three in a row beside it), each as close to the path as the rule allows:
+clearance ring. Of the cube's two sides (``receptacle_side``):
+
+- ``travel`` (the paper's design rule for its problems: each receptacle beside its goal, on
+  the side away from where its terminal comes from): the side beyond the goal along the
+  terminal's straight start-goal travel, so that path meets the cylinder only at its end,
+  and the draw is redrawn when a receptacle is closer than r + r_t + r_eps (+5 mm, the
+  start's margin) to another terminal's straight start-goal segment: no terminal, held or
+  free, has another receptacle's clearance ring across its straight path (the obstacles'
+  rule below without its ``path_clearance_m``: with it, 6-terminal cases needed more than
+  ``max_problem_attempts`` draws), or when a receptacle's cylinder comes within 1 cm of the
+  cable swept from the start shape to the goal shape (:func:`swept_gap`: the installation
+  sketched as one linear sweep of the junction pose and the joint angles; the cable caught
+  on receptacles was the first cause of stalls once the receptacles sat beyond their goals),
+  or when no terminal can be mated first without the cable, settling to its rest shape
+  pinned there, leaving another terminal inside a clearance ring (:func:`first_mates`);
+- ``spread`` (the 2026-12-15 rule): the side farther from the goal shape's junction and the
+  other goals, whatever the travel.
+
+Obstacles, in a case with probability ``obstacle_fraction``, are a narrowing
+(one cylinder on each side of the junction's straight start-goal path) or a wall (three in a
+row beside it), each as close to the path as the rule allows:
 
     every obstacle is at least r_o + r_t + r_eps + ``path_clearance_m`` from every
     terminal's straight start-goal segment and from every goal,
@@ -17,12 +34,14 @@ press on the cable, never block a terminal. No terminal starts within r + r_t + 
 of a receptacle or an obstacle, so c(y) < 0 when the run starts. The workspace is the box
 around the start terminals, the goals and the receptacles plus ``workspace_margin_m``. The
 caller validates the result with the problem checks (:func:`dlonid.sim.scene.check_problem`)
-and redraws on failure.
+and redraws on failure. A rejected draw names the rule that rejected it (:data:`RULES`), so
+generation can count them.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -30,7 +49,8 @@ import numpy as np
 from dlonid.config import DlonConfig
 from dlonid.config.suite import ProblemRanges
 from dlonid.control.constraints import cable_lengths
-from dlonid.sim.model import DlonModel, sim_model, terminal_poses
+from dlonid.sim.model import DlonModel, base_pose_holding, sim_model, terminal_poses
+from dlonid.sim.scene import circle_rect_distance, link_footprints
 
 #: Decimal places of every drawn number (the file holds exactly what was validated).
 DIGITS = 4
@@ -41,6 +61,22 @@ REACH_FRACTION = 0.99
 START_MARGIN_M = 0.005
 #: Lateral offsets tried for an obstacle beside the path, m (the first that obeys the rule).
 LATERAL_M = np.arange(0.05, 0.8, 0.01)
+#: The rules a problem draw can fail, in the order they are checked (``Draw.rejected``;
+#: ``problem checks`` is the caller's :func:`dlonid.sim.scene.check_problem`).
+RULES = ("reach", "receptacle on a path", "receptacle on the swept cable", "obstacles",
+         "start clearance", "no first mate", "problem checks")
+#: Samples of the start -> goal sweep of the whole DLON (:func:`swept_gap`).
+SWEEP_SAMPLES = 24
+#: Least distance of a receptacle's cylinder from the swept cable (segments and junction), m.
+SWEEP_CLEARANCE_M = 0.01
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One problem draw: the config mapping, or None and the rule (:data:`RULES`) it broke."""
+
+    problem: dict[str, Any] | None
+    rejected: str = ""
 
 
 def _r(v: float) -> float:
@@ -106,19 +142,46 @@ def _obstacles(rng: np.random.Generator, ranges: ProblemRanges, start: np.ndarra
     return kind, out
 
 
-def _receptacle(goal: np.ndarray, others: np.ndarray, junction: np.ndarray,
-                ranges: ProblemRanges, size: float) -> dict[str, Any]:
-    """The receptacle beside ``goal``: on the side of the cube farther from the junction and
-    the other goals; ``offset`` is the goal in the receptacle's frame."""
+def _receptacle(goal: np.ndarray, start: np.ndarray, others: np.ndarray,
+                junction: np.ndarray, ranges: ProblemRanges, size: float) -> dict[str, Any]:
+    """The receptacle beside ``goal`` (3,), the goal of a terminal starting at ``start`` (2,):
+    on the side of the cube given by ``ranges.receptacle_side`` (module docstring; ``spread``
+    also when the travel is along the cube's side, so neither side is beyond the goal);
+    ``offset`` is the goal in the receptacle's frame."""
     d = ranges.receptacle_r + size / 2 + ranges.receptacle_gap_m
     c, s = math.cos(goal[2]), math.sin(goal[2])
     lateral = np.array([-s, c])
-    near = np.vstack([others[:, :2], junction[None, :2]])
-    best = max((1.0, -1.0), key=lambda side: float(
-        np.hypot(*(near - (goal[:2] + side * d * lateral)).T).min()))
+    along = float((goal[:2] - start[:2]) @ lateral)
+    if ranges.receptacle_side == "travel" and abs(along) > 1e-9:
+        best = 1.0 if along > 0 else -1.0
+    else:
+        near = np.vstack([others[:, :2], junction[None, :2]])
+        best = max((1.0, -1.0), key=lambda side: float(
+            np.hypot(*(near - (goal[:2] + side * d * lateral)).T).min()))
     pose = goal[:2] + best * d * lateral
     return {"pose": [_r(pose[0]), _r(pose[1]), _r(goal[2])], "r": _r(ranges.receptacle_r),
             "offset": [0.0, _r(-best * d), 0.0]}
+
+
+def rings_on_paths(recs: list[dict[str, Any]], start: np.ndarray, goals: np.ndarray,
+                   need: float, clearance: float) -> list[tuple[int, int]]:
+    """(receptacle's terminal, other terminal) pairs where the receptacle is closer than
+    r + ``need`` + ``clearance`` to the other terminal's straight start-goal segment.
+
+    Parameters
+    ----------
+    recs : receptacles (``terminal``, ``pose``, ``r``), m.
+    start, goals : (n_t, 2+) start and goal positions, m.
+    need : r_t + r_eps, m; ``clearance`` the extra distance (``path_clearance_m``), m.
+    """
+    out = []
+    for rc in recs:
+        centre = np.array(rc["pose"][:2], float)
+        dist = _segment_distance(centre, start[:, :2], goals[:, :2])
+        for t in np.flatnonzero(dist < rc["r"] + need + clearance):
+            if int(t) != rc["terminal"]:
+                out.append((int(rc["terminal"]), int(t)))
+    return out
 
 
 def _start_clear(start: np.ndarray, recs: list[dict[str, Any]],
@@ -131,10 +194,59 @@ def _start_clear(start: np.ndarray, recs: list[dict[str, Any]],
                for x, y, r in circles)
 
 
+def swept_gap(model: DlonModel, start_pose: np.ndarray, goal_pose: np.ndarray,
+              goal_q: np.ndarray, circles: list[tuple[float, float, float]],
+              n: int = SWEEP_SAMPLES) -> np.ndarray:
+    """(n_circles,) least distance, m, of each circle (x, y, r) from the DLON's cable
+    segments (their true footprints; terminal cubes left out: the ring rules cover them) over
+    the installation sketched as one sweep: the junction pose and the joint angles moved
+    linearly from the start (rest shape at ``start_pose``) to the goal shape (``goal_q`` at
+    ``goal_pose``), ``n`` + 1 samples. A receptacle the swept cable runs through catches the
+    cable when the terminals are moved there (measured: docs/notes/2026-12-24-random50.md)."""
+    out = np.full(len(circles), np.inf)
+    segs = [i for i, ln in enumerate(model.links) if ln.kind == "segment"]
+    for s in np.linspace(0.0, 1.0, n + 1):
+        base = (1 - s) * np.asarray(start_pose, float) + s * np.asarray(goal_pose, float)
+        q = (1 - s) * model.rest_q + s * np.asarray(goal_q, float)
+        feet = link_footprints(model, base, q)
+        for k, (cx, cy, r) in enumerate(circles):
+            d = min(circle_rect_distance(cx, cy, *feet[i][1:]) for i in segs) - r
+            out[k] = min(out[k], d)
+    return out
+
+
+def first_mates(model: DlonModel, goals: np.ndarray, circles: list[tuple[float, float, float]],
+                need: float, margin: float = START_MARGIN_M) -> list[int]:
+    """The terminals that can be mated first: with terminal i fixed at its goal and the stiff
+    DLON settled to its rest shape (the rest shape pinned at ``goals[i]``, which is where the
+    cable relaxes to after the first mate), every other terminal keeps c < -``margin`` from
+    every circle (x, y, r; clearance r + ``need``). Where none can, the first mate drags the
+    others into clearance rings (their goals lie inside their own receptacles' rings), so the
+    free-terminal constraints block every later TM: the deadlock measured on random50
+    (docs/notes/2026-12-24-random50.md); the paper's own problems all have one.
+
+    Parameters
+    ----------
+    goals : (n_t, 3) goal poses (m, m, rad), in terminal order.
+    circles : receptacles and obstacles, m; ``need`` = r_t + r_eps, m.
+    """
+    out = []
+    xy = np.array([c[:2] for c in circles], float).reshape(-1, 2)
+    radius = np.array([c[2] for c in circles], float) + need
+    for i in range(model.n_terminals):
+        y = terminal_poses(model, base_pose_holding(model, i, goals[i], model.rest_q),
+                           model.rest_q)[:, :2]
+        c = (radius[None, :] - np.hypot(*(y[:, None, :] - xy[None]).transpose(2, 0, 1)))
+        others = np.delete(c, i, axis=0)
+        if not others.size or float(others.max()) < -margin:
+            out.append(i)
+    return out
+
+
 def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConfig,
-                 name: str, dlon_ref: str, with_obstacles: bool) -> dict[str, Any] | None:
-    """One random problem as a config mapping, or None when this draw breaks the reach rule
-    or could not place its obstacles (the caller redraws).
+                 name: str, dlon_ref: str, with_obstacles: bool) -> Draw:
+    """One random problem as a config mapping, or the rule (:data:`RULES`) this draw broke
+    (the caller redraws).
 
     Parameters
     ----------
@@ -149,31 +261,44 @@ def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConf
     phi, dist = rng.uniform(-math.pi, math.pi), rng.uniform(*ranges.move_m)
     goal_pose = np.array([dist * math.cos(phi), dist * math.sin(phi),
                           theta0 + rng.uniform(*ranges.turn_rad)])
-    goals = terminal_poses(model, goal_pose, bent_q(model, rng, ranges.bend_rad))
+    goal_q = bent_q(model, rng, ranges.bend_rad)
+    goals = terminal_poses(model, goal_pose, goal_q)
     lengths = cable_lengths(model)
     gap = np.hypot(*(goals[:, None, :2] - goals[None, :, :2]).transpose(2, 0, 1))
     if (gap > REACH_FRACTION * lengths + 1e-9).any():
-        return None
+        return Draw(None, "reach")
     start = terminal_poses(model, start_pose, model.rest_q)
     r_t = terminal_radius(dlon)
+    need = r_t + ranges.r_eps
     recs = []
     for t in range(model.n_terminals):
         others = np.delete(goals, t, axis=0)
-        recs.append({"terminal": t, **_receptacle(goals[t], others, goal_pose, ranges,
-                                                  dlon.terminal.size)})
+        recs.append({"terminal": t, **_receptacle(goals[t], start[t], others, goal_pose,
+                                                  ranges, dlon.terminal.size)})
+    if ranges.receptacle_side == "travel" and rings_on_paths(
+            recs, start, goals, need, START_MARGIN_M):
+        return Draw(None, "receptacle on a path")
+    if ranges.receptacle_side == "travel" and (swept_gap(
+            model, start_pose, goal_pose, goal_q,
+            [(*rc["pose"][:2], rc["r"]) for rc in recs]) < SWEEP_CLEARANCE_M).any():
+        return Draw(None, "receptacle on the swept cable")
     kind, obstacles = "none", list[dict[str, float]]()
     if with_obstacles:
         kind, obstacles = _obstacles(rng, ranges, start[:, :2], goals[:, :2],
-                                     (start_pose[:2], goal_pose[:2]), r_t + ranges.r_eps)
+                                     (start_pose[:2], goal_pose[:2]), need)
         if not obstacles:
-            return None
-    if not _start_clear(start[:, :2], recs, obstacles, r_t + ranges.r_eps):
-        return None
+            return Draw(None, "obstacles")
+    if not _start_clear(start[:, :2], recs, obstacles, need):
+        return Draw(None, "start clearance")
+    circles = [(*rc["pose"][:2], rc["r"]) for rc in recs] + [
+        (o["x"], o["y"], o["r"]) for o in obstacles]
+    if ranges.receptacle_side == "travel" and not first_mates(model, goals, circles, need):
+        return Draw(None, "no first mate")
     pts = np.vstack([start[:, :2], goals[:, :2]] + [
         np.array(rc["pose"][:2]) + np.array([[ranges.receptacle_r] * 2, [-ranges.receptacle_r] * 2])
         for rc in recs])
     lo, hi = pts.min(0) - ranges.workspace_margin_m, pts.max(0) + ranges.workspace_margin_m
-    return {
+    return Draw({
         "name": name,
         "description": f"random problem for {dlon.name}: {model.n_terminals} terminals, "
                        f"obstacles: {kind}",
@@ -183,4 +308,4 @@ def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConf
                       "y_min": math.floor(lo[1] * 100) / 100,
                       "y_max": math.ceil(hi[1] * 100) / 100},
         "r_t": r_t, "r_eps": _r(ranges.r_eps), "receptacles": recs, "obstacles": obstacles,
-    }
+    })

@@ -93,7 +93,7 @@ def run_generate(study: Study, workdir: Path, options: GenerateOptions) -> Gener
         raise ValueError("run_generate needs options.suite")
     wd = check_output_dir(Path(workdir))
     base = base_dlon(suite)  # a bad base is refused before any write
-    sha = suite_sha256(suite, base)
+    sha = suite_sha256(suite, base, study.config.sim)
     check_final_paths([wd / "cases" / MANIFEST])
     out = make_dir(wd / "cases", "cases folder")
     partial = out / ".partial"
