@@ -312,31 +312,3 @@ def test_a_given_up_tm_that_approached_its_goal_is_not_a_failure(blocked):
     # the cable relaxed back to y0; the next TM regains the same 5 cm: no new record, a repeat
     p.tm_ended(first, y0, (), "give_up", y_end=closer)
     assert p.choose(y0, ()).terminal != first  # a failure (max_failures = 1)
-
-
-def test_the_landing_planner_first_takes_a_terminal_whose_tm_leaves_the_others_clear():
-    """Three terminals in a row; SELECT takes terminal 0 (closest to violation), whose TM,
-    the cable moved as a rigid body, carries terminal 1 into the ring of circle A; terminal
-    1's TM leaves both others clear, so the landing planner takes it first."""
-    geom = _geom([(0.2, 0.3, 0.02), (-0.06, 0.0, 0.02)])  # A, and B beside terminal 0
-    y = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.4, 0.0, 0.0]])
-    goals = {0: np.array([0.0, 0.3, 0.0]), 1: np.array([0.2, 0.15, 0.0]),
-             2: np.array([0.4, 0.3, 0.0])}
-    from dlonid.control.landing import landing_clearance
-
-    assert landing_clearance(geom, y, 0, goals[0], [0, 1, 2]) > 0  # 1 lands on A
-    assert landing_clearance(geom, y, 1, goals[1], [0, 1, 2]) < -0.005
-    chosen = {}
-    for name in ("stall_aware", "landing"):
-        p = planners.get(name).build(StallConfig())
-        p.reset(geom, [0, 1, 2], goals=goals)
-        chosen[name] = p.choose(y, ()).terminal
-    assert chosen == {"stall_aware": 0, "landing": 1}
-    # the same failure memory: once 1 failed from here, SELECT's order resumes
-    p.tm_ended(1, y, (), "stall", y_end=y)
-    assert p.choose(y, ()).terminal == 0
-    # a rigid motion turns the other terminals about the held one
-    y2 = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
-    turned = landing_clearance(_geom([(0.0, 0.1, 0.01)]), y2, 0,
-                               np.array([0.0, 0.0, np.pi / 2]), [0, 1])
-    assert turned == pytest.approx(0.025)  # terminal 1 lands on the circle's centre

@@ -215,10 +215,6 @@ class StallConfig(Strict):
     via_tol_m: PosFloat = Field(0.01, description="detour planner: the TM turns from the "
                                 "intermediate goal to the terminal's goal within this "
                                 "(planar) distance of it, m")
-    landing_margin_m: NonNegFloat = Field(
-        0.005, description="landing planner: a terminal is tried first when the other free "
-        "terminals, moved with it to its goal as a rigid body, keep at least this clearance "
-        "(c <= -landing_margin_m), m")
 
 
 class SensingConfig(Strict):
@@ -277,9 +273,7 @@ class InstallConfig(Strict):
         "paper: the paper's SELECT, stateless, a stalled TM runs to N_bar; stall_aware: ours, "
         "a stalled TM ends early and a (terminal, start state) that failed is not tried again; "
         "detour: ours, stall_aware and after a stall the terminal once more through an "
-        "intermediate goal beside its path; landing: ours, stall_aware trying first the "
-        "terminals whose TM, the cable moved as a rigid body, leaves the other free terminals "
-        "clear (docs/methods.md#planners)")
+        "intermediate goal beside its path (docs/methods.md#planners)")
     stall: StallConfig = Field(StallConfig(), description="stall detection (both planners "
                                "log it as an event; stall_aware also ends the TM)")
     gamma: Annotated[float, Field(gt=0, le=1)] = Field(

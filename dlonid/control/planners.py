@@ -41,7 +41,6 @@ PLANNER_MODULES: tuple[str, ...] = (
     "dlonid.control.select",
     "dlonid.control.stall_aware",
     "dlonid.control.detour",
-    "dlonid.control.landing",
 )
 
 #: What a TM can end in (the loop's ``tm_ended`` outcomes).

@@ -114,14 +114,9 @@ class StallAwarePlanner:
             return same[-1], "give_up from this state"
         return None
 
-    def order(self, y: np.ndarray, mated: frozenset[int]) -> list[int]:
-        """The graspable terminals in the order they are tried: SELECT's
-        (:func:`~dlonid.control.select.ranked`); a subclass may reorder them."""
-        return ranked(self.geom_, y, mated, self.candidates_)
-
     def choose(self, y: np.ndarray, mated: Iterable[int]) -> Choice:
         mated_set = frozenset(mated)
-        order = self.order(y, mated_set)
+        order = ranked(self.geom_, y, mated_set, self.candidates_)
         if not order:
             return Choice(None, NO_GRASPABLE)
         skipped: list[tuple[int, str]] = []
