@@ -7,9 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from dlonid.config import ProblemConfig, SimConfig, Study
-from dlonid.control.constraints import Clearance, cable_lengths
+from dlonid.control.constraints import Clearance
 from dlonid.control.run import load_problem
-from dlonid.sim.model import DlonModel, build_model
+from dlonid.sim.model import DlonModel, build_model, cable_lengths
 from dlonid.sim.scene import Scene, problem_scene
 
 

@@ -11,7 +11,6 @@ from dlonid.config import MpcConfig
 from dlonid.control.constraints import (
     Clearance,
     c_value,
-    cable_lengths,
     clearances,
     d_beta,
     in_workspace,
@@ -21,6 +20,7 @@ from dlonid.control.mpc import TmMpc, TmMpcProblem
 from dlonid.control.select import graspable, select
 from dlonid.models import CompositeModel, RigidBodyModel
 from dlonid.models.rigid import B_rb
+from dlonid.sim.model import cable_lengths
 from dlonid.sim.scene import Circle, Receptacle, Scene, Workspace
 
 R_T, R_EPS = 0.03, 0.02

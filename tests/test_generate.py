@@ -13,11 +13,10 @@ from click.testing import CliRunner
 from dlonid.cli import cli
 from dlonid.config import DlonConfig, ProblemConfig, SimConfig, load_dlon, load_model
 from dlonid.config.suite import SuiteConfig
-from dlonid.control.constraints import cable_lengths
 from dlonid.control.run import load_problem
 from dlonid.generate.dlon import draw_dlon, rest_shape_gap
 from dlonid.generate.suite import generate_case
-from dlonid.sim.model import sim_model, terminal_poses
+from dlonid.sim.model import cable_lengths, sim_model, terminal_poses
 from dlonid.sim.scene import problem_scene
 
 from .conftest import CONFIGS

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dlonid.sim.model import cable_lengths as cable_lengths  # its home is the model
 from dlonid.sim.scene import Scene, Workspace
 
 

@@ -44,7 +44,6 @@ from dlonid.config import DlonConfig, InstallConfig, ProblemConfig, SimConfig
 from dlonid.control import planners
 from dlonid.control.constraints import (
     Clearance,
-    cable_lengths,
     d_beta,
     free_mask,
     terminal_clearance,
@@ -60,7 +59,7 @@ from dlonid.interrupts import raise_if_interrupted
 from dlonid.models import registry
 from dlonid.models.base import OutputModel
 from dlonid.models.estimators import make_state_filter
-from dlonid.sim.model import sim_model
+from dlonid.sim.model import cable_lengths, sim_model
 from dlonid.sim.scene import problem_scene
 from dlonid.sim.simulator import DlonSim
 

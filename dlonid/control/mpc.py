@@ -255,7 +255,7 @@ class TmMpc:
         install loop updates: at :meth:`start` its roles choose the problem, at every
         :meth:`control` its :meth:`~dlonid.models.base.OutputModel.param_vector` is read.
     qp_options, nlp_options : passed to every problem built.
-    cable : (n_t, n_t) cable length between terminals (:func:`~dlonid.control.constraints.
+    cable : (n_t, n_t) cable length between terminals (:func:`~dlonid.sim.model.
         cable_lengths`); with ``anchors`` it adds the reach rows of ``cfg.reach_fraction``.
     anchors : where each terminal sits once mated (its goal), {t: (x, y, theta)}.
     """

@@ -48,8 +48,13 @@ import numpy as np
 
 from dlonid.config import DlonConfig
 from dlonid.config.suite import ProblemRanges
-from dlonid.control.constraints import cable_lengths
-from dlonid.sim.model import DlonModel, base_pose_holding, sim_model, terminal_poses
+from dlonid.sim.model import (
+    DlonModel,
+    base_pose_holding,
+    cable_lengths,
+    sim_model,
+    terminal_poses,
+)
 from dlonid.sim.scene import circle_rect_distance, link_footprints
 
 #: Decimal places of every drawn number (the file holds exactly what was validated).

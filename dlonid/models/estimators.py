@@ -184,8 +184,16 @@ def get(name: str) -> EstimatorSpec:
     return reg[name]
 
 
-def _raw(c: InstallConfig) -> Estimator:
+def raw_estimator(c: InstallConfig) -> Estimator:
+    """The paper's least squares on finite differences, with the install section's settings."""
     return RawDifferences(c.ls_rcond, c.ls_lam)
+
+
+def full_scale_input(c: InstallConfig) -> tuple[float, float, float]:
+    """The held terminal's full-scale input [m/s, m/s, rad/s]: the larger bound of each of
+    ``mpc.u_low`` / ``mpc.u_high`` in magnitude."""
+    u = [max(abs(lo), abs(hi)) for lo, hi in zip(c.mpc.u_low, c.mpc.u_high, strict=True)]
+    return (u[0], u[1], u[2])
 
 
 def _rigid_prior(c: InstallConfig) -> Estimator:
@@ -193,16 +201,15 @@ def _rigid_prior(c: InstallConfig) -> Estimator:
 
 
 def _prior_estimator(c: InstallConfig, cls: type[RigidPrior]) -> Estimator:
-    u = tuple(max(abs(lo), abs(hi)) for lo, hi in zip(c.mpc.u_low, c.mpc.u_high, strict=True))
     return cls(c.noise.pos_std_m, c.noise.rot_std_rad, 1.0 / c.control_rate_hz,
-               (u[0], u[1], u[2]), c.estimator_prior_frac, c.ls_rcond)
+               full_scale_input(c), c.estimator_prior_frac, c.ls_rcond)
 
 
 def _integral_prior(c: InstallConfig) -> Estimator:
     return _prior_estimator(c, IntegralPrior)
 
 
-register(EstimatorSpec("raw", _raw, "the paper's least squares on raw finite differences"))
+register(EstimatorSpec("raw", raw_estimator, "the paper's least squares on raw finite differences"))
 register(EstimatorSpec("rigid_prior", _rigid_prior, "posterior mean with B_rb as prior mean, "
                        "weighted by install.noise"))
 register(EstimatorSpec("integral_prior", _integral_prior, "rigid_prior on the integrated "

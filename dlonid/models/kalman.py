@@ -56,7 +56,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from dlonid.models.estimators import EstimatorSpec, RawDifferences, register
+from dlonid.models.estimators import EstimatorSpec, full_scale_input, raw_estimator, register
 
 if TYPE_CHECKING:
     from dlonid.config import InstallConfig
@@ -121,7 +121,7 @@ class PoseKalman:
 def covariances(c: InstallConfig, n_terminals: int) -> tuple[np.ndarray, np.ndarray]:
     """(r, q), each (3 n_t,), of the filter for install section ``c`` (module docstring)."""
     dt = 1.0 / c.control_rate_hz
-    u = [max(abs(lo), abs(hi)) for lo, hi in zip(c.mpc.u_low, c.mpc.u_high, strict=True)]
+    u = full_scale_input(c)
     v = max(u[:2])
     f = c.kalman_q_frac
     r = np.tile([c.noise.pos_std_m ** 2, c.noise.pos_std_m ** 2, c.noise.rot_std_rad ** 2],
@@ -137,11 +137,8 @@ def state_filter(c: InstallConfig, n_terminals: int) -> PoseKalman | None:
     return PoseKalman(*covariances(c, n_terminals), feeds=c.kalman_feeds)
 
 
-def _raw_on_filtered(c: InstallConfig) -> RawDifferences:
-    return RawDifferences(c.ls_rcond, c.ls_lam)
-
-
-register(EstimatorSpec("kalman", _raw_on_filtered, "Kalman filter on the terminal poses "
+# the paper's least squares, on the differences of filtered captures (the tracker's samples)
+register(EstimatorSpec("kalman", raw_estimator, "Kalman filter on the terminal poses "
                        "(process model: the current output model); the paper's least squares "
                        "on the filtered differences (install.kalman_feeds: also the state)",
                        state_filter=state_filter))
