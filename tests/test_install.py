@@ -101,6 +101,18 @@ def test_a_run_that_cannot_finish_ends_cleanly(tiny):
     assert [e.kind for e in run.events].count("give_up") == 2
 
 
+def test_the_cable_lengths_are_computed_once_per_run(tiny, monkeypatch):
+    """The MPC's bound and the planner's reach share one (n_t, n_t) matrix of cable lengths
+    (it was computed twice)."""
+    import dlonid.control.install as install_mod
+
+    calls = []
+    real = install_mod.cable_lengths
+    monkeypatch.setattr(install_mod, "cable_lengths", lambda m: calls.append(1) or real(m))
+    _install(*tiny, N_bar=5, max_tms=1)
+    assert len(calls) == 1
+
+
 def test_install_config_is_validated():
     with pytest.raises(ValueError, match="contain u = 0"):
         InstallConfig(mpc={"u_low": [0.01, -0.05, -0.3]})
@@ -265,6 +277,45 @@ def test_a_problem_named_like_one_of_the_studys_own_is_refused():
     jobs = plan_jobs(paper, ["paper3_swivel_easy"], ["rigid"])
     assert [j.key for j in jobs] == ["easy.rigid"]
     assert [j.key for j in plan_jobs(load_study("stiff"), ["easy"], ["rigid"])] == ["easy.rigid"]
+
+
+def test_the_shadowing_check_reads_each_own_problem_once_and_skips_none(tmp_path,
+                                                                       monkeypatch):
+    """The study's own problem files are read once for all the problems given (they were
+    read again for each), and one that cannot be read is an error naming it: it was skipped,
+    so a problem named like it ran and replaced its runs."""
+    import dlonid.control.run as run_mod
+
+    paper = load_study("paper")
+    reads: list[str] = []
+    real = run_mod.load_model
+    monkeypatch.setattr(run_mod, "load_model", lambda p, *a: reads.append(p.name) or real(p, *a))
+    run_mod.plan_jobs(paper, ["paper3_swivel_easy", "paper3_swivel_rotated", "tiny"],
+                      ["rigid"])
+    assert sorted(reads) == sorted(f"paper3_swivel_{n}.yaml"
+                                   for n in ("easy", "rotated", "obstacles", "wall"))
+    broken = tmp_path / "mine.yaml"
+    broken.write_text("name: easy\nreceptacles: [\n")  # cut short
+    study = paper.model_copy(update={"config": paper.config.model_copy(update={
+        "install": paper.config.install.model_copy(update={"problems": [str(broken)]})})})
+    with pytest.raises(ConfigError, match="mine.yaml"):
+        run_mod.plan_jobs(study, ["easy"], ["rigid"])
+
+
+def test_every_shipped_study_installs_with_the_dlon_it_collects_on():
+    """A study's models are fitted on its ``dlon:``; paper_cal and paper_cal30 collected
+    paper3_cal / paper3_cal30 and installed the problems' paper3 (no ``dlon_from: study``).
+    Each study's own problems, and each given by name, plan runs on the study's DLON, and
+    none of its own is refused as shadowing another."""
+    from dlonid.control.run import plan_jobs
+
+    studies = sorted(p.stem for p in (ROOT / "dlonid" / "configs" / "study").glob("*.yaml"))
+    assert {"paper", "paper_cal", "paper_cal30", "paper_lbfgs", "stiff"} <= set(studies)
+    for name in studies:
+        study = load_study(name)
+        refs = [str(r) for r in study.config.install.problems]
+        for jobs in (plan_jobs(study, None, ["rigid"]), plan_jobs(study, refs, ["rigid"])):
+            assert {j.dlon.name for j in jobs} == {study.dlon.name}, name
 
 
 def test_dlon_from_study_installs_the_problems_with_the_studys_dlon():

@@ -138,6 +138,24 @@ def test_a_control_rate_that_does_not_divide_the_studys_is_refused_before_any_ru
     assert not (tmp_path / "w").exists()  # it left a lock file per run in w/runs/
 
 
+def test_a_sweep_problem_named_like_one_of_the_studys_own_is_refused(tmp_path):
+    """A sweep of the paper study given the stiff study's ``easy.yaml`` (named ``easy`` like
+    the paper study's own ``paper3_swivel_easy``): its runs ``easy.<model>.<tag>.h5`` would
+    replace the study's own problem's in the sweep's ``runs/``, and the report would draw the
+    study's file for them; refused, naming the study's file, before any run."""
+    sweep = mini_grid(tmp_path / "cfg", "robustness", study="paper", models=["rigid"],
+                      estimators=["raw"], seeds=[0], noise=[{"pos_std_m": 0.0,
+                                                             "rot_std_rad": 0.0}])
+    for args, update in ((("--problem", "easy"), {}), ((), {"problems": ["easy"]})):
+        data = yaml.safe_load(sweep.read_text())
+        data.update(update)
+        sweep.write_text(yaml.safe_dump(data))
+        res = _sweep(sweep, tmp_path / "w", *args)
+        assert res.exit_code == 2, res.output
+        assert "named like the study's own paper3_swivel_easy" in res.output, res.output
+        assert "Traceback" not in res.output and not (tmp_path / "w").exists()
+
+
 def test_shipped_names_are_checked(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     for args in (["--sweep", "../../etc/passwd"], ["--sweep", "nope"],

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import logging
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,8 +30,8 @@ from dlonid.config import (
     SimConfig,
     Study,
     config_sha256,
+    load_model,
     load_problem_config,
-    read_yaml,
     resolve_config_path,
 )
 from dlonid.control.install import InstallRun, install_dlon
@@ -124,24 +124,38 @@ def run_key(dlon: DlonConfig, sim: SimConfig, install: InstallConfig, seed: int)
                           "sim": sim.model_dump(mode="json"), "install": inst, "seed": seed})
 
 
-def check_not_shadowing(study: Study, problem: ProblemConfig, path: Path) -> None:
-    """Refuse (ConfigError) a problem given to a study that has another problem *file* of the
-    same ``name`` in its ``install.problems`` (the paper study's ``paper3_swivel_easy`` is
-    named ``easy`` like the stiff study's ``easy.yaml``): the two would share the run file
-    ``<name>.<model>.h5`` and the metrics entry, so the study's own result would be replaced
-    by another problem's."""
-    base = study.path.parent
+def own_problem_files(study: Study) -> dict[str, tuple[str, Path]]:
+    """(reference, file) of each problem of the study's ``install.problems``, by the
+    problem's ``name``; each file is read and validated once (ConfigError naming a file that
+    is not a valid problem: without its name no problem can be checked against it)."""
+    own: dict[str, tuple[str, Path]] = {}
     for ref in study.config.install.problems:
-        own = resolve_config_path(str(ref), "problems", base)
-        if own.resolve() == Path(path).resolve():
-            return
-        try:
-            own_name = read_yaml(own).get("name")
-        except (ConfigError, AttributeError):
-            continue
-        if own_name == problem.name:
-            raise ConfigError(f"{path}: problem {problem.name!r} is named like the study's own "
-                              f"{ref} ({own}), whose runs it would replace "
+        path = resolve_config_path(str(ref), "problems", study.path.parent)
+        own.setdefault(load_model(path, ProblemConfig).name, (str(ref), path))
+    return own
+
+
+def check_not_shadowing(study: Study, given: Iterable[tuple[ProblemConfig, Path]]) -> None:
+    """Refuse (ConfigError) a problem given to a study (run-install's ``--problem``, a
+    robustness sweep's ``problems``) that has another problem *file* of the same ``name`` in
+    the study's ``install.problems`` (the paper study's ``paper3_swivel_easy`` is named
+    ``easy`` like the stiff study's ``easy.yaml``): the two would share the run file
+    ``<name>.<model>[.<tag>].h5`` and the metrics entry, so the study's own result would be
+    replaced by another problem's, and the report would draw the study's file for it.
+
+    Parameters
+    ----------
+    given : (problem, its file) of each problem given, as loaded for the runs.
+    """
+    given = list(given)
+    if not given:
+        return
+    own = own_problem_files(study)
+    for problem, path in given:
+        ref, mine = own.get(problem.name, ("", Path(path)))
+        if mine.resolve() != Path(path).resolve():
+            raise ConfigError(f"{path}: problem {problem.name!r} is named like the study's "
+                              f"own {ref} ({mine}), whose runs it would replace "
                               f"({problem.name}.<model>.h5); give {ref} to run the study's, "
                               "or rename this one")
 
@@ -179,8 +193,7 @@ def plan_jobs(study: Study, problems: list[str] | None = None,
             else:
                 log.info("run-install: problem %s is given twice; running %s once", name,
                          job.key)
-    for problem, path in planned if given else []:
-        check_not_shadowing(study, problem, path)
+    check_not_shadowing(study, planned if given else [])
     return list(jobs.values())
 
 

@@ -29,7 +29,13 @@ from dlonid.benchmark.runs import give_ups, run_keyed
 from dlonid.config import InstallConfig, Study
 from dlonid.config.loading import format_validation
 from dlonid.config.robustness import RobustnessConfig, install_with
-from dlonid.control.run import InstallJob, run_file, run_key, study_problem
+from dlonid.control.run import (
+    InstallJob,
+    check_not_shadowing,
+    run_file,
+    run_key,
+    study_problem,
+)
 from dlonid.errors import ConfigError, InputError
 from dlonid.models import registry
 from dlonid.paths import check_final_paths, check_output_dir
@@ -153,8 +159,10 @@ def plan(study: Study, sweep: RobustnessConfig) -> list[tuple[str, InstallJob, d
     out, seen = [], set()
     problems = sweep.problems or cfg.install.problems
     check_grid_size(sweep, len(problems))
-    for name in problems:
-        problem, dlon, _ = study_problem(study, name)
+    loaded = [study_problem(study, name) for name in problems]
+    # problems the sweep names must not be named like another of the study's own
+    check_not_shadowing(study, [(p, path) for p, _, path in loaded] if sweep.problems else [])
+    for problem, dlon, _ in loaded:
         for m in _checked_models(sweep):
             adapts = "N_e" in registry.get(m).needs
             for est, noise, lat, drop, seed in itertools.product(

@@ -63,7 +63,12 @@ sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   paper_trial: true          # evaluate the paper's lambda = 0.957, T = 0.108 first
   rollout_s: 11.0            # the figure's rollout; clipped to the 10.5 s trajectories
 install:                     # run-install (Table III): Install-DLON with the TM-MPC, docs/methods.md#install-dlon
+  # the paper3 problems (this DLON is paper3's geometry with other material; the
+  # paper3_swivel_* ones were designed by simulating paper3_swivel), installed with this
+  # study's DLON paper3_cal, the one its models are fitted on (until 2026-12-24 they were
+  # installed with the problems' paper3)
   problems: [easy, rotated, obstacles, wall]   # dlonid/configs/problems/NAME.yaml
+  dlon_from: study
   models: [rigid, composite, composite_residual, composite_guarded]  # the last two are ours
   control_rate_hz: 30        # F_c
   eps_g: 2.5e-5              # goal tolerance on d_beta, m^2 (5 mm)

@@ -68,6 +68,8 @@ sindy:                       # fit-sindy (Table I row 4, rigid-body term, R^2)
   paper_trial: true          # evaluate the paper's lambda = 0.957, T = 0.108 first
   rollout_s: 11.0            # the figure's rollout; clipped to the 10.5 s trajectories
 install:                     # run-install (Table III): Install-DLON with the TM-MPC, docs/methods.md#install-dlon
+  # the paper3 problems: this study's DLON is paper3 (the paper3_swivel_* problems are the
+  # paper study's, on paper3_swivel)
   problems: [easy, rotated, obstacles, wall]   # dlonid/configs/problems/NAME.yaml
   # residual and guarded are ours; sindy is fit-sindy's model as a closed-loop baseline (so
   # run-install follows fit-sindy)
