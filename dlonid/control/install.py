@@ -137,13 +137,14 @@ class _Loop:
         self.candidates = sorted(self.goals)
         N_e = max(1, round(cfg.n_e_s * cfg.control_rate_hz))
         self.dyn = make_model(model_name, self.n_t, self.candidates[0], cfg, N_e, artifact)
+        cable = cable_lengths(self.model)  # (n_t, n_t) m: the MPC's and the planner's bound
         # the MPC predicts with this model: its B_casadi(y, p), p read at every step
         self.mpc = TmMpc(self.geom, self.dyn, self.dt, cfg.mpc,
-                         cable=cable_lengths(self.model), anchors=self.goals, **mpc_overrides)
+                         cable=cable, anchors=self.goals, **mpc_overrides)
         self.sim = DlonSim(self.model, sim_cfg, self.scene)
         self.planner = planners.get(cfg.planner).build(cfg.stall)
         self.planner.reset(self.geom, self.candidates, goals=self.goals,
-                           reach=cfg.mpc.reach_fraction * cable_lengths(self.model))
+                           reach=cfg.mpc.reach_fraction * cable)
         st = cfg.stall
         self.stall = StallDetector(max(1, round(st.window_s * cfg.control_rate_hz)), self.dt,
                                    st.ratio, st.min_command_m)
