@@ -48,6 +48,8 @@ def atomic_path(path: Path | str) -> Iterator[Path]:
         raise InputError(f"{path}: is a folder where a file is to be written; remove it or "
                          "give another path")
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    if tmp.is_symlink():  # a left-over or planted link: a writer would write through it
+        tmp.unlink()
     try:
         yield tmp
         # Python drops an exception raised in a finaliser or a weakref callback ("Exception

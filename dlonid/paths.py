@@ -7,6 +7,14 @@ path built from such a name goes through :func:`safe_child`, which refuses one t
 its folder, and every work directory or ``--out`` through :func:`check_output_dir`, which turns
 what the file system would refuse later (a folder under a file, an unwritable folder) into an
 :class:`~dlonid.errors.InputError` naming the path before anything is written.
+
+The rule of where we write: nothing a user names can make a stage write outside its work
+directory (or the report's ``--out`` folder). :func:`check_output_dir` declares such a folder
+a *root* (the folder as named: it may itself be a link, e.g. ``data/`` on another disk); every
+folder made (:func:`make_dir`, so every atomic write, lock and SQLite file) and every final
+artifact path (:func:`check_final_paths`) under a root must resolve, symbolic links followed,
+inside the root resolved: a link inside it that leads out (``runs/`` -> ``/elsewhere``) is
+refused by :func:`check_inside_root` with an InputError (exit 2) naming the link and its target.
 """
 
 from __future__ import annotations
@@ -52,6 +60,47 @@ def safe_child(base: Path | str, name: str) -> Path:
     return child
 
 
+#: The roots declared so far (absolute, as named, links not followed): work directories and
+#: ``--out`` folders. A path is checked against the deepest root that holds it by name.
+_ROOTS: list[Path] = []
+
+
+def _lexical(path: Path | str) -> Path:
+    """``path`` absolute, ``.``/``..`` folded by name, no link followed."""
+    return Path(os.path.abspath(path))
+
+
+def declare_root(path: Path | str) -> None:
+    """Make ``path`` (a work directory or ``--out`` folder, as the user named it) a root of
+    :func:`check_inside_root`."""
+    p = _lexical(path)
+    if p not in _ROOTS:
+        _ROOTS.append(p)
+
+
+def check_inside_root(path: Path | str) -> Path:
+    """Refuse (InputError naming the link and its target) a ``path`` to be written (or a
+    folder to be made) that lies under a declared root by name but, symbolic links followed,
+    outside it: some folder between them is a link that leads out. A path under no root is
+    not checked. Returns ``path``."""
+    p = _lexical(path)
+    roots = [r for r in _ROOTS if p == r or r in p.parents]
+    if not roots:
+        return Path(path)
+    root = max(roots, key=lambda r: len(r.parts))
+    if inside(root, p):
+        return Path(path)
+    link, cur = p, root
+    for part in p.relative_to(root).parts:
+        cur = cur / part
+        if cur.is_symlink() and not inside(root, cur):
+            link = cur
+            break
+    raise InputError(f"{link}: a symbolic link to {os.path.realpath(link)}, outside the work "
+                     f"directory {root}; nothing is written outside it: remove the link (or "
+                     "give the folder it leads to as the work directory)")
+
+
 def _first_existing(path: Path) -> Path:
     """``path`` or its nearest ancestor that exists (the folder a mkdir would start in)."""
     p = Path(os.path.abspath(path))
@@ -60,11 +109,16 @@ def _first_existing(path: Path) -> Path:
     return p
 
 
-def check_output_dir(path: Path | str, what: str = "work directory") -> Path:
+def check_output_dir(path: Path | str, what: str = "work directory", root: bool = True
+                     ) -> Path:
     """Refuse (InputError naming ``path``) a folder that cannot hold outputs: one that is a
-    file, lies under a file, or whose nearest existing ancestor is not writable. Creates
-    nothing; returns ``path``."""
+    file, lies under a file, lies under a root through a link out of it
+    (:func:`check_inside_root`), or whose nearest existing ancestor is not writable. With
+    ``root``, ``path`` becomes a root (module docstring). Creates nothing; returns ``path``."""
     path = Path(path)
+    check_inside_root(path)
+    if root:
+        declare_root(path)
     if path.exists() and not path.is_dir():
         raise InputError(f"{path}: the {what} is a file, not a folder; give another path")
     top = _first_existing(path)
@@ -78,8 +132,11 @@ def check_output_dir(path: Path | str, what: str = "work directory") -> Path:
 
 
 def make_dir(path: Path | str, what: str = "output folder") -> Path:
-    """``mkdir -p path``, with what the file system refuses as an InputError naming it."""
+    """``mkdir -p path``, with what the file system refuses as an InputError naming it; a
+    ``path`` that would lead out of its root through a link is refused before anything is
+    made (:func:`check_inside_root`)."""
     path = Path(path)
+    check_inside_root(path)
     try:
         path.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError) as exc:
@@ -111,7 +168,7 @@ def check_final_paths(paths: Iterable[Path | str]) -> None:
         if path.exists() and not path.is_file():
             raise InputError(f"{path}: is not a regular file where a file is to be written; "
                              "remove it or give another path")
-        check_output_dir(path.parent, f"folder of {path.name}")
+        check_output_dir(path.parent, f"folder of {path.name}", root=False)
 
 
 def sqlite_url(path: Path | str) -> str:

@@ -210,6 +210,50 @@ def test_an_optuna_db_linked_out_of_the_workdir_is_refused(tmp_path, smoke_datas
     assert not any(outside.iterdir())
 
 
+SMOKE = CONFIGS / "study" / "smoke.yaml"
+#: (command line after the work directory, the folder inside it made a link out)
+LINKED_FOLDERS = [
+    (["run-install", "--study", SMOKE, "--model", "rigid"], "install"),
+    (["fit-maps", "--study", SMOKE, "--trials", "1"], "maps"),
+    (["fit-sindy", "--study", SMOKE], "sindy"),
+    (["eval-composite", "--study", SMOKE], "composite"),
+    (["calibrate", "--study", SMOKE, "--targets", "tiny"], "calibrate"),
+    (["config-hash", "--study", SMOKE, "--write-stamps"], ".stamps"),
+    (["generate", "--suite", "tiny"], "cases"),
+    (["benchmark", "--suite", "tiny", "--cases", "1"], "runs"),
+    (["robustness", "--sweep", "tiny"], "runs"),
+]
+
+
+@pytest.mark.parametrize("args,sub", LINKED_FOLDERS, ids=[a[0] for a, _ in LINKED_FOLDERS])
+def test_a_folder_linked_out_of_the_workdir_is_refused_and_nothing_written_through(
+        tmp_path, smoke_dataset, args, sub):
+    """Nothing a user names can make a stage write outside its work directory: a folder
+    inside it that is a symbolic link out (it was written through) is exit 2 naming the link
+    and its target, and the target stays empty. The work directory itself may be a link, and
+    a link inside it that stays inside is followed."""
+    w, outside = tmp_path / "w", tmp_path / "outside"
+    w.mkdir()
+    outside.mkdir()
+    shutil.copy(smoke_dataset, w / "dataset.h5")
+    (w / sub).symlink_to(outside)
+    out = refused(run("-q", *args, "--workdir", w), str(w / sub), str(outside),
+                  "symbolic link", "outside the work directory")
+    assert "remove the link" in out
+    assert not any(outside.iterdir())
+
+
+def test_a_workdir_that_is_a_link_and_links_inside_it_are_written_through(tmp_path,
+                                                                        smoke_dataset):
+    real, w = tmp_path / "real", tmp_path / "w"
+    (real / "stamps-here").mkdir(parents=True)
+    w.symlink_to(real)
+    (real / ".stamps").symlink_to(real / "stamps-here")  # inside the work directory
+    r = run("config-hash", "--study", SMOKE, "--workdir", w, "--write-stamps")
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in (real / "stamps-here").iterdir())
+
+
 # ----------------------------------------------------------------------------- item 5: datasets
 def _corrupt(src: Path, dst: Path, how: str) -> Path:
     shutil.copy(src, dst)
