@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import time
 from pathlib import Path
 
 import h5py
@@ -363,6 +364,51 @@ def test_absurd_sizes_are_refused_with_the_estimate_before_allocating(tmp_path):
                   str(study), "collect.duration_s", "GiB")
     assert "limit" in out
     assert not (tmp_path / "w").exists()
+
+
+#: (command line, the field named): counts that loop (trials, epochs, solver iterations,
+#: control steps, TMs) at 10^9-10^12, each once ran for days
+ABSURD_COUNTS = [
+    (["fit-maps", "--study", SMOKE, "--trials", "1000000000"], "maps.n_trials"),
+    (["fit-sindy", "--study", SMOKE, "--trials", "1000000000"], "sindy.n_trials"),
+    (["calibrate", "--study", SMOKE, "--targets", "tiny", "--trials", "1000000000"],
+     "n_trials"),
+    *[(["run-install", "--study", SMOKE, "--set", f"{key}=1000000000000"], key)
+      for key in ("maps.max_epochs", "sindy.max_iter", "sindy.lasso_max_steps",
+                  "install.N_bar", "install.max_tms", "install.mpc.max_iter",
+                  "install.mpc.rti_cold_iters", "install.settle_max_s",
+                  "install.release_max_s", "install.stall.window_s")],
+]
+
+
+@pytest.mark.parametrize("args,key", ABSURD_COUNTS, ids=[k for _, k in ABSURD_COUNTS])
+def test_absurd_counts_are_refused_before_any_work(tmp_path, args, key):
+    """``--trials 1000000000`` ran trial after trial (no allocation, but years of CPU); the
+    other counts bound loops the same way. Each is exit 2 naming the field, saying it came
+    from the command line, in well under a second, with nothing written."""
+    t0 = time.process_time()
+    out = refused(run(*args, "--workdir", tmp_path / "w"), f"{key}: Input should be less "
+                  "than or equal to", "(set on the command line: ")
+    assert time.process_time() - t0 < 5, out
+    assert not (tmp_path / "w").exists()
+
+
+@pytest.mark.parametrize("kind,what", [("problem", "obstacles"), ("dlon", "branches")])
+def test_a_problem_or_dlon_of_absurd_length_is_refused_at_once(tmp_path, kind, what):
+    """100 000 obstacles or 10 000 branches: `dlonid show` ran for minutes (the DLON took
+    1 GB) building a scene or a model of that size; now the list's bound, naming the file."""
+    if kind == "problem":
+        data = yaml.safe_load((CONFIGS / "problems" / "tiny.yaml").read_text())
+        data["obstacles"] = [{"x": 0.3, "y": 0.3, "r": 0.001}] * 100_000
+    else:
+        data = yaml.safe_load((CONFIGS / "dlon" / "paper3.yaml").read_text())
+        data["branches"] = [{**data["branches"][0], "name": f"b{i}"} for i in range(10_000)]
+    path = tmp_path / f"{kind}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    t0 = time.process_time()
+    refused(run("show", f"--{kind}", path, "--out", tmp_path / "o" / "x.png"), str(path),
+            f"{what}: List should have at most")
+    assert time.process_time() - t0 < 20 and not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("key", ["install.control_rate_hz", "collect.sample_rate_hz"])

@@ -12,7 +12,8 @@ import logging
 import signal
 import sys
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -193,17 +194,30 @@ def study_options(f: Callable) -> Callable:
 def _load_study(study_name: str, overrides: dict[str, Any] | None = None) -> Any:
     """load_study with the command's --set overrides, then its own options (which win)."""
     from dlonid.config import load_study
-    from dlonid.errors import ConfigError
 
     sets = click.get_current_context().meta.get("dlonid.sets", {})
-    try:
+    with blame_command_line(overrides, sets):
         return load_study(study_name, overrides, sets=sets)
+
+
+@contextmanager
+def blame_command_line(overrides: dict[str, Any] | None = None,
+                       sets: dict[str, Any] | None = None) -> Iterator[None]:
+    """Re-raise a ConfigError about a field the command line set (an option's ``overrides``,
+    dotted key -> value, None for an option not given; ``--set`` keys) with a line saying so:
+    the file it names is then not the one to fix."""
+    from dlonid.errors import ConfigError
+
+    try:
+        yield
     except ConfigError as exc:
-        culprits = [k for k in sets if k in str(exc)]
-        if not culprits:
+        given = [f"{k}={v}" for k, v in (overrides or {}).items()
+                 if v is not None and k in str(exc)]
+        given += [f"--set {k}=..." for k in (sets or {}) if k in str(exc)]
+        if not given:
             raise
-        raise ConfigError(f"{exc}\n  (set on the command line: "
-                          + ", ".join(f"--set {k}=..." for k in culprits) + ")") from exc
+        raise ConfigError(f"{exc}\n  (set on the command line: " + ", ".join(given) + ")"
+                          ) from exc
 
 
 class FiniteFloatRange(click.FloatRange):

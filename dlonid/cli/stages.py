@@ -15,6 +15,7 @@ from dlonid.cli.app import (
     FiniteFloatRange,
     _load_study,
     _workdir,
+    blame_command_line,
     cli,
     executor_options,
     jobs_option,
@@ -242,10 +243,11 @@ def calibrate(ctx: click.Context, study_name: str, workdir: Path | None, dlon_na
     from dlonid.calibrate_io import CalibrateOptions, run_calibrate
     from dlonid.config import load_dlon
 
-    settings = load_config(targets_file, {
-        "targets.r2_trans": r2_trans, "targets.r2_rot": r2_rot,
-        "targets.joint_excursion_rad": excursion, "n_trials": trials, "seed": seed,
-        "protocol.jobs": jobs, "protocol.n_trajectories": n_trajectories})
+    overrides = {"targets.r2_trans": r2_trans, "targets.r2_rot": r2_rot,
+                 "targets.joint_excursion_rad": excursion, "n_trials": trials, "seed": seed,
+                 "protocol.jobs": jobs, "protocol.n_trajectories": n_trajectories}
+    with blame_command_line(overrides):
+        settings = load_config(targets_file, overrides)
     study = _load_study(study_name)
     base = load_dlon(dlon_name)[0] if dlon_name else None
     command = (shlex.join(["dlonid", *sys.argv[1:]]) if Path(sys.argv[0]).name == "dlonid"

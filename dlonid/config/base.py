@@ -18,6 +18,17 @@ Coord = Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)]
 Pose = tuple[Coord, Coord, Coord]
 #: Worker processes: the same bound as the commands' --jobs.
 Jobs = Annotated[int, Field(ge=1, le=256)]
+#: The most Optuna trials one stage runs (maps per network, sindy, calibrate; the commands'
+#: --trials too): each takes from 0.1 s to minutes, so more is days to years of CPU, and
+#: Optuna's sampler slows with every trial; a count past it is a typo, refused before any work.
+MAX_TRIALS = 10_000
+Trials = Annotated[int, Field(ge=1, le=MAX_TRIALS)]
+#: A loop's iteration or step cap (epochs, solver iterations, control steps): past it a
+#: stage that does not converge would run for days; refused when the config is loaded.
+MAX_STEPS = 1_000_000
+Steps = Annotated[int, Field(ge=1, le=MAX_STEPS)]
+#: The longest wait of a loop in simulated seconds (settling, release), s: one hour.
+WaitSeconds = Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)]
 #: Marks a field that cannot change a stage's results (``Field(..., json_schema_extra=
 #: RESULT_NEUTRAL)``): the stage stamps and run-install's run key leave it out, so changing it
 #: re-runs nothing. Only for fields whose neutrality a test pins (e.g. collect's jobs).

@@ -15,6 +15,7 @@ from dlonid.config.base import (
     PosRange,
     SafeName,
     Strict,
+    Trials,
 )
 
 
@@ -130,7 +131,7 @@ class CalibrateConfig(Strict):
 
     name: SafeName | None = Field(None, description="name of the calibrated DLON (None: "
                                   "<base>_cal); it becomes a file name")
-    n_trials: Annotated[int, Field(ge=1)] = Field(30, description="Optuna trials in total")
+    n_trials: Trials = Field(30, description="Optuna trials in total")
     n_startup_trials: Annotated[int, Field(ge=0)] = Field(8, description="random trials "
                                                           "before TPE models")
     seed: Annotated[int, Field(ge=0, lt=2**32)] = Field(0, description="root seed of the "

@@ -161,8 +161,8 @@ class DlonConfig(Strict):
     drag: Drag = Field(Drag(), description="medium drag on every link")
     stabiliser: Stabiliser = Field(Stabiliser(), description="numerical stabiliser of the "
                                    "joint springs")
-    branches: list[Branch] = Field(min_length=2, description="the branches; a parent is "
-                                   "listed before its children")
+    branches: list[Branch] = Field(min_length=2, max_length=64, description="the branches "
+                                   "(at most 64); a parent is listed before its children")
 
     @model_validator(mode="before")
     @classmethod

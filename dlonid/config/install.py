@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, Field, model_validator
 
 from dlonid.config.base import (
+    MAX_STEPS,
     RESULT_NEUTRAL,
     Coord,
     FiniteFloat,
@@ -15,7 +16,9 @@ from dlonid.config.base import (
     Pose,
     PosFloat,
     SafeName,
+    Steps,
     Strict,
+    WaitSeconds,
 )
 from dlonid.config.collect import NoiseConfig
 from dlonid.errors import ConfigError
@@ -48,6 +51,11 @@ class ReceptacleConfig(Strict):
                          "frame [x, y, theta]")
 
 
+#: The most obstacles of one problem: the MPC has a clearance row per terminal, obstacle and
+#: stage, and the scene checks test every pair (100 000 of them hung `dlonid show`).
+MAX_OBSTACLES = 200
+
+
 class ProblemConfig(Strict):
     """An installation problem (docs/methods.md#install-dlon): a DLON, where it starts, and what
     surrounds it."""
@@ -63,7 +71,8 @@ class ProblemConfig(Strict):
     r_eps: NonNegFloat = Field(description="grasping clearance r_epsilon, m")
     receptacles: list[ReceptacleConfig] = Field(min_length=1, description="where terminals "
                                                 "mate (one per terminal at most)")
-    obstacles: list[ObstacleConfig] = Field([], description="circular obstacles")
+    obstacles: list[ObstacleConfig] = Field([], max_length=MAX_OBSTACLES,
+                                            description="circular obstacles")
 
     @model_validator(mode="after")
     def _check(self) -> ProblemConfig:
@@ -136,7 +145,7 @@ class MpcConfig(Strict):
         "each solve the circles nearest its predicted path, the full problem solved instead "
         "when a circle left out would bind (the same solution with fewer rows; "
         "docs/methods.md#the-tm-mpc)")
-    rti_cold_iters: Annotated[int, Field(ge=1)] = Field(
+    rti_cold_iters: Annotated[int, Field(ge=1, le=1000)] = Field(
         3, description="SQP iterations of a cold-started rti solve (first step of a TM)")
     clearance_margin: NonNegFloat = Field(0.001, description="tightening of every clearance "
                                           "radius and of the workspace box, m")
@@ -155,7 +164,8 @@ class MpcConfig(Strict):
         3, description="after a solver failure, steps of the shifted previous plan before "
         "zero velocity")
     tol: PosFloat = Field(1e-6, description="fatrop / ipopt tolerance")
-    max_iter: Annotated[int, Field(ge=0)] = Field(200, description="fatrop / ipopt iterations")
+    max_iter: Annotated[int, Field(ge=0, le=MAX_STEPS)] = Field(
+        200, description="fatrop / ipopt iterations")
     mu_init: PosFloat = Field(1e-4, description="fatrop initial barrier parameter")
 
     @model_validator(mode="after")
@@ -185,7 +195,7 @@ class StallConfig(Strict):
     """Stall detection (docs/methods.md#planners): over the last ``window_s`` the held terminal
     followed less than ``ratio`` of a commanded translation of at least ``min_command_m``."""
 
-    window_s: PosFloat = Field(2.0, description="window of the comparison, s")
+    window_s: WaitSeconds = Field(2.0, description="window of the comparison, s")
     ratio: Annotated[float, Field(gt=0, lt=1)] = Field(
         0.25, description="a stall: the held terminal moved less than this fraction of the "
         "commanded translation along its direction")
@@ -266,8 +276,8 @@ class InstallConfig(Strict):
     control_rate_hz: Annotated[int, Field(ge=1)] = Field(30, description="F_c; must divide "
                                                          "sim.rate_hz")
     eps_g: PosFloat = Field(2.5e-5, description="goal tolerance on d_beta, m^2")
-    N_bar: Annotated[int, Field(ge=1)] = Field(1800, description="max control steps of one TM")
-    max_tms: Annotated[int, Field(ge=1)] = Field(12, description="max TMs of one run")
+    N_bar: Steps = Field(1800, description="max control steps of one TM")
+    max_tms: Annotated[int, Field(ge=1, le=1000)] = Field(12, description="max TMs of one run")
     planner: PlannerName = Field(
         "paper", description="how the next terminal is chosen (dlonid/control/planners.py): "
         "paper: the paper's SELECT, stateless, a stalled TM runs to N_bar; stall_aware: ours, "
@@ -288,7 +298,7 @@ class InstallConfig(Strict):
     ls_lam: NonNegFloat = Field(0.0, description="ridge weight per sample (0: minimum-norm)")
     settle_tol: PosFloat = Field(2e-5, description="after a release: settled when no terminal "
                                  "moves more than this per control period, m (measured)")
-    settle_max_s: PosFloat = Field(4.0, description="longest wait for the DLON to settle, s")
+    settle_max_s: WaitSeconds = Field(4.0, description="longest wait for the DLON to settle, s")
     hold_max_force: PosFloat | None = Field(
         20.0, description="force limit of the gripper during installation, N (None: "
         "sim.hold_max_force); a mated terminal holds sim.mate_force_factor times it; why 20 N: "
@@ -326,7 +336,7 @@ class InstallConfig(Strict):
         "free terminal clear by mpc.clearance_margin, else hold as settled does")
     release_tau_s: PosFloat = Field(
         4.0, description="predicted release: the cable's relaxation time constant assumed, s")
-    release_max_s: PosFloat = Field(
+    release_max_s: WaitSeconds = Field(
         8.0, description="settled / predicted release: longest hold at the goal, s")
     mpc: MpcConfig = Field(MpcConfig(), description="the TM-MPC")
     jobs: Jobs = Field(1, description="runs in parallel processes (the runs do not depend on "

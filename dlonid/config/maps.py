@@ -10,7 +10,9 @@ from dlonid.config.base import (
     Jobs,
     PosFloat,
     PosRange,
+    Steps,
     Strict,
+    Trials,
     ordered,
 )
 
@@ -41,7 +43,7 @@ class MapsConfig(Strict):
     """`dlonid fit-maps`: the output map ĥ and its inverse Ĥ (paper SIII-B,
     docs/methods.md#output-maps)."""
 
-    n_trials: Annotated[int, Field(ge=1)] = Field(30, description="Optuna trials per network")
+    n_trials: Trials = Field(30, description="Optuna trials per network")
     solver: Literal["adamw", "lbfgs"] = Field(
         "adamw", description="trainer: 'adamw' (mini-batches; an epoch is one pass over the "
         "training set; searches lr, weight_decay, batch_sizes too) or 'lbfgs' (full-batch "
@@ -66,7 +68,7 @@ class MapsConfig(Strict):
         3, description="successive halving's reduction factor eta (pruner: halving)")
     timeout_s: PosFloat | None = Field(None, description="wall-time budget of the whole stage, "
                                        "s: no trial starts after it (None: trials only)")
-    max_epochs: Annotated[int, Field(ge=1)] = Field(300, description="epochs per trial at "
+    max_epochs: Steps = Field(300, description="epochs per trial at "
                                                     "most")
     patience: Annotated[int, Field(ge=1)] = Field(20, description="early-stopping patience, "
                                                   "epochs without a better validation loss")

@@ -9,7 +9,9 @@ from pydantic import Field
 from dlonid.config.base import (
     PosFloat,
     PosRange,
+    Steps,
     Strict,
+    Trials,
 )
 
 
@@ -24,14 +26,14 @@ class SindyConfig(Strict):
     optimizer: Literal["stlasso", "stlsq"] = Field(
         "stlasso", description="stlasso: the paper's least squares + lambda*L1 with minimum "
         "magnitude T (sequentially thresholded Lasso); stlsq: pysindy's STLSQ (ridge + T)")
-    n_trials: Annotated[int, Field(ge=1)] = Field(200, description="Optuna trials (lambda, T)")
+    n_trials: Trials = Field(200, description="Optuna trials (lambda, T)")
     lam_range: PosRange = Field((1e-3, 1e3), description="lambda search range (log-uniform)")
     threshold_range: PosRange = Field((1e-3, 1.0), description="T search range (log-uniform), "
                                       "raw coefficient units")
     paper_trial: bool = Field(True, description="evaluate the paper's (0.957, 0.108) first")
-    max_iter: Annotated[int, Field(ge=1)] = Field(20, description="threshold rounds")
+    max_iter: Steps = Field(20, description="threshold rounds")
     unbias: bool = Field(False, description="refit each final support by least squares")
-    lasso_max_steps: Annotated[int, Field(ge=1)] = Field(2000, description="stlasso: cap on "
+    lasso_max_steps: Steps = Field(2000, description="stlasso: cap on "
                                                          "feature-sign steps per Lasso solve")
     c_estimate: Literal["pattern", "centred", "per_terminal"] = Field(
         "per_terminal", description="the headline rigid-body gain C read off coefficients: "
