@@ -140,6 +140,24 @@ def test_a_missing_base_dlon_is_exit_2_and_writes_nothing(tmp_path, monkeypatch)
     assert not (tmp_path / "w").exists()  # it left an empty w/cases/ before
 
 
+@pytest.mark.parametrize("section,key,value", [
+    ("problem", "turn_rad", [float("-inf"), 0.2]),
+    ("problem", "turn_rad", [-1e308, 1e308]),
+    ("dlon", "rest_curvature", [float("nan"), 1.0]),
+])
+def test_a_non_finite_or_overflowing_range_is_exit_2_naming_it(tmp_path, monkeypatch,
+                                                               section, key, value):
+    # an infinite (or 2e308-wide) turn_rad was an OverflowError traceback of the draw, exit 1
+    suite = _suite_file(tmp_path / "cfg", "paper3")
+    data = yaml.safe_load(suite.read_text())
+    data[section][key] = value
+    suite.write_text(yaml.safe_dump(data))
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(cli, ["generate", "--suite", str(suite), "--workdir", "w"])
+    assert res.exit_code == 2 and f"{section}.{key}.0" in res.output, res.output
+    assert "Traceback" not in res.output and not (tmp_path / "w").exists()
+
+
 def _receptacle_geometry(case) -> tuple[list[float], list[float]]:
     """Per receptacle: the cosine between its terminal's straight start-goal travel and the
     goal -> receptacle direction, and the least surface distance of the receptacle's clearance

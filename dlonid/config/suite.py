@@ -8,12 +8,13 @@ from typing import Annotated, Literal
 
 from pydantic import Field, PrivateAttr, model_validator
 
-from dlonid.config.base import NonNegFloat, PosFloat, PosRange, SafeName, Strict
+from dlonid.config.base import Coord, NonNegFloat, PosFloat, PosRange, SafeName, Strict
 from dlonid.config.calibrate import StDloCheckConfig
 from dlonid.config.install import InstallModel
 
-#: A [low, high] range of numbers (may be negative, low <= high).
-Range = tuple[float, float]
+#: A [low, high] range of numbers (may be negative, low <= high), finite and within 1000 of 0
+#: (an infinite bound was a traceback of the random draw, exit 1).
+Range = tuple[Coord, Coord]
 
 
 def _ordered(name: str, r: tuple[float, float]) -> None:
