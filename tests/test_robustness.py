@@ -156,6 +156,32 @@ def test_a_sweep_problem_named_like_one_of_the_studys_own_is_refused(tmp_path):
         assert "Traceback" not in res.output and not (tmp_path / "w").exists()
 
 
+def test_a_kept_run_file_with_broken_events_is_redone_or_named(tmp_path):
+    """A finished run file altered by hand: without its events group it was kept and the
+    tables' outcome class raised a KeyError traceback (exit 1); now it is redone. Events
+    whose columns disagree are exit 2 naming the file."""
+    import h5py
+    import numpy as np
+
+    sweep = _mini_sweep(tmp_path / "cfg", models=["rigid"], noise=[
+        {"pos_std_m": 0.0, "rot_std_rad": 0.0}])
+    wd = tmp_path / "w"
+    assert _sweep(sweep, wd).exit_code == 0
+    run = next((wd / "runs").glob("*.h5"))
+    table = (wd / "runs.csv").read_bytes()
+    with h5py.File(run, "r+") as f:
+        del f["events"]
+    res = _sweep(sweep, wd)
+    assert res.exit_code == 0, res.output
+    assert (wd / "runs.csv").read_bytes() == table
+    with h5py.File(run, "r+") as f:
+        del f["events/terminal"]
+        f["events/terminal"] = np.arange(99)
+    res = _sweep(sweep, wd)
+    assert res.exit_code == 2 and f"{run}: not a readable run file" in res.output, res.output
+    assert "Traceback" not in res.output
+
+
 def test_shipped_names_are_checked(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     for args in (["--sweep", "../../etc/passwd"], ["--sweep", "nope"],

@@ -26,6 +26,7 @@ from dlonid.control.run import (
     run_jobs,
     write_run,
 )
+from dlonid.errors import DataError
 from dlonid.executor import describe
 from dlonid.progress import progress
 
@@ -44,11 +45,17 @@ class Where:
 
 
 def give_ups(path: Path) -> list[int]:
-    """Terminals of the run's given-up TMs, in order (its events)."""
-    with h5py.File(path, "r") as f:
-        kinds = [k.decode() if isinstance(k, bytes) else str(k) for k in f["events/kind"][()]]
-        terms = f["events/terminal"][()].tolist()
-    return [t for k, t in zip(kinds, terms, strict=True) if k == "give_up"]
+    """Terminals of the run's given-up TMs, in order (its events); a run file whose events
+    cannot be read (altered by hand) is a DataError naming it."""
+    try:
+        with h5py.File(path, "r") as f:
+            kinds = [k.decode() if isinstance(k, bytes) else str(k)
+                     for k in f["events/kind"][()]]
+            terms = [int(t) for t in f["events/terminal"][()]]
+        return [t for k, t in zip(kinds, terms, strict=True) if k == "give_up"]
+    except (OSError, KeyError, ValueError, TypeError) as exc:
+        raise DataError(f"{path}: not a readable run file (its events: {exc}); delete it "
+                        "and re-run (the run is redone)") from exc
 
 
 def kept_runs(out: Path, jobs: list[tuple[str, InstallJob]]) -> dict[str, dict]:

@@ -247,6 +247,8 @@ def run_jobs(jobs: list[InstallJob], n_jobs: int = 1,
 # ----------------------------------------------------------------------------- artifacts
 RUN_ARRAYS = ("t", "y", "u", "held", "tm", "phase", "alpha", "c", "c_terminal", "ws_excess",
               "solve_ms", "solve_ok", "base_pose", "q", "between_k", "between_c")
+#: the event columns a reader of a kept run needs (the benchmark's and sweep's outcome class)
+RUN_EVENTS = ("events/kind", "events/terminal")
 
 
 def write_run(path: Path, run: InstallRun, attrs: dict) -> None:
@@ -292,7 +294,7 @@ def finished_runs(out: Path, key: str, jobs: list[InstallJob]) -> dict[str, dict
             with h5py.File(path, "r") as f:
                 prov = json.loads(f.attrs["provenance"])
                 same = (f.attrs.get("schema") == SCHEMA and bool(f.attrs.get("complete"))
-                        and all(name in f for name in RUN_ARRAYS)
+                        and all(name in f for name in (*RUN_ARRAYS, *RUN_EVENTS))
                         and f.attrs.get("schema_version") == SCHEMA_VERSION
                         and prov.get("install_config_sha256") == key
                         and str(f.attrs.get("artifact_sha256", "")) == job.artifact_sha256
