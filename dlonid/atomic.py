@@ -13,6 +13,7 @@ The non-finite rule, stated once here: a NaN or ±inf is written as JSON ``null`
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -27,6 +28,11 @@ from dlonid.paths import make_dir
 
 if TYPE_CHECKING:
     import pandas as pd
+
+
+#: errno values of a folder that cannot take the file (os.access passes on /proc and /sys)
+_NOT_HERE = {errno.ENOENT, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOTDIR,
+             errno.EISDIR}
 
 
 @contextmanager
@@ -51,7 +57,13 @@ def atomic_path(path: Path | str) -> Iterator[Path]:
     if tmp.is_symlink():  # a left-over or planted link: a writer would write through it
         tmp.unlink()
     try:
-        yield tmp
+        try:
+            yield tmp
+        except OSError as exc:  # the folder takes no new files (/proc, /sys, read-only)
+            if exc.errno not in _NOT_HERE or exc.filename is None or Path(exc.filename) != tmp:
+                raise
+            raise InputError(f"{path}: cannot write it there ({exc.strerror}); give a path "
+                             "in a writable folder") from exc
         # Python drops an exception raised in a finaliser or a weakref callback ("Exception
         # ignored in ..."), so a Ctrl-C whose handler ran there is lost but recorded: the
         # rename is where a stage commits, so an interrupt received so far stops it here.

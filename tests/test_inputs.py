@@ -393,6 +393,14 @@ def test_absurd_counts_are_refused_before_any_work(tmp_path, args, key):
     assert not (tmp_path / "w").exists()
 
 
+@pytest.mark.parametrize("args", [["config-reference"], ["show", "--dlon", "paper3"]],
+                         ids=["config-reference", "show"])
+def test_an_out_in_a_folder_that_takes_no_files_is_exit_2(args):
+    # os.access lets /proc pass; the temporary file's FileNotFoundError was a traceback (exit 1)
+    refused(run(*args, "--out", "/proc/dlonid-x.out"), "/proc/dlonid-x.out",
+            "cannot write it there", "give a path in a writable folder")
+
+
 @pytest.mark.parametrize("kind,what", [("problem", "obstacles"), ("dlon", "branches")])
 def test_a_problem_or_dlon_of_absurd_length_is_refused_at_once(tmp_path, kind, what):
     """100 000 obstacles or 10 000 branches: `dlonid show` ran for minutes (the DLON took
