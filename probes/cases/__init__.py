@@ -8,7 +8,8 @@ from probes.harness import Probe
 
 #: Group modules, in run order (cheap groups first, signals and concurrency last).
 GROUPS = ("names", "paths", "configs", "sets", "datasets", "artifacts", "geometry", "report",
-          "misc", "calibrate", "logs", "suite", "robustness", "signals", "concurrency")
+          "misc", "limits", "links", "calibrate", "logs", "suite", "robustness", "signals",
+          "concurrency")
 
 
 def all_probes() -> list[Probe]:
