@@ -136,3 +136,13 @@ def test_set_overrides_a_study_setting_and_config_is_an_alias(tmp_path, tiny_stu
     assert r.exit_code == 2 and "install.gamma" in r.output
     r = _run("config-hash", "--study", "smoke", "--set", "nokey")
     assert r.exit_code == 2 and "KEY=VALUE" in r.output
+
+
+def test_show_names_a_problems_picture_by_its_file(tmp_path, monkeypatch):
+    """paper3_swivel_easy and easy are both named easy inside: `show --problem` of each wrote
+    reports/show/easy.png, the second replacing the first; each is now its file's."""
+    monkeypatch.chdir(tmp_path)
+    for ref in ("easy", "paper3_swivel_easy"):
+        assert _run("-q", "show", "--problem", ref).exit_code == 0
+    assert sorted(p.name for p in (tmp_path / "reports" / "show").iterdir()) == [
+        "easy.png", "paper3_swivel_easy.png"]

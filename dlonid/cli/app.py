@@ -326,6 +326,17 @@ def config_reference(out: Path | None) -> None:
 
 
 # ----------------------------------------------------------------------------- show
+def _file_name(path: Path, name: str) -> str:
+    """The config file's stem when it is a safe name (dlonid.paths.NAME_PATTERN), else
+    ``name`` (the config's own, always safe)."""
+    from dlonid.paths import check_name
+
+    try:
+        return check_name(path.stem)
+    except ValueError:
+        return name
+
+
 @cli.command()
 @click.option("--study", "study_name", help="Draw this study's DLON at its collect start pose.")
 @click.option("--dlon", "dlon_name", help="Draw this DLON: a shipped NAME (dlonid/configs/dlon/) "
@@ -333,7 +344,8 @@ def config_reference(out: Path | None) -> None:
 @click.option("--problem", "problem_name", help="Draw this problem (its DLON at the start, "
               "workspace, obstacles, receptacles, goals): NAME or a path.")
 @click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path),
-              help="PNG to write [default: reports/show/<name>.png].")
+              help="PNG to write [default: reports/show/<name>.png; a problem's <name> is its "
+    "file's].")
 def show(study_name: str | None, dlon_name: str | None, problem_name: str | None,
          out: Path | None) -> None:
     """Draw a DLON (and, with --problem, its scene) from above to a PNG, to check a config.
@@ -354,10 +366,11 @@ def show(study_name: str | None, dlon_name: str | None, problem_name: str | None
         raise click.UsageError("give exactly one of --study, --dlon, --problem")
     scene, r_clear = None, None
     if problem_name:
-        problem, dlon, _ = load_problem(problem_name)
+        problem, dlon, path = load_problem(problem_name)
         model = sim_model(dlon)
         scene, r_clear = problem_scene(problem), problem.r_t + problem.r_eps
-        pose, name = np.array(problem.initial_pose), problem.name
+        # named by its file: paper3_swivel_easy and easy are both named easy inside
+        pose, name = np.array(problem.initial_pose), _file_name(path, problem.name)
         title = f"problem {problem.name} ({dlon.name})"
     elif study_name:
         study = _load_study(study_name)
