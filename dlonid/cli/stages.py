@@ -73,7 +73,7 @@ def collect(ctx: click.Context, study_name: str, workdir: Path | None, seed: int
 @seed_option
 @jobs_option
 @click.option("--trials", type=click.IntRange(1), help="Override maps.n_trials (Optuna trials "
-              "per network).")
+              "per network, at most 10000).")
 @click.option("--timeout", type=FiniteFloatRange(0, min_open=True),
               help="Override maps.timeout_s (wall-time budget of the stage, s).")
 @executor_options
@@ -107,7 +107,8 @@ def fit_maps(ctx: click.Context, study_name: str, workdir: Path | None, seed: in
 @click.option("--optimizer", type=click.Choice(["stlasso", "stlsq"]),
               help="Override sindy.optimizer: stlasso (the paper's least squares + lambda*L1 "
               "with minimum magnitude T) or stlsq (pysindy's STLSQ, ridge + T).")
-@click.option("--trials", type=click.IntRange(1), help="Override sindy.n_trials (Optuna).")
+@click.option("--trials", type=click.IntRange(1), help="Override sindy.n_trials (Optuna, at "
+              "most 10000).")
 @click.pass_context
 def fit_sindy(ctx: click.Context, study_name: str, workdir: Path | None, seed: int | None,
               degree: int | None, optimizer: str | None, trials: int | None) -> None:
@@ -211,8 +212,8 @@ def run_install(ctx: click.Context, study_name: str, workdir: Path | None,
 @click.option("--r2-rot", type=FiniteFloatRange(),
               help="Target rotational rigid-body R² in [0, 1].")
 @click.option("--excursion", type=FiniteFloatRange(), help="Target median joint peak-to-peak, rad.")
-@click.option("--trials", type=click.IntRange(1), help="Trials in total (a re-run with more "
-              "continues the same study).")
+@click.option("--trials", type=click.IntRange(1), help="Trials in total, at most 10000 (a re-run "
+              "with more continues the same study).")
 @click.option("--n-trajectories", type=click.IntRange(3), help="Trajectories per trial.")
 @click.option("--seed", type=click.IntRange(0, 2**32 - 1), help="Root seed of the trials' "
               "samplers and of every trial's collection [default: the file's, 0].")
