@@ -178,7 +178,8 @@ def _parse_sets(ctx: click.Context, param: click.Parameter, values: tuple[str, .
 def study_options(f: Callable) -> Callable:
     """``--study``/``--config``, ``--set`` and ``--workdir``, shared by every stage command."""
     f = click.option("--workdir", type=click.Path(file_okay=False, path_type=Path),
-                     help="Where the stage reads inputs and writes outputs "
+                     help="Where the stage reads inputs and writes outputs; nothing "
+                     "is written outside it (a folder in it linked elsewhere is refused) "
                      "[default: data/<study name>].")(f)
     f = click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", expose_value=False,
                      callback=_parse_sets, help="Override one study setting, validated like "

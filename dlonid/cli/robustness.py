@@ -54,7 +54,8 @@ def _noise_levels(ctx: click.Context, param: click.Parameter, values: tuple[str,
 @click.option("--workdir", type=click.Path(file_okay=False, path_type=Path),
               help="Where the runs and tables go [default: data/robustness/<sweep name>].")
 @click.option("--problem", "problems", multiple=True, help="Run only this problem "
-              "(repeatable; a name or path) [default: the sweep's].")
+              "(repeatable; a name or path; not another file named like one of the study's "
+              "own, whose runs it would replace) [default: the sweep's].")
 @click.option("--model", "models", multiple=True, type=click.Choice(registry.installable()),
               help="Run only this model (repeatable; not one that reads a fitted artifact, "
               "sindy) [default: the sweep's].")

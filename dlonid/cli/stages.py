@@ -163,7 +163,8 @@ def eval_composite(ctx: click.Context, study_name: str, workdir: Path | None,
 @seed_option
 @jobs_option
 @click.option("--problem", "problems", multiple=True, help="Run only this problem (NAME or a "
-              "path; repeatable) [default: the study's install.problems].")
+              "path; repeatable; not another file named like one of the study's own, whose "
+              "runs it would replace) [default: the study's install.problems].")
 @click.option("--model", "models", multiple=True,
               type=click.Choice(registry.installable()),
               help="Run only this model (repeatable) [default: the study's install.models].")

@@ -31,6 +31,8 @@ USAGE = [
     ("inspect-dir", ["inspect", "work"], "work"),
     ("inspect-missing", ["inspect", "work/nosuch.h5"], "nosuch.h5"),
     ("problem-non-yaml", ["run-install", *S, "--problem", "configs/dlon"], "configs/dlon"),
+    ("config-reference-out-dir", ["config-reference", "--out", "work"], "work"),
+    ("config-reference-bogus", ["config-reference", "--bogus"], "--bogus"),
 ]
 
 
@@ -73,10 +75,23 @@ def _good() -> list[Probe]:
                                              "--problem", "tiny", "--set", "install.N_bar=5",
                                              "--set", "install.max_tms=1"], (0, 2),
             extra=_one_tiny_run),
+        cli("misc-config-reference-ok", "misc", "config-reference --out work/c.md: exit 0, "
+            "the file is docs/configuration.md", ["config-reference", "--out", "work/c.md"], 0,
+            extra=_reference_is_the_docs),
+        cli("misc-config-reference-under-file", "misc", "config-reference --out under a "
+            "regular file: exit 2 naming it", ["config-reference", "--out", "work/f/c.md"], 2,
+            mention=["work/f"], setup=lambda sb: sb.write("work/f", "x")),
         cli("misc-inspect-no-split", "misc", "inspect a dataset without /split: a split is "
             "made on reading, exit 0", ["inspect", "work/dataset.h5"], 0,
             setup=lambda sb: (seed(sb, "collect"), _drop(sb, "split"))),
     ]
+
+
+def _reference_is_the_docs(sb: Sandbox, p: Proc) -> Result | None:
+    from probes.harness import REPO
+
+    same = (sb.work / "c.md").read_text() == (REPO / "docs" / "configuration.md").read_text()
+    return None if same else failed("work/c.md differs from docs/configuration.md")
 
 
 def _one_tiny_run(sb: Sandbox, p: Proc) -> Result | None:
