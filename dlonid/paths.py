@@ -112,13 +112,15 @@ def _first_existing(path: Path) -> Path:
 def check_output_dir(path: Path | str, what: str = "work directory", root: bool = True
                      ) -> Path:
     """Refuse (InputError naming ``path``) a folder that cannot hold outputs: one that is a
-    file, lies under a file, lies under a root through a link out of it
-    (:func:`check_inside_root`), or whose nearest existing ancestor is not writable. With
-    ``root``, ``path`` becomes a root (module docstring). Creates nothing; returns ``path``."""
+    file, lies under a file, or whose nearest existing ancestor is not writable. With
+    ``root`` (a work directory or ``--out`` folder), ``path`` becomes a root (module
+    docstring), even inside another; without, it must not lead out of its root through a link
+    (:func:`check_inside_root`). Creates nothing; returns ``path``."""
     path = Path(path)
-    check_inside_root(path)
-    if root:
+    if root:  # as named: a work directory may itself be (or lie under) a link
         declare_root(path)
+    else:
+        check_inside_root(path)
     if path.exists() and not path.is_dir():
         raise InputError(f"{path}: the {what} is a file, not a folder; give another path")
     top = _first_existing(path)

@@ -244,6 +244,30 @@ def test_a_folder_linked_out_of_the_workdir_is_refused_and_nothing_written_throu
     assert not any(outside.iterdir())
 
 
+def test_the_root_rule_of_check_inside_root(tmp_path):
+    """The deepest root named decides: a work directory given as a link inside an earlier
+    root (a second stage in one process) is its own root; a link inside it that leads out is
+    refused by make_dir, naming the link; a path under no root is not checked."""
+    from dlonid.paths import make_dir
+
+    w, elsewhere = tmp_path / "w", tmp_path / "elsewhere"
+    (elsewhere / "x").mkdir(parents=True)
+    w.mkdir()
+    (w / "sub").symlink_to(elsewhere)
+    check_output_dir(w)
+    with pytest.raises(InputError, match="sub: a symbolic link to .*elsewhere"):
+        make_dir(w / "sub" / "runs")
+    check_output_dir(w / "sub")  # named as a work directory: a root of its own
+    assert make_dir(w / "sub" / "runs").is_dir()
+    (w / "sub" / "in").symlink_to(elsewhere / "x")  # stays inside w/sub (its target)
+    assert make_dir(w / "sub" / "in" / "y").is_dir()
+    (tmp_path / "far").mkdir()
+    (w / "sub" / "out").symlink_to(tmp_path / "far")  # leads out of w/sub
+    with pytest.raises(InputError, match="out: a symbolic link"):
+        make_dir(w / "sub" / "out" / "y")
+    assert make_dir(tmp_path / "free" / "z").is_dir()
+
+
 def test_a_workdir_that_is_a_link_and_links_inside_it_are_written_through(tmp_path,
                                                                         smoke_dataset):
     real, w = tmp_path / "real", tmp_path / "w"
