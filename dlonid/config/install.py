@@ -108,6 +108,15 @@ def _registered_backend(name: str) -> str:
 BackendName = Annotated[str, AfterValidator(_registered_backend)]
 
 
+def _registered_backoff(name: str) -> str:
+    from dlonid.control.backoff import names  # the registry lists them
+
+    if name not in names():
+        raise ValueError(f"unknown clearance back-off {name!r}; registered: "
+                         f"{', '.join(names())}")
+    return name
+
+
 class MpcConfig(Strict):
     """TM-MPC (paper eq. TM-MPC, docs/methods.md#install-dlon): horizon, weights, input box U, soft
     constraints and
@@ -140,6 +149,19 @@ class MpcConfig(Strict):
         3, description="SQP iterations of a cold-started rti solve (first step of a TM)")
     clearance_margin: NonNegFloat = Field(0.001, description="tightening of every clearance "
                                           "radius and of the workspace box, m")
+    backoff: Annotated[str, AfterValidator(_registered_backoff)] = Field(
+        "none", description="clearance back-off of the free terminals' rows for the model's "
+        "measured prediction error (dlonid/control/backoff.py): none: the paper's; tube: "
+        "the running maximum e of each free terminal's one-step residual, stage j tightened "
+        "by min(j e, backoff_max_m); gain: the residual per metre the held terminal moved, "
+        "times its planned displacement (docs/methods.md#the-clearance-back-off)")
+    backoff_window: Annotated[int, Field(ge=1)] = Field(
+        15, description="tube, gain: control periods of the running maximum of the residuals")
+    backoff_max_m: PosFloat = Field(0.01, description="tube, gain: the largest back-off of "
+                                    "any clearance row, m")
+    backoff_floor_m: PosFloat = Field(
+        0.0005, description="gain: the smallest held-terminal displacement per period a "
+        "residual is divided by, m")
     workspace_scale: PosFloat = Field(0.05, description="workspace rows are divided by this "
                                       "length, m, to be dimensionless like the clearance rows")
     slack_l1: PosFloat = Field(1000.0, description="exact L1 penalty on constraint slacks")

@@ -7,10 +7,13 @@ constraints of one terminal manipulation (paper eq. TM-MPC, docs/methods.md#the-
 a new model needs no change here.
 
 Parameter vector of the NLP (``Formulation.P``), in this order:
-``[y0 (3 n_active), u_prev (3), goal (3), y_mated (3 n_mated), model p (n_params)]`` -- the
-measured poses of the active terminals, the previous input, the held terminal's goal, the
-(static) poses of the mated terminals (a model whose B of a free terminal depends on where the
-mated ones are, e.g. SINDy, sees them), and the model's current parameters.
+``[y0 (3 n_active), u_prev (3), goal (3), y_mated (3 n_mated), model p (n_params),
+backoff (N n_active)]`` -- the measured poses of the active terminals, the previous input, the
+held terminal's goal, the (static) poses of the mated terminals (a model whose B of a free
+terminal depends on where the mated ones are, e.g. SINDy, sees them), the model's current
+parameters and, with ``backoff``, the extra tightening b (m) of each active terminal's
+clearance radii at stages 1..N, stage-major (:mod:`dlonid.control.backoff`; without it the
+block is absent and the NLP is the paper's).
 """
 
 from __future__ import annotations
@@ -58,6 +61,7 @@ class Formulation:
         of P, (x, y, r) per slot.
     active, mated : the un-mated terminals (in the state) and the mated ones (parameters).
     ny, nx, n_ineq, n_model_p : sizes (outputs, state, path rows per stage, model parameters).
+    n_backoff_p : N n_active back-off parameters after the model's (0: no back-off block).
     """
 
     w: Any
@@ -79,6 +83,7 @@ class Formulation:
     n_model_p: int
     candidates: list[list[tuple[int, float]]] = field(default_factory=list)
     slots: list[int] = field(default_factory=list)
+    n_backoff_p: int = 0
 
     @property
     def n_slot_p(self) -> int:
@@ -127,11 +132,12 @@ def _dynamics(model: OutputModel, active: list[int], mated: list[int], ny: int, 
 def _path_rows(geom: Clearance, cfg: MpcConfig, active: list[int], held: int,
                reach: Sequence[tuple[float, float, float]], slots: list[int], slot_p: Any
                ) -> tuple[Any, int]:
-    """path(x, s): the soft clearance, workspace and reach rows of one stage; their count.
+    """path(x, s, b): the soft clearance, workspace and reach rows of one stage; their count.
 
     A terminal with ``slots[i] > 0`` has that many clearance rows whose circle (x, y, r) is
     read from ``slot_p`` (3 parameters a slot, terminal by terminal) instead of one row per
-    circle."""
+    circle. ``b`` (n_active,) or None: each terminal's clearance radii are r + b[i] (m),
+    the rows still divided by r^2 so that a slack means what it means without back-off."""
     import casadi as ca
 
     w_, hi = geom.workspace, active.index(held)
@@ -139,17 +145,19 @@ def _path_rows(geom: Clearance, cfg: MpcConfig, active: list[int], held: int,
     circ = [circles(geom, cfg, held, t) for t in active]
     first = np.concatenate([[0], np.cumsum(slots)]).astype(int)
 
-    def path(x: Any, s: Any) -> Any:
+    def path(x: Any, s: Any, b: Any = None) -> Any:
         rows = []
         for i in range(len(active)):
             px, py = x[3 * i], x[3 * i + 1]
             if slots[i]:
                 for j in range(first[i], first[i + 1]):
                     cx, cy, r = slot_p[3 * j], slot_p[3 * j + 1], slot_p[3 * j + 2]
-                    rows.append((r * r - (px - cx) ** 2 - (py - cy) ** 2) / (r * r) - s[i])
+                    rb = r if b is None else r + b[i]
+                    rows.append((rb * rb - (px - cx) ** 2 - (py - cy) ** 2) / (r * r) - s[i])
             for o, r in ([] if slots[i] else circ[i]):
                 cx, cy = geom.centres[o]
-                rows.append((r * r - (px - cx) ** 2 - (py - cy) ** 2) / (r * r) - s[i])
+                rb = r if b is None else r + b[i]
+                rows.append((rb * rb - (px - cx) ** 2 - (py - cy) ** 2) / (r * r) - s[i])
             rows += [(w_.x_min + m - px) / L - s[i], (px - w_.x_max + m) / L - s[i],
                      (w_.y_min + m - py) / L - s[i], (py - w_.y_max + m) / L - s[i]]
             if i == hi:
@@ -195,7 +203,8 @@ def _structure(N: int, nx: int, na: int, n_ineq: int, sig: bool) -> dict[str, An
 
 def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
               reach: Sequence[tuple[float, float, float]] = (),
-              terminal_slack_state: bool = False, circle_slots: int = 0) -> Formulation:
+              terminal_slack_state: bool = False, circle_slots: int = 0,
+              backoff: bool = False) -> Formulation:
     """The TM-MPC of the model's current roles (``model.held``, ``model.mated``).
 
     Parameters
@@ -211,6 +220,8 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
     circle_slots : 0: one clearance row per (terminal, circle); k > 0: each active terminal
         with at least k + 2 circles has k rows whose circles are parameters, chosen per
         solve (:class:`~dlonid.control.mpc.TmMpcProblem`); the others keep a row per circle.
+    backoff : add the N n_active parameters b (m) after the model's: active terminal i's
+        clearance radii at stage j are tightened by b[j - 1, i] (:mod:`dlonid.control.backoff`).
     """
     import casadi as ca
 
@@ -225,13 +236,14 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
     # slots only where they remove two rows or more: choosing the circles each solve costs
     # about what a row or two costs the QP (docs/notes/2026-12-15-mpc-speed.md)
     slots = [circle_slots if circle_slots and len(c) - circle_slots >= 2 else 0 for c in cand]
-    n0 = ny + 6 + 3 * len(mated)
-    P = ca.SX.sym("p", n0 + n_mp + 3 * sum(slots))
+    n0, n_bo = ny + 6 + 3 * len(mated), (N * na if backoff else 0)
+    P = ca.SX.sym("p", n0 + n_mp + n_bo + 3 * sum(slots))
     y0, u_prev, goal = P[:ny], P[ny:ny + 3], P[ny + 3:ny + 6]
     y_mated, p_model = P[ny + 6:n0], P[n0:n0 + n_mp]
+    p_bo = P[n0 + n_mp:n0 + n_mp + n_bo]
     dyn = _dynamics(model, active, mated, ny, dt, y_mated, p_model)
     path, n_ineq = _path_rows(geom, cfg, active, model.held, list(reach), slots,
-                              P[n0 + n_mp:])
+                              P[n0 + n_mp + n_bo:])
     sb = math.sqrt(cfg.beta)
 
     def pose_res(x: Any) -> Any:
@@ -262,7 +274,8 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
             lbg += [0.0] * nx
             ubg += [0.0] * nx
         else:
-            g.append(path(X[k], S[k - 1]))
+            g.append(path(X[k], S[k - 1],
+                          p_bo[(k - 1) * na:k * na] if backoff else None))
             lbg += [-math.inf] * n_ineq
             ubg += [0.0] * n_ineq
         if k >= 1 and cfg.slack_l2 > 0:
@@ -279,4 +292,4 @@ def formulate(geom: Clearance, model: OutputModel, dt: float, cfg: MpcConfig,
     return Formulation(w=wv, P=P, f=f, g=gv, res=rv, lbx=lbx, ubx=ubx, lbg=np.array(lbg),
                        ubg=np.array(ubg), layout=layout, structure=structure, active=active,
                        mated=mated, ny=ny, nx=nx, n_ineq=n_ineq, n_model_p=n_mp,
-                       candidates=cand, slots=slots)
+                       candidates=cand, slots=slots, n_backoff_p=n_bo)

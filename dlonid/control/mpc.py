@@ -20,7 +20,9 @@ One stage-structured formulation, four backends. Over a horizon of N steps of dt
 - Soft state constraints (one slack per terminal and stage, an exact L1 penalty plus a small
   quadratic; stage 0 is the measurement and is unconstrained): the start may already violate a
   constraint, and a hard-constrained QP deadlocks there. Each clearance row is the smooth form
-  r^2 - |.|^2 <= 0 divided by r^2 (dimensionless), with r tightened by ``clearance_margin``.
+  r^2 - |.|^2 <= 0 divided by r^2 (dimensionless), with r tightened by ``clearance_margin``
+  and, for the free terminals, by a back-off b_{t,j} >= 0 for the model's measured prediction
+  error (``backoff``, :mod:`dlonid.control.backoff`; ``none``, the paper's, by default).
 
 The dynamics come from the model the MPC is given (its ``B_casadi(y, p)``:
 :mod:`dlonid.control.formulation`); the formula above is the composite's. The solvers are a
@@ -38,6 +40,7 @@ import numpy as np
 
 from dlonid.config import MpcConfig
 from dlonid.control.backends import get_backend
+from dlonid.control.backoff import Backoff, make_backoff
 from dlonid.control.constraints import Clearance
 from dlonid.control.formulation import formulate
 from dlonid.control.slots import assign, left_out_binds
@@ -69,6 +72,7 @@ class MpcStep:
     iterations : solver iterations.
     solve_cpu_s : CPU time of this thread in the solver call(s), s (unlike ``solve_s``, not
         inflated when other processes take the core; for benchmarks on a shared machine).
+    backoff : (N, n_active) the clearance back-off of this solve, m (None: no back-off).
     """
 
     u: np.ndarray
@@ -80,6 +84,7 @@ class MpcStep:
     fallback: str = ""
     iterations: int = 0
     solve_cpu_s: float = 0.0
+    backoff: np.ndarray | None = None
 
 
 class TmMpcProblem:
@@ -112,7 +117,7 @@ class TmMpcProblem:
         self.reach = [tuple(float(v) for v in r) for r in reach]
         self.form = formulate(geom, model, self.dt, cfg, self.reach,  # type: ignore[arg-type]
                               terminal_slack_state=self.backend.terminal_slack_state,
-                              circle_slots=cfg.circle_slots)
+                              circle_slots=cfg.circle_slots, backoff=cfg.backoff != "none")
         f = self.form
         self.active, self.n_active, self.ny, self.nx = f.active, len(f.active), f.ny, f.nx
         self.n_ineq, self.n_p, self.layout = f.n_ineq, f.n_p - f.n_slot_p, f.layout
@@ -135,16 +140,23 @@ class TmMpcProblem:
 
     # ------------------------------------------------------------------ numeric interface
     def params(self, y: np.ndarray, u_prev: np.ndarray, goal: np.ndarray,
-               model_p: np.ndarray) -> np.ndarray:
+               model_p: np.ndarray, backoff: np.ndarray | None = None) -> np.ndarray:
         """Pack the parameter vector: y (n_t, 3) measured poses (active and mated), u_prev
-        (3,), goal (3,) of the held terminal, the model's parameter vector (n_params,)."""
+        (3,), goal (3,) of the held terminal, the model's parameter vector (n_params,) and,
+        when the formulation has the block, the back-off b (N, n_active), m (None: zero)."""
         y = np.asarray(y, float)
         model_p = np.asarray(model_p, float).ravel()
         if model_p.size != self.form.n_model_p:
             raise ValueError(f"the model has {self.form.n_model_p} parameters, got "
                              f"{model_p.size}")
+        n_bo = self.form.n_backoff_p
+        bo = np.zeros(n_bo) if backoff is None or not n_bo else \
+            np.asarray(backoff, float).ravel()
+        if bo.size != n_bo:
+            raise ValueError(f"the back-off block has {n_bo} values, got {bo.size}")
         return np.concatenate([y[self.active].ravel(), np.asarray(u_prev, float),
-                               np.asarray(goal, float), y[self.form.mated].ravel(), model_p])
+                               np.asarray(goal, float), y[self.form.mated].ravel(), model_p,
+                               bo])
 
     def cold_guess(self, y: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """Every predicted state at the measurement, zero inputs and slacks."""
@@ -258,6 +270,11 @@ class TmMpc:
     cable : (n_t, n_t) cable length between terminals (:func:`~dlonid.sim.model.
         cable_lengths`); with ``anchors`` it adds the reach rows of ``cfg.reach_fraction``.
     anchors : where each terminal sits once mated (its goal), {t: (x, y, theta)}.
+
+    With a back-off rule (``cfg.backoff`` not ``none``) every :meth:`control` first feeds the
+    rule the residual of the model's one-step prediction of the free terminals (from the
+    previous call's poses and the input it returned, with the model as it was then) and
+    tightens their clearance rows by the rule's margins (:mod:`dlonid.control.backoff`).
     """
 
     geom: Clearance
@@ -272,6 +289,7 @@ class TmMpc:
     failures_: int = 0
     _problems: dict = field(default_factory=dict, repr=False)
     _problem: TmMpcProblem | None = field(default=None, repr=False)
+    _backoff: Backoff | None = field(default=None, repr=False)
 
     @property
     def n_terminals(self) -> int:
@@ -300,6 +318,34 @@ class TmMpc:
         self._plan: np.ndarray | None = None
         self._since_ok = 0
         self.u_prev = np.zeros(3)
+        c = self.cfg
+        pb = self._problem
+        self._backoff = make_backoff(c.backoff, c.N, c.backoff_window, c.backoff_max_m,
+                                     c.backoff_floor_m)
+        self._backoff.start(pb.active, [t for t in pb.active if t != pb.held], pb.held)
+        self._y_last: np.ndarray | None = None
+        self._y_pred: np.ndarray | None = None
+
+    def _margins(self, y: np.ndarray) -> np.ndarray | None:
+        """The back-off of this solve (N, n_active), m, after feeding the rule this period's
+        residual; None without a rule."""
+        bo, pb = self._backoff, self._problem
+        if bo is None or not bo.active or pb is None:
+            return None
+        bo.observe(y, self._y_last, self._y_pred)
+        disp = None
+        if self._w is not None:  # the held terminal's planned displacement, previous solve
+            X = pb.states(self._w)[:, pb.active.index(pb.held), :2]
+            disp = np.hypot(*(X[1:] - X[0]).T)
+        return bo.margins(disp)
+
+    def _predict(self, y: np.ndarray, u: np.ndarray) -> None:
+        """Keep the model's one-step prediction of y under u for the next residual."""
+        if self._backoff is None or not self._backoff.active:
+            return
+        y = np.asarray(y, float)
+        self._y_last = y.copy()
+        self._y_pred = self.model.step(y.ravel(), u, self.dt).reshape(y.shape)
 
     def control(self, y: np.ndarray, model_p: np.ndarray | None = None) -> MpcStep:
         """One control step: the input for measured poses y (n_t, 3), with the model's
@@ -309,8 +355,9 @@ class TmMpc:
             raise RuntimeError("call start() before control()")
         if (pb.held, pb.mated) != (self.model.held, frozenset(self.model.mated)):
             raise RuntimeError("the model's roles changed since start(); call start() again")
+        bo = self._margins(y)
         p = pb.params(y, self.u_prev, self.goal,
-                      self.model.param_vector() if model_p is None else model_p)
+                      self.model.param_vector() if model_p is None else model_p, bo)
         if not np.all(np.isfinite(p)):
             # Never hand a solver non-finite data: fatrop was measured to loop on a NaN
             # parameter. It is a failed step like any other (fallback, counted, cold start).
@@ -325,7 +372,7 @@ class TmMpc:
             plan = pb.inputs(w)
             self._w, self._plan, self._since_ok = w, plan, 0
             step = MpcStep(plan[0].copy(), True, status, dt, plan, pb.states(w),
-                           iterations=n_it, solve_cpu_s=pb.last_cpu_s)
+                           iterations=n_it, solve_cpu_s=pb.last_cpu_s, backoff=bo)
         else:
             self.failures_ += 1
             self._since_ok += 1
@@ -336,6 +383,7 @@ class TmMpc:
             else:
                 u, kind = np.zeros(3), "zero"
             step = MpcStep(u, False, status, dt, fallback=kind, iterations=n_it,
-                           solve_cpu_s=pb.last_cpu_s)
+                           solve_cpu_s=pb.last_cpu_s, backoff=bo)
         self.u_prev = step.u
+        self._predict(y, step.u)
         return step

@@ -1,0 +1,173 @@
+"""Clearance back-off of the TM-MPC: how much further each free terminal's clearance rows are
+tightened, stage by stage, for the error of the model's prediction of that terminal
+(docs/methods.md#the-clearance-back-off).
+
+The TM-MPC keeps the *predicted* free terminals clear of every circle; when the model
+mispredicts a free terminal by e per period the plant's terminal can be up to j e inside a
+clearance that holds in a j-step prediction. A back-off rule turns what the controller has
+measured of its own model's errors into a tightening b[j, i] >= 0, m, of active terminal i's
+clearance radii at stage j + 1 (the held terminal's rows are never backed off: rho_dot_h = u
+is exact). The rules, on :data:`REGISTRY` (``MpcConfig.backoff``):
+
+- ``none``: the paper's, no back-off (the formulation has no back-off parameters at all, so
+  the runs are those of the paper's TM-MPC bit for bit).
+- ``tube``: the one-step residual of every free terminal, r_k = |p_k - p_hat_k| (measured
+  planar position against the model's one-step prediction from the previous measurement and
+  the input applied), bounded by its running maximum over the last ``backoff_window``
+  periods, e; the bound grown over the horizon as a worst-case drift, b_j = min(j e,
+  ``backoff_max_m``) (a tube-MPC-style margin for an error that persists over the
+  prediction).
+- ``gain``: the same residuals divided by the held terminal's measured displacement over
+  the period, kappa = max over the window of r_k / max(|dp_h,k|, ``backoff_floor_m``) (how
+  many mm the model is wrong per mm the held terminal moves); b_j = min(kappa d_j,
+  ``backoff_max_m``) with d_j the held terminal's planned displacement from its measured
+  position at stage j, read off the previous solution (the back-off falls as the plan slows
+  the held terminal, so the controller can trade speed for margin).
+
+Every rule is pure numpy: :meth:`Backoff.observe` takes the poses the controller measured and
+the pose its model predicted; :meth:`Backoff.margins` returns b (N, n_active).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from dlonid.errors import ConfigError
+from dlonid.registry import Registry
+
+#: The modules that register the shipped rules.
+BACKOFF_MODULES: tuple[str, ...] = ("dlonid.control.backoff",)
+
+
+class Backoff:
+    """A back-off rule's state over one TM (one held terminal, one mated set).
+
+    Parameters
+    ----------
+    N : horizon, stages.
+    window : periods of the running bound (>= 1).
+    max_m : the largest back-off of any row, m.
+    floor_m : ``gain``: the smallest held-terminal displacement a residual is divided by, m.
+
+    The rule's residuals are those of the *free* active terminals (``start``'s ``free``).
+    """
+
+    #: whether the rule tightens at all (``none`` does not: the MPC then omits the block)
+    active: bool = True
+
+    def __init__(self, N: int, window: int, max_m: float, floor_m: float) -> None:
+        if N < 1 or window < 1 or not max_m > 0 or not floor_m > 0:
+            raise ValueError("back-off needs N >= 1, window >= 1, max_m > 0, floor_m > 0")
+        self.N, self.window = int(N), int(window)
+        self.max_m, self.floor_m = float(max_m), float(floor_m)
+        self.start([], [], 0)
+
+    def start(self, active: Sequence[int], free: Sequence[int], held: int) -> None:
+        """A new TM: ``active`` the terminals in the MPC's state (in its order), ``free`` the
+        ones among them that are not held; forget every residual."""
+        self.active_, self.held_ = list(active), int(held)
+        self.free_idx_ = [i for i, t in enumerate(self.active_) if t in set(free)]
+        self.hist_: list[deque[float]] = [deque(maxlen=self.window) for _ in self.free_idx_]
+
+    def observe(self, y: np.ndarray, y_prev: np.ndarray | None, y_pred: np.ndarray | None
+                ) -> None:
+        """One period's residuals: y (n_t, 3) the poses measured now, y_prev the poses the
+        last input was computed from, y_pred (n_t, 3) the model's prediction of y from them
+        (None: no prediction yet this TM)."""
+        if y_pred is None or y_prev is None:
+            return
+        y, y_pred, y_prev = (np.asarray(a, float) for a in (y, y_pred, y_prev))
+        dh = float(np.hypot(*(y[self.held_, :2] - y_prev[self.held_, :2])))
+        for q, i in zip(self.hist_, self.free_idx_, strict=True):
+            t = self.active_[i]
+            r = float(np.hypot(*(y[t, :2] - y_pred[t, :2])))
+            if np.isfinite(r):
+                q.append(self._scaled(r, dh))
+
+    def _scaled(self, r: float, dh: float) -> float:
+        return r
+
+    def bound(self) -> np.ndarray:
+        """(n_free,) the running bound of each free terminal's residual (m, or m/m)."""
+        return np.array([max(q, default=0.0) for q in self.hist_])
+
+    def margins(self, plan_disp: np.ndarray | None = None) -> np.ndarray:
+        """b (N, n_active), m: the extra tightening of each active terminal's clearance rows
+        at stages 1..N. ``plan_disp`` (N,): the held terminal's planned displacement from its
+        measured position at stages 1..N, m (``gain``; None: no plan yet)."""
+        b = np.zeros((self.N, len(self.active_)))
+        grow = self._growth(plan_disp)
+        for e, i in zip(self.bound(), self.free_idx_, strict=True):
+            b[:, i] = np.minimum(e * grow, self.max_m)
+        return b
+
+    def _growth(self, plan_disp: np.ndarray | None) -> np.ndarray:
+        return np.arange(1, self.N + 1, dtype=float)
+
+
+class NoBackoff(Backoff):
+    """The paper's: no back-off."""
+
+    active = False
+
+    def margins(self, plan_disp: np.ndarray | None = None) -> np.ndarray:
+        return np.zeros((self.N, len(self.active_)))
+
+
+class TubeBackoff(Backoff):
+    """b_j = min(j e, max_m), e the running maximum of the one-step residual (m)."""
+
+
+class GainBackoff(Backoff):
+    """b_j = min(kappa d_j, max_m), kappa the running maximum of residual per held-terminal
+    displacement, d_j the planned displacement of the held terminal at stage j."""
+
+    def _scaled(self, r: float, dh: float) -> float:
+        return r / max(dh, self.floor_m)
+
+    def _growth(self, plan_disp: np.ndarray | None) -> np.ndarray:
+        if plan_disp is None:  # no plan yet (first solve of a TM): the box U's largest step
+            return np.zeros(self.N)
+        return np.asarray(plan_disp, float).reshape(self.N)
+
+
+@dataclass(frozen=True)
+class BackoffSpec:
+    """A registered rule: its ``MpcConfig.backoff`` name, a one-line description and the
+    class built with (N, window, max_m, floor_m)."""
+
+    name: str
+    description: str
+    build: Callable[[int, int, float, float], Backoff]
+
+
+REGISTRY: Registry[BackoffSpec] = Registry("clearance back-off", BACKOFF_MODULES)
+REGISTRY.register(BackoffSpec("none", "the paper's: no back-off", NoBackoff))
+REGISTRY.register(BackoffSpec(
+    "tube", "ours: the running maximum of each free terminal's one-step residual, grown "
+    "linearly over the horizon", TubeBackoff))
+REGISTRY.register(BackoffSpec(
+    "gain", "ours: the running maximum of the residual per metre the held terminal moved, "
+    "times the held terminal's planned displacement", GainBackoff))
+
+
+def names() -> tuple[str, ...]:
+    """The registered rule names."""
+    return tuple(REGISTRY.loaded())
+
+
+def make_backoff(name: str, N: int, window: int, max_m: float, floor_m: float) -> Backoff:
+    """The rule ``name`` (ConfigError listing the registered ones otherwise)."""
+    found = REGISTRY.loaded()
+    if name not in found:
+        raise ConfigError(f"unknown clearance back-off {name!r}; registered: "
+                          f"{', '.join(found)}")
+    return found[name].build(N, window, max_m, floor_m)
+
+
+__all__ = ["BACKOFF_MODULES", "REGISTRY", "Backoff", "BackoffSpec", "GainBackoff", "NoBackoff",
+           "TubeBackoff", "make_backoff", "names"]
