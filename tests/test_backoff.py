@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from dlonid.config import MpcConfig
-from dlonid.control.backoff import GainBackoff, TubeBackoff, make_backoff, names
+from dlonid.control.backoff import (
+    CoastBackoff,
+    GainBackoff,
+    TubeBackoff,
+    make_backoff,
+    names,
+)
 from dlonid.control.constraints import c_value
 from dlonid.control.mpc import TmMpc, TmMpcProblem
 from dlonid.errors import ConfigError
@@ -38,7 +44,7 @@ def _residual(rule, r1: float, r2: float = 0.0, held_move: float = 0.002) -> Non
 
 
 def test_the_registry_lists_the_paper_variant_first():
-    assert names()[0] == "none" and {"tube", "gain"} <= set(names())
+    assert names()[0] == "none" and {"tube", "gain", "coast"} <= set(names())
     with pytest.raises(ConfigError, match="unknown clearance back-off 'tight'"):
         make_backoff("tight", 5, 3, 0.01, 5e-4)
     with pytest.raises(ValueError, match="unknown clearance back-off"):
@@ -87,6 +93,34 @@ def test_gain_scales_the_residual_by_the_held_terminals_motion():
     y[1, 0] = y_prev[1, 0]  # the held terminal still: the residual over the floor, 0.5 mm
     rule.observe(y, y_prev, pred)
     assert rule.bound()[0] == pytest.approx(2.0)
+
+
+def test_coast_is_the_approach_speed_towards_the_nearest_circle_times_the_coast_time():
+    # two circles; terminal 1 nearest the one at (0.3025, -0.2) (safety radius 0.15)
+    rule = CoastBackoff(4, 15, 0.01, 5e-4, coast_s=0.1, dt=0.1,
+                        centres=np.array([[0.3025, -0.2], [2.0, 2.0]]),
+                        r_to=np.array([0.15, 0.15]))
+    rule.start(active=[0, 1, 2], free=[1, 2], held=0)
+    y = Y0.copy()
+    for _ in range(5):  # terminal 1 moves 3 mm per 0.1 s towards it, terminal 2 sideways
+        rule.observe(y, None, None)
+        y = y.copy()
+        y[1, 1] -= 0.003
+        y[2, 0] += 0.003 * np.cos(0.3)
+    b = rule.margins()
+    np.testing.assert_allclose(b[:, 0], 0)
+    np.testing.assert_allclose(b[:, 1], 0.003)  # 0.03 m/s x 0.1 s at every stage
+    assert np.all(b[:, 2] < 0.003)  # only the component towards its circle counts
+    for _ in range(4):  # moving away: no back-off
+        y = y.copy()
+        y[1, 1] += 0.05
+        rule.observe(y, None, None)
+    assert np.all(rule.margins()[:, 1] == 0)
+    for _ in range(4):  # fast: capped
+        y = y.copy()
+        y[1, 1] -= 0.02  # 0.2 m/s: 20 mm of coasting
+        rule.observe(y, None, None)
+    np.testing.assert_allclose(rule.margins()[:, 1], 0.01)
 
 
 def test_a_backed_off_row_is_the_row_of_a_larger_radius():

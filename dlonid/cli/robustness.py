@@ -50,7 +50,7 @@ def _noise_levels(ctx: click.Context, param: click.Parameter, values: tuple[str,
 
 @cli.command()
 @click.option("--sweep", "sweep_name", required=True, help="Sweep config: a shipped NAME "
-              "(dlonid/configs/robustness/: paper, kalman, tiny) or a path.")
+              "(dlonid/configs/robustness/: paper, kalman, margin, tiny) or a path.")
 @click.option("--workdir", type=click.Path(file_okay=False, path_type=Path),
               help="Where the runs and tables go [default: data/robustness/<sweep name>].")
 @click.option("--problem", "problems", multiple=True, help="Run only this problem "

@@ -154,7 +154,9 @@ class MpcConfig(Strict):
         "measured prediction error (dlonid/control/backoff.py): none: the paper's; tube: "
         "the running maximum e of each free terminal's one-step residual, stage j tightened "
         "by min(j e, backoff_max_m); gain: the residual per metre the held terminal moved, "
-        "times its planned displacement (docs/methods.md#the-clearance-back-off)")
+        "times its planned displacement; coast: its measured approach speed towards its "
+        "nearest circle times backoff_coast_s, at every stage "
+        "(docs/methods.md#the-clearance-back-off)")
     backoff_window: Annotated[int, Field(ge=1)] = Field(
         15, description="tube, gain: control periods of the running maximum of the residuals")
     backoff_max_m: PosFloat = Field(0.01, description="tube, gain: the largest back-off of "
@@ -162,6 +164,9 @@ class MpcConfig(Strict):
     backoff_floor_m: PosFloat = Field(
         0.0005, description="gain: the smallest held-terminal displacement per period a "
         "residual is divided by, m")
+    backoff_coast_s: PosFloat = Field(
+        0.1, description="coast: how long a free terminal goes on towards a circle after the "
+        "controller's response, s (its approach speed times this is the back-off)")
     workspace_scale: PosFloat = Field(0.05, description="workspace rows are divided by this "
                                       "length, m, to be dimensionless like the clearance rows")
     slack_l1: PosFloat = Field(1000.0, description="exact L1 penalty on constraint slacks")

@@ -23,6 +23,13 @@ is exact). The rules, on :data:`REGISTRY` (``MpcConfig.backoff``):
   ``backoff_max_m``) with d_j the held terminal's planned displacement from its measured
   position at stage j, read off the previous solution (the back-off falls as the plan slows
   the held terminal, so the controller can trade speed for margin).
+- ``coast``: not the error of the one-step prediction but of its response: the quasi-static
+  models move a free terminal with the held one at once, while the cable lets it coast on
+  (measured: after the MPC reverses a free terminal's predicted motion the terminal goes on
+  for about 0.1 s). Each free terminal's approach speed towards its nearest circle, v (the
+  measured displacement over the last ``backoff_window`` periods, at most 3, per second,
+  towards that circle's centre, 0 when moving away), tightens every stage by
+  b = min(v ``backoff_coast_s``, ``backoff_max_m``): the distance it would coast.
 
 Every rule is pure numpy: :meth:`Backoff.observe` takes the poses the controller measured and
 the pose its model predicted; :meth:`Backoff.margins` returns b (N, n_active).
@@ -52,6 +59,9 @@ class Backoff:
     window : periods of the running bound (>= 1).
     max_m : the largest back-off of any row, m.
     floor_m : ``gain``: the smallest held-terminal displacement a residual is divided by, m.
+    coast_s : ``coast``: how long a free terminal is assumed to coast on, s.
+    dt : control period, s.
+    centres, r_to : ``coast``: the circles (n_o, 2), m, and their safety radii (n_o,), m.
 
     The rule's residuals are those of the *free* active terminals (``start``'s ``free``).
     """
@@ -59,11 +69,18 @@ class Backoff:
     #: whether the rule tightens at all (``none`` does not: the MPC then omits the block)
     active: bool = True
 
-    def __init__(self, N: int, window: int, max_m: float, floor_m: float) -> None:
-        if N < 1 or window < 1 or not max_m > 0 or not floor_m > 0:
-            raise ValueError("back-off needs N >= 1, window >= 1, max_m > 0, floor_m > 0")
+    def __init__(self, N: int, window: int, max_m: float, floor_m: float,
+                 coast_s: float = 0.1, dt: float = 1 / 30,
+                 centres: np.ndarray | None = None, r_to: np.ndarray | None = None) -> None:
+        if N < 1 or window < 1 or not max_m > 0 or not floor_m > 0 or not coast_s > 0 \
+                or not dt > 0:
+            raise ValueError("back-off needs N >= 1, window >= 1, max_m, floor_m, coast_s, "
+                             "dt > 0")
         self.N, self.window = int(N), int(window)
         self.max_m, self.floor_m = float(max_m), float(floor_m)
+        self.coast_s, self.dt = float(coast_s), float(dt)
+        self.centres = np.zeros((0, 2)) if centres is None else np.asarray(centres, float)
+        self.r_to = np.zeros(0) if r_to is None else np.asarray(r_to, float)
         self.start([], [], 0)
 
     def start(self, active: Sequence[int], free: Sequence[int], held: int) -> None:
@@ -109,6 +126,41 @@ class Backoff:
         return np.arange(1, self.N + 1, dtype=float)
 
 
+class CoastBackoff(Backoff):
+    """b = min(v coast_s, max_m) at every stage, v the free terminal's measured approach speed
+    towards its nearest circle (m/s, >= 0)."""
+
+    def start(self, active: Sequence[int], free: Sequence[int], held: int) -> None:
+        super().start(active, free, held)
+        self.pos_: list[deque[np.ndarray]] = [deque(maxlen=min(self.window, 3) + 1)
+                                              for _ in self.free_idx_]
+        self.speed_ = np.zeros(len(self.free_idx_))
+
+    def observe(self, y: np.ndarray, y_prev: np.ndarray | None, y_pred: np.ndarray | None
+                ) -> None:
+        y = np.asarray(y, float)
+        for k, (q, i) in enumerate(zip(self.pos_, self.free_idx_, strict=True)):
+            p = y[self.active_[i], :2]
+            q.append(p.copy())
+            v = (q[-1] - q[0]) / (self.dt * (len(q) - 1)) if len(q) > 1 else np.zeros(2)
+            self.speed_[k] = self._approach(p, v)
+
+    def _approach(self, p: np.ndarray, v: np.ndarray) -> float:
+        """Speed of a terminal at p (2,) with velocity v (2,) towards its nearest circle."""
+        if not len(self.r_to) or not np.all(np.isfinite(v)):
+            return 0.0
+        d = self.centres - p
+        dist = np.hypot(d[:, 0], d[:, 1])
+        o = int(np.argmax(self.r_to - dist))  # the circle it is closest to violating
+        return max(0.0, float(v @ d[o]) / max(float(dist[o]), 1e-9))
+
+    def bound(self) -> np.ndarray:
+        return self.speed_ * self.coast_s
+
+    def _growth(self, plan_disp: np.ndarray | None) -> np.ndarray:
+        return np.ones(self.N)
+
+
 class NoBackoff(Backoff):
     """The paper's: no back-off."""
 
@@ -138,11 +190,11 @@ class GainBackoff(Backoff):
 @dataclass(frozen=True)
 class BackoffSpec:
     """A registered rule: its ``MpcConfig.backoff`` name, a one-line description and the
-    class built with (N, window, max_m, floor_m)."""
+    class built with :class:`Backoff`'s parameters."""
 
     name: str
     description: str
-    build: Callable[[int, int, float, float], Backoff]
+    build: Callable[..., Backoff]
 
 
 REGISTRY: Registry[BackoffSpec] = Registry("clearance back-off", BACKOFF_MODULES)
@@ -153,6 +205,9 @@ REGISTRY.register(BackoffSpec(
 REGISTRY.register(BackoffSpec(
     "gain", "ours: the running maximum of the residual per metre the held terminal moved, "
     "times the held terminal's planned displacement", GainBackoff))
+REGISTRY.register(BackoffSpec(
+    "coast", "ours: each free terminal's measured approach speed towards its nearest circle "
+    "times a coasting time, at every stage", CoastBackoff))
 
 
 def names() -> tuple[str, ...]:
@@ -160,14 +215,17 @@ def names() -> tuple[str, ...]:
     return tuple(REGISTRY.loaded())
 
 
-def make_backoff(name: str, N: int, window: int, max_m: float, floor_m: float) -> Backoff:
-    """The rule ``name`` (ConfigError listing the registered ones otherwise)."""
+def make_backoff(name: str, N: int, window: int, max_m: float, floor_m: float,
+                 coast_s: float = 0.1, dt: float = 1 / 30, centres: np.ndarray | None = None,
+                 r_to: np.ndarray | None = None) -> Backoff:
+    """The rule ``name`` with :class:`Backoff`'s parameters (ConfigError listing the
+    registered rules for an unknown name)."""
     found = REGISTRY.loaded()
     if name not in found:
         raise ConfigError(f"unknown clearance back-off {name!r}; registered: "
                           f"{', '.join(found)}")
-    return found[name].build(N, window, max_m, floor_m)
+    return found[name].build(N, window, max_m, floor_m, coast_s, dt, centres, r_to)
 
 
-__all__ = ["BACKOFF_MODULES", "REGISTRY", "Backoff", "BackoffSpec", "GainBackoff", "NoBackoff",
-           "TubeBackoff", "make_backoff", "names"]
+__all__ = ["BACKOFF_MODULES", "REGISTRY", "Backoff", "BackoffSpec", "CoastBackoff",
+           "GainBackoff", "NoBackoff", "TubeBackoff", "make_backoff", "names"]

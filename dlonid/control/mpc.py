@@ -321,7 +321,8 @@ class TmMpc:
         c = self.cfg
         pb = self._problem
         self._backoff = make_backoff(c.backoff, c.N, c.backoff_window, c.backoff_max_m,
-                                     c.backoff_floor_m)
+                                     c.backoff_floor_m, c.backoff_coast_s, self.dt,
+                                     self.geom.centres, self.geom.r_to)
         self._backoff.start(pb.active, [t for t in pb.active if t != pb.held], pb.held)
         self._y_last: np.ndarray | None = None
         self._y_pred: np.ndarray | None = None
