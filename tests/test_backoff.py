@@ -202,23 +202,27 @@ def test_with_an_exact_model_the_tube_changes_nothing():
 
 
 def test_in_closed_loop_coast_keeps_rotated_s_free_terminal_nearer_its_clearance():
-    """The paper study's ``rotated``, the composite, its first two TMs (the designed one is TM
-    1: t2 swings t0 round the mated t1, t0's clearance binds). With the paper's TM-MPC t0
-    cuts +8.1 mm into a clearance (docs/notes/2026-12-24-problems-swivel.md); with the coast
-    back-off +4.3 mm (docs/notes/2026-12-24-margin.md)."""
+    """The paper study's ``rotated``, the rigid model, its first two TMs (N_bar 600): the
+    designed TM 1 (t2 swings t0 round the mated t1, t0's clearance binds). With the paper's
+    TM-MPC t0 cuts +9.7 mm into a clearance and the TM is given up; with the coast back-off
+    +5.8 mm and t2 mates (the same in every layout of a +-5 mm shift scan:
+    docs/notes/2026-12-24-margin.md)."""
     from dlonid.config import load_study
     from dlonid.control.install import install_dlon
     from dlonid.control.run import study_problem
 
     s = load_study("paper")
     problem, dlon, _ = study_problem(s, "paper3_swivel_rotated")
-    worst = {}
+    worst, ends = {}, {}
     for rule in ("none", "coast"):
         inst = s.config.install.model_copy(update={
-            "max_tms": 2, "mpc": s.config.install.mpc.model_copy(update={"backoff": rule})})
-        run = install_dlon(problem, dlon, s.config.sim, inst, "composite", s.config.seed)
+            "max_tms": 2, "N_bar": 600,
+            "mpc": s.config.install.mpc.model_copy(update={"backoff": rule})})
+        run = install_dlon(problem, dlon, s.config.sim, inst, "rigid", s.config.seed)
         in_tm1 = run.tm == 1
         assert in_tm1.any() and run.held[in_tm1][0] == 2
         worst[rule] = float(np.max(run.c[in_tm1]))
-    assert worst["none"] > 0.006  # the paper's TM-MPC: 8 mm into t0's clearance
-    assert worst["coast"] < worst["none"] - 0.002
+        ends[rule] = [e.kind for e in run.events if e.kind in ("mate", "give_up")]
+    assert worst["none"] > 0.008  # the paper's TM-MPC: 9.7 mm into t0's clearance
+    assert worst["coast"] < worst["none"] - 0.003
+    assert ends == {"none": ["mate", "give_up"], "coast": ["mate", "mate"]}
