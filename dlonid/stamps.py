@@ -98,12 +98,8 @@ def config_part(resolved: dict[str, Any], name: str, study_dir: Path | None = No
         return {"seed": resolved.get("seed"), "dlon": resolved.get("dlon"),
                 "sim": section("sim"), "collect": section("collect")}
     if name == "fit-maps":
-        maps = section("maps")
-        # jobs 1 and 2 compute the same trials (2: ĥ and Ĥ at once, each in trial order); only
-        # more workers run trials of one study at once, whose result depends on timing
-        if isinstance(maps, dict) and int(maps.get("jobs", 1)) <= 2:
-            maps = {k: v for k, v in maps.items() if k != "jobs"}
-        return {"seed": resolved.get("seed"), "maps": maps}
+        # maps.jobs is result-neutral: 1 and 2 compute the same trials, more are refused
+        return {"seed": resolved.get("seed"), "maps": section("maps")}
     if name == "fit-sindy":
         return {"seed": resolved.get("seed"), "sindy": section("sindy")}
     if name == "eval-composite":

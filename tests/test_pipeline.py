@@ -37,7 +37,6 @@ def test_each_setting_changes_exactly_its_stages(tmp_path):
         ("collect.jobs", 2): [],                     # collect does not depend on --jobs
         ("install.jobs", 2): [],                     # nor run-install's runs (install_key)
         ("maps.jobs", 2): [],                        # ĥ and Ĥ at once: the same trials
-        ("maps.jobs", 3): ["fit-maps"],              # trials of one study at once
         ("description", "another"): [],
         ("seed", 5): ["collect", "fit-maps", "fit-sindy", "run-install"],
         ("sim.hold_lead", 4.0): ["collect", "run-install"],

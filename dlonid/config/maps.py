@@ -7,7 +7,7 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, Field
 
 from dlonid.config.base import (
-    Jobs,
+    RESULT_NEUTRAL,
     PosFloat,
     PosRange,
     Strict,
@@ -20,6 +20,22 @@ LayersRange = Annotated[tuple[Annotated[int, Field(ge=1, le=32)],
                               Annotated[int, Field(ge=1, le=32)]], AfterValidator(ordered)]
 WidthRange = Annotated[tuple[Annotated[int, Field(ge=1, le=8192)],
                              Annotated[int, Field(ge=1, le=8192)]], AfterValidator(ordered)]
+
+
+#: fit-maps' most workers: one per network (ĥ and Ĥ at once, each study in trial order).
+MAX_MAPS_JOBS = 2
+
+
+def _at_most_two_workers(jobs: int) -> int:
+    if jobs > MAX_MAPS_JOBS:
+        raise ValueError(
+            f"fit-maps runs at most {MAX_MAPS_JOBS} workers (ĥ and Ĥ at once), got {jobs}: a "
+            "third worker would run two trials of one study at the same time, and which "
+            "trials each one sees (and so the result) would depend on timing; use 1 or 2")
+    return jobs
+
+
+MapsJobs = Annotated[int, Field(ge=1), AfterValidator(_at_most_two_workers)]
 
 
 class MapsSearchSpace(Strict):
@@ -79,6 +95,8 @@ class MapsConfig(Strict):
     pruner_warmup_epochs: Annotated[int, Field(ge=0)] = Field(
         10, description="epochs of a trial before it may be pruned")
     search: MapsSearchSpace = Field(MapsSearchSpace(), description="the Optuna search space")
-    jobs: Jobs = Field(1, description="worker processes (>= 2: ĥ and Ĥ "
-                                              "in parallel; more: parallel trials)")
+    jobs: MapsJobs = Field(1, description="worker processes: 1 or 2 (ĥ and Ĥ at once); both "
+                           "compute the same trials. More are refused: two trials of one "
+                           "study at once would make the result depend on timing",
+                           json_schema_extra=RESULT_NEUTRAL)
 

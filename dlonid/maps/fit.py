@@ -24,8 +24,9 @@ import pandas as pd
 
 from dlonid.atomic import write_csv, write_json
 from dlonid.config import MapsConfig
+from dlonid.config.maps import MAX_MAPS_JOBS
 from dlonid.dataset import Dataset
-from dlonid.errors import DataError
+from dlonid.errors import ConfigError, DataError
 from dlonid.executor import open_executor
 from dlonid.locks import exclusive
 from dlonid.maps import encoding
@@ -144,12 +145,17 @@ def tune_both(tasks: dict[str, TuneTask], cfg: MapsConfig, jobs: int = 1,
               progress: Callable[[int, int], None] | None = None, executor: str = "local",
               scheduler: str | None = None) -> dict[str, TuneResult]:
     """Run both studies to their budgets: one after the other (``jobs`` = 1 on the local
-    executor; ĥ gets until half the wall-time budget, Ĥ the rest), or on ``jobs`` workers of
-    ``executor`` (:func:`dlonid.executor.open_executor`; ĥ and Ĥ at the same time; more than 2
-    workers also run trials of one study in parallel, which makes the trial order, and so the
-    result, depend on timing). Dask workers must see the work directory (the Optuna storage
-    and trial files) at the same path; on a one-worker cluster the two studies run one after
-    the other, each until the whole deadline."""
+    executor; ĥ gets until half the wall-time budget, Ĥ the rest), or on 2 workers of
+    ``executor`` (:func:`dlonid.executor.open_executor`; ĥ and Ĥ at the same time, each in
+    trial order: the same trials as one worker). ``jobs`` > 2 is refused (ConfigError): a
+    third worker would run trials of one study in parallel, which makes the trial order, and
+    so the result, depend on timing. Dask workers must see the work directory (the Optuna
+    storage and trial files) at the same path; on a one-worker cluster the two studies run
+    one after the other, each until the whole deadline."""
+    if jobs > MAX_MAPS_JOBS:
+        raise ConfigError(f"fit-maps: jobs {jobs}: at most {MAX_MAPS_JOBS} (one worker per "
+                          "network); more would run trials of one study at once and make the "
+                          "result depend on timing")
     t0 = time.time()
     deadline = None if cfg.timeout_s is None else t0 + cfg.timeout_s
     for role, task in tasks.items():
@@ -165,7 +171,7 @@ def tune_both(tasks: dict[str, TuneTask], cfg: MapsConfig, jobs: int = 1,
             half = None if cfg.timeout_s is None else t0 + cfg.timeout_s * (i + 1) / 2
             run_trials(tasks[role], half, update)
     else:
-        roles = [("h", "H")[i % 2] for i in range(max(jobs, 2))]
+        roles = ["h", "H"]
         with open_executor(executor, jobs, scheduler) as ex:
             for _ in ex.imap_unordered(_worker, ((tasks[r], deadline) for r in roles),
                                        in_flight=len(roles)):
@@ -245,7 +251,7 @@ def fit_maps(ds: Dataset, cfg: MapsConfig, seed: int, maps_dir: Path, *, jobs: i
     maps_dir : the output folder: it holds the Optuna storage ``optuna.db`` (one study per
         network, named by the dataset, seed and trial settings, so a re-run resumes it) and the
         trials' networks.
-    jobs : workers (default ``cfg.jobs``).
+    jobs : workers, 1 or 2 (default ``cfg.jobs``; more: ConfigError, see :func:`tune_both`).
     executor, scheduler : where the trials run (:func:`tune_both`).
     lock : take ``maps_dir/.lock`` for the fit (False: the caller holds it, as the stage
         does around the fit and the writing of its result).

@@ -54,7 +54,6 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
 
 from dlonid.models.estimators import EstimatorSpec, full_scale_input, raw_estimator, register
 
@@ -110,6 +109,10 @@ class PoseKalman:
             return
         PHt = self.P_[:, idx]  # P H^T
         S = self.P_[np.ix_(idx, idx)] + np.diag(self.r[idx])
+        # here, not at the top: this module is registered (imported) by every dlonid command,
+        # and scipy.linalg costs ~0.2 s CPU at each start-up
+        from scipy.linalg import cho_factor, cho_solve
+
         K = cho_solve(cho_factor(S), PHt.T).T  # P H^T S^-1 (S symmetric)
         self.x_ = self.x_ + K @ (np.asarray(z, float)[idx] - self.x_[idx])
         IKH = np.eye(len(self.x_))

@@ -11,7 +11,24 @@
 * :mod:`~dlonid.sindy.synthetic` — datasets from known dynamics C·f_rb + f_res, for tests.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
 from dlonid.sindy.model import SindyModel, load_model
-from dlonid.sindy.optimizer import STLasso
+
+if TYPE_CHECKING:
+    from dlonid.sindy.optimizer import STLasso
 
 __all__ = ["STLasso", "SindyModel", "load_model"]
+
+
+def __getattr__(name: str) -> Any:
+    # STLasso on first use: the optimizer imports PySINDy (and scikit-learn, ~2 s), which the
+    # modules that only read a fitted model or the rigid-body term (report, eval-composite,
+    # dlonid.regime) never need
+    if name == "STLasso":
+        from dlonid.sindy.optimizer import STLasso
+
+        return STLasso
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
