@@ -145,3 +145,17 @@ def test_unknown_solver_refused():
     with pytest.raises(ValueError, match="solver 'sgd'"):
         MLPRegressor(solver="sgd").fit(np.zeros((4, 1)), np.zeros((4, 1)), np.zeros((4, 1)),
                                        np.zeros((4, 1)))
+
+
+def test_lbfgs_longer_memory_reaches_a_lower_loss_in_the_same_iterations(fitted):
+    """The paper study's ``lbfgs_history: 100`` (was 20): with more curvature pairs the same
+    iteration budget ends lower (on the paper study's Ĥ: validation loss 1.0e-6 -> 5.4e-7,
+    docs/notes/2026-12-24-speed2.md). Here on the toy map: at least 10 % lower, and the memory
+    reaches torch's optimizer (a history of 1 is far worse)."""
+    _, (x, y, xv, yv) = fitted
+    kw = {"hidden": (32, 32), "activation": "tanh", "solver": "lbfgs", "max_epochs": 10,
+          "patience": 10, "lbfgs_iters": 20, "seed": 7}
+    with torch_runtime(1):
+        loss = {m: MLPRegressor(**kw, lbfgs_history=m).fit(x, y, xv, yv).best_val_loss_
+                for m in (1, 20, 100)}
+    assert loss[100] < 0.9 * loss[20] < 0.9 * loss[1], loss

@@ -46,7 +46,8 @@ maps:                        # fit-maps (Table I rows 1-3): full-batch L-BFGS, s
   solver: lbfgs
   train_stride: 10           # every 10th sample of each training trajectory (3 Hz)
   lbfgs_iters: 20            # L-BFGS iterations per epoch
-  lbfgs_history: 20
+  lbfgs_history: 100         # curvature pairs; 20 left Ĥ 1.12x the AdamW study's error:
+                             # docs/notes/2026-12-24-speed2.md
   n_trials: 3                # Optuna trials per network (ĥ and Ĥ)
   timeout_s: 1380            # wall-time guard for the whole stage (23 min); trials normally bind
   max_epochs: 200            # <= 4000 L-BFGS iterations per trial
