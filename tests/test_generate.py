@@ -169,7 +169,10 @@ def test_receptacles_sit_beyond_their_goals_and_off_the_other_paths():
     The 2026-12-15 rule (spread) put receptacles between start and goal on the same draws."""
     base = load_dlon("paper3")[0]
     suite = load_model(CONFIGS / "suite" / "random50.yaml", SuiteConfig)
-    travel = suite.model_copy(update={"stdlo": None})
+    # the first-mate rule alone: the whole-order rule (tests/test_orders.py) draws the 5-6
+    # terminal cases of this range 10-100 times longer
+    travel = suite.model_copy(update={"stdlo": None, "problem": suite.problem.model_copy(
+        update={"mating_order": "first"})})
     spread = travel.model_copy(update={"problem": travel.problem.model_copy(
         update={"receptacle_side": "spread"})})
     behind_spread, no_first_spread = 0, 0

@@ -81,6 +81,13 @@ class ProblemRanges(Strict):
         "the side farther from the goal shape's junction and the other goals, whatever the "
         "travel (about half its receptacles stood between their terminal's start and goal: "
         "docs/notes/2026-12-24-random50.md)")
+    mating_order: Literal["whole", "first"] = Field(
+        "whole", description="with receptacle_side travel, which mates a draw must allow "
+        "with every free terminal graspable (c < -5 mm) in the cable settled after the mate "
+        "(dlonid/generate/orders.py): whole, some order of all terminals (the settled shape "
+        "with the mated terminals pinned at their goals, least spring energy); first, only "
+        "a first mate (the rest shape pinned at one goal; the rule of the morning of "
+        "2026-12-24, whose cases mostly had no whole order: docs/notes/2026-12-24-deadlock.md)")
     r_eps: NonNegFloat = Field(0.02, description="grasping clearance r_epsilon, m")
     obstacle_fraction: Annotated[float, Field(ge=0, le=1)] = Field(
         0.33, description="probability that a case has obstacles (a narrowing or a wall), "

@@ -18,7 +18,12 @@ clearance ring. Of the cube's two sides (``receptacle_side``):
   sketched as one linear sweep of the junction pose and the joint angles; the cable caught
   on receptacles was the first cause of stalls once the receptacles sat beyond their goals),
   or when no terminal can be mated first without the cable, settling to its rest shape
-  pinned there, leaving another terminal inside a clearance ring (:func:`first_mates`);
+  pinned there, leaving another terminal inside a clearance ring (:func:`first_mates`),
+  or (``mating_order: whole``, the default) when no order of all the terminals keeps every
+  free terminal out of the rings in the cable settled after each mate
+  (:func:`dlonid.generate.orders.mating_order`: with the goal shape a bent copy of the rest
+  shape, the last free terminals settle near their own goals, inside their own rings, so
+  the paper's rule that free terminals stay graspable cannot be kept by any controller);
 - ``spread`` (the 2026-12-15 rule): the side farther from the goal shape's junction and the
   other goals, whatever the travel.
 
@@ -48,6 +53,7 @@ import numpy as np
 
 from dlonid.config import DlonConfig
 from dlonid.config.suite import ProblemRanges
+from dlonid.generate.orders import mating_order
 from dlonid.sim.model import (
     DlonModel,
     base_pose_holding,
@@ -69,7 +75,7 @@ LATERAL_M = np.arange(0.05, 0.8, 0.01)
 #: The rules a problem draw can fail, in the order they are checked (``Draw.rejected``;
 #: ``problem checks`` is the caller's :func:`dlonid.sim.scene.check_problem`).
 RULES = ("reach", "receptacle on a path", "receptacle on the swept cable", "obstacles",
-         "start clearance", "no first mate", "problem checks")
+         "start clearance", "no first mate", "no mating order", "problem checks")
 #: Samples of the start -> goal sweep of the whole DLON (:func:`swept_gap`).
 SWEEP_SAMPLES = 24
 #: Least distance of a receptacle's cylinder from the swept cable (segments and junction), m.
@@ -299,6 +305,10 @@ def draw_problem(rng: np.random.Generator, ranges: ProblemRanges, dlon: DlonConf
         (o["x"], o["y"], o["r"]) for o in obstacles]
     if ranges.receptacle_side == "travel" and not first_mates(model, goals, circles, need):
         return Draw(None, "no first mate")
+    if (ranges.receptacle_side == "travel" and ranges.mating_order == "whole"
+            and mating_order(model, goal_pose, goal_q, goals, circles, need,
+                             START_MARGIN_M) is None):
+        return Draw(None, "no mating order")
     pts = np.vstack([start[:, :2], goals[:, :2]] + [
         np.array(rc["pose"][:2]) + np.array([[ranges.receptacle_r] * 2, [-ranges.receptacle_r] * 2])
         for rc in recs])

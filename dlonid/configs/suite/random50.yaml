@@ -19,8 +19,10 @@ dlon:
   bending_stiffness_scale: [1.2, 2.5]
   drag_scale: [0.5, 1.0]
 # problem draws need no simulation (about 5 ms each); the receptacle rules of 2026-12-24
-# (receptacle_side: travel) reject most draws of 5-6 terminal cases, some need over 400
-max_problem_attempts: 4000
+# (receptacle_side: travel) reject most draws of 5-6 terminal cases, some need over 400, and
+# the whole-order rule (problem.mating_order: whole, the default) most of the rest: a 6-terminal
+# case can need over 15000 (docs/notes/2026-12-24-deadlock.md)
+max_problem_attempts: 60000
 problem:
   obstacle_fraction: 0.34
 # the paper's StDLO definition (settle within 2 mm in 10 s), one perturbation per DLON (each
