@@ -110,12 +110,13 @@ def _order_of(case) -> tuple[int, ...] | None:
 
 
 def test_generated_cases_have_a_whole_order_and_the_first_mate_rule_alone_does_not():
-    """random50's draws (3-terminal ones: cheap) under the first-mate rule of the morning
-    often have no order of all terminals; under the whole-order rule every case has one,
-    and the rejections are counted in the case's info."""
+    """random50's draws (3-terminal ones: cheap) under the first-mate rule (random50's own
+    setting) often have no order of all terminals; under the whole-order rule every case has
+    one, and the rejections are counted in the case's info."""
     picks = [4, 5]  # random50's c004 and c005 are 3-terminal cases without an order
-    suite = load_model(CONFIGS / "suite" / "random50.yaml", SuiteConfig).model_copy(
-        update={"stdlo": None})
+    r50 = load_model(CONFIGS / "suite" / "random50.yaml", SuiteConfig)
+    suite = r50.model_copy(update={"stdlo": None, "problem": r50.problem.model_copy(
+        update={"mating_order": "whole"})})
     base = load_dlon("paper3")[0]
     first = suite.model_copy(update={"problem": suite.problem.model_copy(
         update={"mating_order": "first"})})

@@ -19,12 +19,16 @@ dlon:
   bending_stiffness_scale: [1.2, 2.5]
   drag_scale: [0.5, 1.0]
 # problem draws need no simulation (about 5 ms each); the receptacle rules of 2026-12-24
-# (receptacle_side: travel) reject most draws of 5-6 terminal cases, some need over 400, and
-# the whole-order rule (problem.mating_order: whole, the default) most of the rest: a 6-terminal
-# case can need over 15000 (docs/notes/2026-12-24-deadlock.md)
-max_problem_attempts: 60000
+# (receptacle_side: travel) reject most draws of 5-6 terminal cases, some need over 400
+max_problem_attempts: 4000
 problem:
   obstacle_fraction: 0.34
+  # the first-mate rule only: with the whole-order rule (the default, mating_order: whole) the
+  # 6-terminal case c012 had no accepted draw in 60000 (407 CPU-s), so random50 cannot be
+  # generated with it at these ranges; 30 of these 50 cases have no whole mating order (no
+  # controller can install them keeping the free terminals graspable):
+  # `python bench/mating_orders.py <workdir>/cases`, docs/notes/2026-12-24-deadlock.md
+  mating_order: first
 # the paper's StDLO definition (settle within 2 mm in 10 s), one perturbation per DLON (each
 # check simulates 14 s; the default three make generation three times longer)
 stdlo: {n_perturbations: 1, settle_s: 10.0, hold_s: 2.0}
