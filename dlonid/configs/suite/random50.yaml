@@ -23,6 +23,12 @@ dlon:
 max_problem_attempts: 4000
 problem:
   obstacle_fraction: 0.34
+  # the first-mate rule only: with the whole-order rule (the default, mating_order: whole) the
+  # 6-terminal case c012 had no accepted draw in 60000 (407 CPU-s), so random50 cannot be
+  # generated with it at these ranges; 30 of these 50 cases have no whole mating order (no
+  # controller can install them keeping the free terminals graspable):
+  # `python bench/mating_orders.py <workdir>/cases`, docs/notes/2026-12-24-deadlock.md
+  mating_order: first
 # the paper's StDLO definition (settle within 2 mm in 10 s), one perturbation per DLON (each
 # check simulates 14 s; the default three make generation three times longer)
 stdlo: {n_perturbations: 1, settle_s: 10.0, hold_s: 2.0}
