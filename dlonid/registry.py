@@ -7,6 +7,8 @@ from __future__ import annotations
 import importlib
 from typing import Any, Generic, Protocol, TypeVar
 
+from dlonid.errors import ConfigError
+
 
 class Spec(Protocol):
     """What a registered spec has: a unique name and the callable that builds the part."""
@@ -58,6 +60,18 @@ class Registry(Generic[S]):
                     item[0])
 
         return {s.name: s for _, s in sorted(enumerate(self._specs.values()), key=rank)}
+
+    def get(self, name: str) -> S:
+        """The spec ``name``.
+
+        Raises
+        ------
+        ConfigError : no spec of that name; the message lists the registered ones.
+        """
+        found = self.loaded()
+        if name not in found:
+            raise ConfigError(f"unknown {self.kind} {name!r}; registered: {', '.join(found)}")
+        return found[name]
 
 
 __all__ = ["Registry", "Spec"]

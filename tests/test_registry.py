@@ -210,3 +210,25 @@ def test_the_config_validates_backends_against_the_registry():
         assert MpcConfig(backend=name).backend == name
     with pytest.raises(ValidationError, match="unknown MPC backend 'acados'; registered: rti"):
         MpcConfig(backend="acados")
+
+
+def test_registry_get_names_the_kind_and_the_registered_parts():
+    """Every registry's lookup of an unknown name is one ConfigError, worded from its kind
+    (exit 2 at the CLI), and the lookup of a registered name is its spec."""
+    from dataclasses import dataclass
+
+    from dlonid.registry import Registry
+
+    @dataclass(frozen=True)
+    class Part:
+        name: str
+        build: object = None
+
+    reg: Registry[Part] = Registry("widget", ())
+    a = reg.register(Part("a"))
+    reg.register(Part("b"))
+    assert reg.get("a") is a
+    with pytest.raises(ConfigError, match=r"unknown widget 'c'; registered: a, b"):
+        reg.get("c")
+    with pytest.raises(ConfigError, match=r"unknown MPC backend 'nope'; registered: "):
+        get_backend("nope")

@@ -28,7 +28,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from dlonid.errors import ConfigError
 from dlonid.registry import Registry
 
 if TYPE_CHECKING:  # annotations only: the config validates names here, importing no solver
@@ -81,10 +80,7 @@ def names() -> tuple[str, ...]:
 
 def get_backend(name: str) -> Backend:
     """The backend ``name``; ConfigError listing the registered ones otherwise."""
-    found = backends()
-    if name not in found:
-        raise ConfigError(f"unknown MPC backend {name!r}; registered: {', '.join(found)}")
-    return found[name]
+    return _REGISTRY.get(name)
 
 
 __all__ = ["BACKEND_MODULES", "Backend", "backends", "get_backend", "names",

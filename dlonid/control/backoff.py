@@ -43,7 +43,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dlonid.errors import ConfigError
 from dlonid.registry import Registry
 
 #: The modules that register the shipped rules.
@@ -182,7 +181,7 @@ class GainBackoff(Backoff):
         return r / max(dh, self.floor_m)
 
     def _growth(self, plan_disp: np.ndarray | None) -> np.ndarray:
-        if plan_disp is None:  # no plan yet (first solve of a TM): the box U's largest step
+        if plan_disp is None:  # no plan yet (first solve of a TM): no back-off
             return np.zeros(self.N)
         return np.asarray(plan_disp, float).reshape(self.N)
 
@@ -220,11 +219,7 @@ def make_backoff(name: str, N: int, window: int, max_m: float, floor_m: float,
                  r_to: np.ndarray | None = None) -> Backoff:
     """The rule ``name`` with :class:`Backoff`'s parameters (ConfigError listing the
     registered rules for an unknown name)."""
-    found = REGISTRY.loaded()
-    if name not in found:
-        raise ConfigError(f"unknown clearance back-off {name!r}; registered: "
-                          f"{', '.join(found)}")
-    return found[name].build(N, window, max_m, floor_m, coast_s, dt, centres, r_to)
+    return REGISTRY.get(name).build(N, window, max_m, floor_m, coast_s, dt, centres, r_to)
 
 
 __all__ = ["BACKOFF_MODULES", "REGISTRY", "Backoff", "BackoffSpec", "CoastBackoff",

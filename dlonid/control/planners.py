@@ -27,7 +27,6 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
-from dlonid.errors import ConfigError
 from dlonid.registry import Registry
 
 if TYPE_CHECKING:  # annotations only: the config validates names here, importing no geometry
@@ -106,10 +105,7 @@ def names() -> tuple[str, ...]:
 
 def get(name: str) -> PlannerSpec:
     """The spec of planner ``name``; an unknown name is a ConfigError listing the others."""
-    reg = _loaded()
-    if name not in reg:
-        raise ConfigError(f"unknown planner {name!r}; registered: {', '.join(reg)}")
-    return reg[name]
+    return _REGISTRY.get(name)
 
 
 __all__ = ["OUTCOMES", "PLANNER_MODULES", "Choice", "Planner", "PlannerSpec", "get", "names",

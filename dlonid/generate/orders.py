@@ -42,6 +42,11 @@ PIN_TOL = 1e-6
 IK_SPRING = 1e-3
 
 
+def _joint_limits(model: DlonModel) -> np.ndarray:
+    """(n_joints,) the joint limits, rad, a little inside (the solvers' bounds)."""
+    return 0.999 * np.array([model.links[i].limit for i in model.joint_links], float)
+
+
 def _energy_weights(model: DlonModel) -> np.ndarray:
     """(n_joints,) joint stiffness relative to the stiffest, floored (:data:`STIFFNESS_FLOOR`)."""
     k = np.array([model.links[i].stiffness for i in model.joint_links], float)
@@ -61,7 +66,7 @@ def goal_shape(model: DlonModel, goals: np.ndarray) -> tuple[np.ndarray, np.ndar
     rest, k = model.rest_q, _energy_weights(model)
     goals = np.asarray(goals, float)
     pins = tuple(range(model.n_terminals))
-    lim = 0.999 * np.array([model.links[i].limit for i in model.joint_links], float)
+    lim = _joint_limits(model)
     scale = max(model.total_length, 1e-3)
     lo = np.concatenate([np.full(3, -np.inf), rest - lim])
     hi = np.concatenate([np.full(3, np.inf), rest + lim])
@@ -122,7 +127,7 @@ def _least_energy(model: DlonModel, x0: np.ndarray, goals: np.ndarray,
     """The (3 + n_joints,) junction pose and joint angles of least spring energy with the
     terminals ``pins`` at their ``goals`` (SLSQP from ``x0``); None when the pins are missed."""
     rest, k = model.rest_q, _energy_weights(model)
-    lim = 0.999 * np.array([model.links[i].limit for i in model.joint_links], float)
+    lim = _joint_limits(model)
     target = goals[list(pins)]
     scale = max(model.total_length, 1e-3)
 

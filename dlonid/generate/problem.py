@@ -53,7 +53,7 @@ import numpy as np
 
 from dlonid.config import DlonConfig
 from dlonid.config.suite import ProblemRanges
-from dlonid.generate.orders import mating_order
+from dlonid.generate.orders import mating_order, ring_clearance
 from dlonid.sim.model import (
     DlonModel,
     base_pose_holding,
@@ -242,13 +242,10 @@ def first_mates(model: DlonModel, goals: np.ndarray, circles: list[tuple[float, 
     circles : receptacles and obstacles, m; ``need`` = r_t + r_eps, m.
     """
     out = []
-    xy = np.array([c[:2] for c in circles], float).reshape(-1, 2)
-    radius = np.array([c[2] for c in circles], float) + need
     for i in range(model.n_terminals):
         y = terminal_poses(model, base_pose_holding(model, i, goals[i], model.rest_q),
-                           model.rest_q)[:, :2]
-        c = (radius[None, :] - np.hypot(*(y[:, None, :] - xy[None]).transpose(2, 0, 1)))
-        others = np.delete(c, i, axis=0)
+                           model.rest_q)
+        others = np.delete(ring_clearance(y, circles, need), i)
         if not others.size or float(others.max()) < -margin:
             out.append(i)
     return out

@@ -48,7 +48,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from dlonid.errors import ConfigError
 from dlonid.models.lstsq import fit_B_ls
 from dlonid.registry import Registry
 
@@ -178,10 +177,7 @@ def names() -> tuple[str, ...]:
 
 def get(name: str) -> EstimatorSpec:
     """The spec of estimator ``name``; an unknown name is a ConfigError listing the others."""
-    reg = _REGISTRY.loaded()
-    if name not in reg:
-        raise ConfigError(f"unknown estimator {name!r}; registered: {', '.join(reg)}")
-    return reg[name]
+    return _REGISTRY.get(name)
 
 
 def raw_estimator(c: InstallConfig) -> Estimator:
